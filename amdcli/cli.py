@@ -1,0 +1,29 @@
+"""The `amd` console script: one Typer subcommand per pipeline stage."""
+
+from __future__ import annotations
+
+import typer
+
+app = typer.Typer(
+    name="amd",
+    help="AMD long-tail trajectory prediction: preprocess -> label-tail -> train / cluster -> predict -> evaluate.",
+    no_args_is_help=True,
+    add_completion=False,
+    rich_markup_mode="rich",
+)
+
+
+@app.callback()
+def _root() -> None:
+    """AMD (ICCV 2025) as a command-line tool. Run `amd demo` for the whole pipeline on a built-in example."""
+
+
+# Stage registration: each line adds one working command (see amdcli/commands/).
+
+
+def main() -> None:
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,1 @@
+"""Thin Typer commands, one file per stage; each parses options and calls one library function."""

@@ -1,0 +1,61 @@
+"""manifest.json of a preprocessed folder: schema version, source, parameters, counts per part."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from amdcli import __version__
+from amdcli.atomic import write_json
+from amdcli.data.schema import SCHEMA_VERSION
+from amdcli.errors import AmdInputError
+
+MANIFEST = "manifest.json"
+AGENTS = "agents.parquet"
+LANES = "lanes.parquet"
+
+
+def write_manifest(out: Path, dataset: str, source: Path, layout: str, params: dict, parts: dict) -> None:
+    """parts: {"eth/test": {"samples": ..., "agent_rows": ..., "lane_rows": ...}, ...}."""
+    write_json({"schema_version": SCHEMA_VERSION, "stage": "preprocess", "amdcli_version": __version__,
+                "dataset": dataset, "source": {"path": str(Path(source).resolve()), "layout": layout},
+                "params": params, "parts": parts}, Path(out) / MANIFEST)
+
+
+def read_manifest(root: Path) -> dict:
+    path = Path(root) / MANIFEST
+    if not path.is_file():
+        raise AmdInputError(root, f"not a preprocessed folder (no {MANIFEST}); run `amd preprocess` first")
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError as exc:
+        raise AmdInputError(path, f"not valid JSON ({exc.msg})") from None
+    if manifest.get("schema_version") != SCHEMA_VERSION:
+        raise AmdInputError(path, f"schema version {manifest.get('schema_version')} is not supported "
+                                  f"(this amdcli reads version {SCHEMA_VERSION}); re-run `amd preprocess`")
+    return manifest
+
+
+def find_root(path: Path) -> Path:
+    """The preprocessed root (the folder holding manifest.json) at or above `path`."""
+    path = Path(path).resolve()
+    for p in (path, *path.parents):
+        if (p / MANIFEST).is_file():
+            return p
+    raise AmdInputError(path, f"not inside a preprocessed folder (no {MANIFEST} here or above)")
+
+
+def part_dirs(path: Path) -> dict[str, Path]:
+    """Parts under `path` ({"eth/test": dir, ...}): every part of a root, or the one part `path` is."""
+    path = Path(path)
+    if not path.exists():
+        raise AmdInputError(path, "no such file or folder")
+    if (path / AGENTS).is_file():
+        root = find_root(path)
+        return {path.resolve().relative_to(root).as_posix(): path}
+    manifest = read_manifest(path)
+    parts = {name: path / name for name in manifest["parts"]}
+    for name, d in parts.items():
+        if not (d / AGENTS).is_file():
+            raise AmdInputError(d / AGENTS, f"part '{name}' listed in {MANIFEST} is missing")
+    return parts

@@ -1,0 +1,177 @@
+"""Tensors for the model: one part (agents.parquet [+ lanes.parquet]) as padded arrays in the target frame.
+
+Legend used in shape comments everywhere: S samples in the set, B batch, N neighbours, L lanes,
+P nodes per lane, T_h / T_f history / future steps, K modes, D feature size.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import torch
+
+from amdcli.data.frames import to_local
+from amdcli.data.manifest import AGENTS, LANES
+from amdcli.data.schema import (AGENT_COLUMNS, AGENT_TYPES, LANE_COLUMNS, LANE_TYPES, fixed_to_numpy,
+                                read_checked, string_column, table_metadata, vocab_index)
+from amdcli.errors import AmdInputError
+
+
+@dataclass
+class AgentBatch:
+    """A batch of samples as torch tensors, all positions in each sample's target frame."""
+
+    target_hist: torch.Tensor       # [B, T_h, 2]
+    target_hist_mask: torch.Tensor  # [B, T_h] bool
+    target_fut: torch.Tensor        # [B, T_f, 2]
+    target_fut_mask: torch.Tensor   # [B, T_f] bool
+    target_type: torch.Tensor       # [B] long, index into AGENT_TYPES
+    nbr_hist: torch.Tensor          # [B, N, T_h, 2]
+    nbr_hist_mask: torch.Tensor     # [B, N, T_h] bool
+    nbr_mask: torch.Tensor          # [B, N] bool, True where a neighbour exists
+    nbr_type: torch.Tensor          # [B, N] long
+    lane_nodes: torch.Tensor        # [B, L, P, 2]
+    lane_node_mask: torch.Tensor    # [B, L, P] bool
+    lane_mask: torch.Tensor         # [B, L] bool
+    lane_adj: torch.Tensor          # [B, L, L] bool
+    lane_type: torch.Tensor         # [B, L] long, index into LANE_TYPES
+    origin: torch.Tensor            # [B, 2] float64, target frame origin (global)
+    rotation: torch.Tensor          # [B] float64, target frame heading (global)
+    index: torch.Tensor             # [B] long, position of each sample in its SampleSet
+
+    def to(self, device: torch.device | str) -> "AgentBatch":
+        return AgentBatch(**{f.name: getattr(self, f.name).to(device) for f in fields(self)})
+
+    def __len__(self) -> int:
+        return self.target_hist.shape[0]
+
+
+class SampleSet:
+    """All samples of one part, padded once at load time; `batch(idx)` slices without copying rows."""
+
+    def __init__(self, arrays: dict[str, np.ndarray], sample_id: np.ndarray, scene_id: np.ndarray,
+                 frame: np.ndarray, dt_s: float, source: Path):
+        self.arrays = arrays
+        self.sample_id = sample_id    # [S] object
+        self.scene_id = scene_id      # [S] object
+        self.frame = frame            # [S] int64
+        self.dt_s = dt_s
+        self.source = source
+
+    def __len__(self) -> int:
+        return len(self.sample_id)
+
+    @property
+    def history_steps(self) -> int:
+        return self.arrays["target_hist"].shape[1]
+
+    @property
+    def future_steps(self) -> int:
+        return self.arrays["target_fut"].shape[1]
+
+    def batch(self, idx: np.ndarray | torch.Tensor, device: torch.device | str = "cpu") -> AgentBatch:
+        idx = torch.as_tensor(np.asarray(idx), dtype=torch.long)
+        out = {k: torch.from_numpy(v)[idx] for k, v in self.arrays.items()}
+        return AgentBatch(index=idx, **out).to(device)
+
+    def subset(self, idx: np.ndarray) -> "SampleSet":
+        """A new set holding the samples at `idx` (e.g. a slice of a part for a quick test)."""
+        return SampleSet({k: v[idx] for k, v in self.arrays.items()}, self.sample_id[idx],
+                         self.scene_id[idx], self.frame[idx], self.dt_s, self.source)
+
+    @classmethod
+    def from_part(cls, part_dir: Path, max_neighbors: int | None = None, max_lanes: int | None = None) -> "SampleSet":
+        """Load `part_dir/agents.parquet` (and `lanes.parquet` where present)."""
+        part_dir = Path(part_dir)
+        path = part_dir / AGENTS if part_dir.is_dir() else part_dir
+        table = read_checked(path, "agents", AGENT_COLUMNS)
+        arrays, ids, scenes, frames = _agent_arrays(table, path, max_neighbors)
+        lanes_path = path.with_name(LANES)
+        if lanes_path.is_file():
+            arrays.update(_lane_arrays(read_checked(lanes_path, "lanes", LANE_COLUMNS), ids, arrays["origin"],
+                                       arrays["rotation"], lanes_path, max_lanes))
+        else:
+            s = len(ids)
+            arrays.update(lane_nodes=np.zeros((s, 1, 1, 2), np.float32), lane_node_mask=np.zeros((s, 1, 1), bool),
+                          lane_mask=np.zeros((s, 1), bool), lane_adj=np.zeros((s, 1, 1), bool),
+                          lane_type=np.zeros((s, 1), np.int64))
+        return cls(arrays, ids, scenes, frames, float(table_metadata(table)["dt_s"]), path)
+
+
+def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
+    meta = table_metadata(table)
+    t_h, t_f = int(meta["history_steps"]), int(meta["future_steps"])
+    if table.num_rows == 0:
+        raise AmdInputError(path, "has no rows (an empty part)")
+    sid = string_column(table, "sample_id")
+    is_target = table.column("is_target").to_numpy()
+    starts = np.flatnonzero(np.r_[True, sid[1:] != sid[:-1]])              # [S] first row of each sample
+    if not is_target[starts].all() or is_target.sum() != len(starts):
+        raise AmdInputError(path, "each sample must be contiguous rows with exactly one target row, first")
+    counts = np.diff(np.r_[starts, len(sid)])                                 # [S]
+    row_sample = np.repeat(np.arange(len(starts)), counts)                    # [R]
+    rank = np.arange(len(sid)) - starts[row_sample]                           # [R], 0 = target
+    origin = np.stack([table.column("origin_x").to_numpy(), table.column("origin_y").to_numpy()], -1)
+    rotation = table.column("rotation").to_numpy()
+    hist = np.stack([fixed_to_numpy(table.column("hist_x"), t_h), fixed_to_numpy(table.column("hist_y"), t_h)], -1)
+    fut = np.stack([fixed_to_numpy(table.column("fut_x"), t_f), fixed_to_numpy(table.column("fut_y"), t_f)], -1)
+    hmask = fixed_to_numpy(table.column("hist_mask"), t_h, bool)
+    fmask = fixed_to_numpy(table.column("fut_mask"), t_f, bool)
+    hist_l = np.where(hmask[..., None], to_local(hist, origin[:, None], rotation[:, None]), 0.0).astype(np.float32)
+    fut_l = np.where(fmask[..., None], to_local(fut, origin[:, None], rotation[:, None]), 0.0).astype(np.float32)
+    atype = vocab_index(string_column(table, "agent_type"), AGENT_TYPES)
+
+    n = max(int(counts.max()) - 1, 1) if max_neighbors is None else max_neighbors
+    s = len(starts)
+    t, nb = rank == 0, (rank > 0) & (rank <= n)
+    nbr_hist = np.zeros((s, n, t_h, 2), np.float32)
+    nbr_hmask = np.zeros((s, n, t_h), bool)
+    nbr_mask = np.zeros((s, n), bool)
+    nbr_type = np.zeros((s, n), np.int64)
+    si, ni = row_sample[nb], rank[nb] - 1
+    nbr_hist[si, ni], nbr_hmask[si, ni], nbr_mask[si, ni], nbr_type[si, ni] = hist_l[nb], hmask[nb], True, atype[nb]
+    arrays = dict(target_hist=hist_l[t], target_hist_mask=hmask[t], target_fut=fut_l[t], target_fut_mask=fmask[t],
+                  target_type=atype[t], nbr_hist=nbr_hist, nbr_hist_mask=nbr_hmask, nbr_mask=nbr_mask,
+                  nbr_type=nbr_type, origin=origin[t], rotation=rotation[t])
+    return arrays, sid[starts], string_column(table, "scene_id")[starts], table.column("frame").to_numpy()[starts]
+
+
+def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation: np.ndarray, path: Path,
+                 max_lanes: int | None) -> dict[str, np.ndarray]:
+    p = int(table_metadata(table)["nodes_per_lane"])
+    s = len(ids)
+    pos = {k: i for i, k in enumerate(ids)}
+    lane_sid = string_column(table, "sample_id")
+    uniq, inv = np.unique(lane_sid.astype(str), return_inverse=True)
+    try:
+        sample_of_uniq = np.array([pos[u] for u in uniq], np.int64)
+    except KeyError as exc:
+        raise AmdInputError(path, f"lane rows for sample {exc.args[0]!r}, which agents.parquet does not have") from None
+    si = sample_of_uniq[inv]                                                  # [Q]
+    li = table.column("lane_index").to_numpy().astype(np.int64)               # [Q]
+    n_l = max(int(li.max()) + 1 if len(li) else 1, 1) if max_lanes is None else max_lanes
+    keep = li < n_l
+    nodes = np.stack([fixed_to_numpy(table.column("node_x"), p), fixed_to_numpy(table.column("node_y"), p)], -1)
+    nmask = fixed_to_numpy(table.column("node_mask"), p, bool)
+    nodes = to_local(nodes, origin[si][:, None], rotation[si][:, None])       # [Q, P, 2] target frame
+    nodes = np.where(nmask[..., None], nodes, 0.0).astype(np.float32)
+    lane_nodes = np.zeros((s, n_l, p, 2), np.float32)
+    lane_node_mask = np.zeros((s, n_l, p), bool)
+    lane_mask = np.zeros((s, n_l), bool)
+    lane_type = np.zeros((s, n_l), np.int64)
+    lane_nodes[si[keep], li[keep]] = nodes[keep]
+    lane_node_mask[si[keep], li[keep]] = nmask[keep]
+    lane_mask[si[keep], li[keep]] = True
+    lane_type[si[keep], li[keep]] = vocab_index(string_column(table, "lane_type"), LANE_TYPES)[keep]
+    adj = table.column("adjacent").combine_chunks()
+    offsets = adj.offsets.to_numpy()
+    values = adj.values.to_numpy().astype(np.int64)
+    row = np.repeat(np.arange(len(li)), np.diff(offsets))                    # [E] owning lane row
+    ok = keep[row] & (values < n_l)
+    lane_adj = np.zeros((s, n_l, n_l), bool)
+    lane_adj[si[row[ok]], li[row[ok]], values[ok]] = True
+    return dict(lane_nodes=lane_nodes, lane_node_mask=lane_node_mask, lane_mask=lane_mask,
+                lane_adj=lane_adj, lane_type=lane_type)

@@ -1,0 +1,31 @@
+"""Shared fixtures. Tests that read ../shared/data skip where it is absent, unless
+AMD_REQUIRE_REAL_DATA=1 (set by .ci/run), where its absence is a failure."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+SHARED_DATA = Path(os.environ.get("AMD_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
+
+
+def real_data(*parts: str) -> Path:
+    """Path under ../shared/data; skips the test (or fails under AMD_REQUIRE_REAL_DATA=1) if absent."""
+    path = SHARED_DATA.joinpath(*parts)
+    if not path.exists():
+        if os.environ.get("AMD_REQUIRE_REAL_DATA") == "1":
+            pytest.fail(f"real data required but missing: {path}")
+        pytest.skip(f"real data not available: {path}")
+    return path
+
+
+@pytest.fixture
+def eth_ucy_raw() -> Path:
+    return real_data("eth_ucy")
+
+
+@pytest.fixture
+def nuscenes_pred_raw() -> Path:
+    return real_data("nuscenes_pred_agentformer")
