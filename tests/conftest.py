@@ -7,6 +7,9 @@ import os
 from pathlib import Path
 
 import pytest
+import torch
+
+torch.set_num_threads(1)  # tests share 2 cores; keep them predictable
 
 SHARED_DATA = Path(os.environ.get("AMD_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
 

@@ -1,0 +1,1 @@
+"""Raw data set adapters (one file per source layout) and the one writer they all share."""

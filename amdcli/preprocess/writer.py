@@ -1,0 +1,48 @@
+"""Write a preprocessed folder: parts of agents/lanes tables plus manifest.json, atomically, with a summary."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable
+
+from amdcli.atomic import atomic_output_dir, write_parquet
+from amdcli.console import console, summary_table
+from amdcli.data.manifest import AGENTS, LANES, write_manifest
+from amdcli.data.schema import AgentRows, LaneRows, agents_table, lanes_table
+from amdcli.errors import AmdInputError
+
+
+@dataclass
+class Part:
+    """One part of the output, e.g. name "eth/test" or "val"."""
+
+    name: str
+    agents: AgentRows
+    lanes: LaneRows | None = None
+
+
+def write_preprocessed(out: Path, parts: Iterable[Part], *, dataset: str, source: Path, layout: str,
+                       params: dict, dt_s: float, overwrite: bool = False, quiet: bool = False) -> dict:
+    """Write every part under a temporary folder, then the manifest; rename onto `out` at the end.
+
+    `parts` may be a generator, so adapters can stream one part at a time. Returns the manifest's parts.
+    """
+    counts: dict[str, dict] = {}
+    with atomic_output_dir(out, overwrite) as tmp:
+        for part in parts:
+            n_samples = int(part.agents.is_target.sum())
+            if n_samples == 0:
+                raise AmdInputError(source, f"part '{part.name}' has no samples (every scene shorter than one window?)")
+            write_parquet(agents_table(part.agents, dt_s), tmp / part.name / AGENTS)
+            counts[part.name] = {"samples": n_samples, "agent_rows": int(len(part.agents.sample_id))}
+            if part.lanes is not None:
+                write_parquet(lanes_table(part.lanes), tmp / part.name / LANES)
+                counts[part.name]["lane_rows"] = int(len(part.lanes.sample_id))
+        if not counts:
+            raise AmdInputError(source, "no parts found to preprocess")
+        write_manifest(tmp, dataset, source, layout, params, counts)
+    if not quiet:
+        rows = [(name, c["samples"], c["agent_rows"], c.get("lane_rows", "-")) for name, c in counts.items()]
+        console.print(summary_table(f"amd preprocess {dataset} -> {out}", ["part", "samples", "agent rows", "lane rows"], rows))
+    return counts
