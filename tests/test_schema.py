@@ -25,7 +25,7 @@ def test_agents_table_roundtrip_and_sampleset(tmp_path):
     assert len(ds) == 20
     a = ds.arrays
     assert a["target_hist"].shape == (20, 8, 2) and a["target_fut"].shape == (20, 12, 2)
-    assert a["nbr_hist"].shape == (20, 2, 8, 2) and a["nbr_mask"].all()
+    assert a["nbr_hist"].shape == (20, 2, 8, 2) and a["nbr_mask"].all() and np.isnan(a["nbr_size"]).all()
     assert a["lane_nodes"].shape == (20, 4, 10, 2) and a["lane_adj"][:, 0, 1].all() and not a["lane_adj"][:, 0, 2].any()
     # the target's current position is the frame origin and its last step points along +x
     np.testing.assert_allclose(a["target_hist"][:, -1], 0.0, atol=1e-5)

@@ -29,10 +29,12 @@ class AgentBatch:
     target_fut: torch.Tensor        # [B, T_f, 2]
     target_fut_mask: torch.Tensor   # [B, T_f] bool
     target_type: torch.Tensor       # [B] long, index into AGENT_TYPES
+    target_size: torch.Tensor       # [B, 2] (length, width) metres, NaN where unknown
     nbr_hist: torch.Tensor          # [B, N, T_h, 2]
     nbr_hist_mask: torch.Tensor     # [B, N, T_h] bool
     nbr_mask: torch.Tensor          # [B, N] bool, True where a neighbour exists
     nbr_type: torch.Tensor          # [B, N] long
+    nbr_size: torch.Tensor          # [B, N, 2] (length, width) metres, NaN where unknown
     lane_nodes: torch.Tensor        # [B, L, P, 2]
     lane_node_mask: torch.Tensor    # [B, L, P] bool
     lane_mask: torch.Tensor         # [B, L] bool
@@ -123,6 +125,8 @@ def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
     hist_l = np.where(hmask[..., None], to_local(hist, origin[:, None], rotation[:, None]), 0.0).astype(np.float32)
     fut_l = np.where(fmask[..., None], to_local(fut, origin[:, None], rotation[:, None]), 0.0).astype(np.float32)
     atype = vocab_index(string_column(table, "agent_type"), AGENT_TYPES)
+    size = np.stack([table.column(c).to_numpy(zero_copy_only=False) for c in ("length", "width")], -1)
+    size = np.asarray(size, np.float32)                                       # [R, 2], NaN = unknown
 
     n = max(int(counts.max()) - 1, 1) if max_neighbors is None else max_neighbors
     s = len(starts)
@@ -131,11 +135,13 @@ def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
     nbr_hmask = np.zeros((s, n, t_h), bool)
     nbr_mask = np.zeros((s, n), bool)
     nbr_type = np.zeros((s, n), np.int64)
+    nbr_size = np.full((s, n, 2), np.nan, np.float32)
     si, ni = row_sample[nb], rank[nb] - 1
-    nbr_hist[si, ni], nbr_hmask[si, ni], nbr_mask[si, ni], nbr_type[si, ni] = hist_l[nb], hmask[nb], True, atype[nb]
+    nbr_hist[si, ni], nbr_hmask[si, ni], nbr_mask[si, ni] = hist_l[nb], hmask[nb], True
+    nbr_type[si, ni], nbr_size[si, ni] = atype[nb], size[nb]
     arrays = dict(target_hist=hist_l[t], target_hist_mask=hmask[t], target_fut=fut_l[t], target_fut_mask=fmask[t],
-                  target_type=atype[t], nbr_hist=nbr_hist, nbr_hist_mask=nbr_hmask, nbr_mask=nbr_mask,
-                  nbr_type=nbr_type, origin=origin[t], rotation=rotation[t])
+                  target_type=atype[t], target_size=size[t], nbr_hist=nbr_hist, nbr_hist_mask=nbr_hmask,
+                  nbr_mask=nbr_mask, nbr_type=nbr_type, nbr_size=nbr_size, origin=origin[t], rotation=rotation[t])
     return arrays, sid[starts], string_column(table, "scene_id")[starts], table.column("frame").to_numpy()[starts]
 
 
