@@ -1,0 +1,1 @@
+"""`amd evaluate`: metrics, subsets, the paper's tables, reports and figures."""

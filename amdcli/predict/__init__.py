@@ -1,0 +1,1 @@
+"""`amd predict`: multimodal trajectories from an AMD checkpoint or a baseline, written to predictions.parquet."""
