@@ -19,6 +19,8 @@ def _root() -> None:
 
 
 # Stage registration: each line adds one working command (see amdcli/commands/).
+from amdcli.commands import predict as _predict  # noqa: E402
+app.command("predict")(_predict.predict)
 
 
 def main() -> None:

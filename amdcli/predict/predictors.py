@@ -1,0 +1,88 @@
+"""Predictors behind `amd predict`: the AMD model from a checkpoint, and the CV / Kalman baselines.
+
+Each returns a `ModeForecast` in the target frame; `amdcli.predict.run` maps it to the global frame
+and writes predictions.parquet. The baselines are single-mode (probability 1) with a constant Laplace
+scale of BASELINE_SCALE_M metres on both axes at every step (they have no uncertainty model).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import torch
+
+from amdcli.baselines import constant_velocity, kalman_cv
+from amdcli.console import progress
+from amdcli.data.samples import SampleSet
+from amdcli.errors import AmdInputError
+
+BASELINE_SCALE_M = 1.0
+BASELINES: dict[str, Callable[[np.ndarray, np.ndarray, int], np.ndarray]] = {
+    "cv": constant_velocity,
+    "kalman": kalman_cv,
+}
+MODELS = ("amd", *BASELINES)
+
+
+@dataclass
+class ModeForecast:
+    """K modes per sample in the target frame; modes in any order (run.py sorts them)."""
+
+    prob: np.ndarray    # [S, K] float64, sums to 1
+    loc: np.ndarray     # [S, K, T_f, 2] float64
+    scale: np.ndarray   # [S, K, T_f, 2] float64
+
+
+def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
+    """CV or Kalman extrapolation of every target's history (vectorised over samples)."""
+    hist = samples.arrays["target_hist"].astype(np.float64)                 # [S, T_h, 2]
+    mask = samples.arrays["target_hist_mask"]                               # [S, T_h]
+    fut = BASELINES[name](hist, mask, samples.future_steps)[:, None]        # [S, 1, T_f, 2]
+    return ModeForecast(np.ones((len(samples), 1)), fut, np.full_like(fut, BASELINE_SCALE_M))
+
+
+class AMDPredictor:
+    """An AMD checkpoint in eval mode on `device`; `predict` runs batched inference over a SampleSet."""
+
+    def __init__(self, checkpoint: Path, device: torch.device | str = "cpu"):
+        from amdcli.train.checkpoint import load_model
+
+        self.device = torch.device(device)
+        self.model, self.meta = load_model(Path(checkpoint), self.device)
+        self.checkpoint = Path(self.meta.get("checkpoint", checkpoint))
+
+    @property
+    def name(self) -> str:
+        ablation = self.meta.get("ablation")
+        return "amd" if ablation in (None, "", "full") else f"amd-{ablation}"
+
+    def check_compatible(self, samples: SampleSet) -> None:
+        """Refuse data whose history / future length or time step differ from the checkpoint's."""
+        want = (self.meta.get("history_steps"), self.meta.get("future_steps"))
+        have = (samples.history_steps, samples.future_steps)
+        if tuple(want) != have:
+            raise AmdInputError(samples.source, f"has history/future steps {have}, but checkpoint "
+                                                f"{self.checkpoint} was trained on {tuple(want)}")
+        dt = self.meta.get("dt_s")
+        if dt is not None and abs(float(dt) - samples.dt_s) > 1e-9:
+            raise AmdInputError(samples.source, f"has dt_s {samples.dt_s}, but checkpoint {self.checkpoint} "
+                                                f"was trained at dt_s {dt}")
+
+    @torch.inference_mode()
+    def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True) -> ModeForecast:
+        self.check_compatible(samples)
+        s = len(samples)
+        probs, locs, scales = [], [], []
+        with progress(transient=True) as bar:
+            task = bar.add_task("predict", total=s, info="", visible=show_progress)
+            for start in range(0, s, batch_size):
+                batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
+                out = self.model(batch)
+                probs.append(torch.softmax(out.logits.double(), -1).cpu())   # [B, K]
+                locs.append(out.loc.double().cpu())                          # [B, K, T_f, 2]
+                scales.append(out.scale.double().cpu())                      # [B, K, T_f, 2]
+                bar.advance(task, len(batch))
+        return ModeForecast(torch.cat(probs).numpy(), torch.cat(locs).numpy(), torch.cat(scales).numpy())

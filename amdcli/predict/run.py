@@ -1,0 +1,88 @@
+"""`amd predict` as a library function: agents.parquet -> predictions.parquet (+ its resolved config)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from amdcli.atomic import write_parquet
+from amdcli.config import save_config
+from amdcli.console import console, summary_table
+from amdcli.data.frames import to_global
+from amdcli.data.samples import SampleSet
+from amdcli.errors import AmdInputError
+from amdcli.predict.predictions_io import predictions_table
+from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
+
+
+@dataclass
+class PredictConfig:
+    """What `amd predict` reads from --config / --set (CLI options override these)."""
+
+    model: str = "amd"          # amd | cv | kalman
+    batch_size: int = 256
+    device: str = "cpu"
+
+
+def config_path_for(out: Path) -> Path:
+    """predictions.parquet -> predictions.config.toml beside it."""
+    out = Path(out)
+    return out.with_name(f"{out.stem}.config.toml")
+
+
+def resolve_device(name: str) -> torch.device:
+    try:
+        device = torch.device(name)
+    except RuntimeError as exc:
+        raise AmdInputError(None, f"--device {name!r} is not a torch device ({exc})") from None
+    if device.type == "cuda" and not torch.cuda.is_available():
+        raise AmdInputError(None, f"--device {name!r}: CUDA is not available on this machine")
+    if device.type == "mps" and not torch.backends.mps.is_available():
+        raise AmdInputError(None, f"--device {name!r}: MPS is not available on this machine")
+    return device
+
+
+def forecast(samples: SampleSet, cfg: PredictConfig, checkpoint: Path | None,
+             show_progress: bool = True) -> tuple[ModeForecast, str, dict]:
+    """Run the configured predictor: (forecast in the target frame, model name, metadata extras)."""
+    if cfg.model not in MODELS:
+        raise AmdInputError(None, f"unknown model {cfg.model!r} (choose from {', '.join(MODELS)})")
+    if cfg.model == "amd":
+        if checkpoint is None:
+            raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
+        predictor = AMDPredictor(checkpoint, resolve_device(cfg.device))
+        fc = predictor.predict(samples, cfg.batch_size, show_progress)
+        extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
+                 "epoch": predictor.meta.get("epoch")}
+        return fc, predictor.name, extra
+    if checkpoint is not None:
+        raise AmdInputError(checkpoint, f"--checkpoint only applies to --model amd, not {cfg.model}")
+    return predict_baseline(cfg.model, samples), cfg.model, {"checkpoint": "", "baseline_scale_m": BASELINE_SCALE_M}
+
+
+def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Path | None = None,
+                quiet: bool = False) -> dict:
+    """Predict every sample of `input_path` (a part folder or any agents.parquet) and write `out`."""
+    if cfg.batch_size < 1:
+        raise AmdInputError(None, f"batch_size must be >= 1, got {cfg.batch_size}")
+    started = time.perf_counter()
+    samples = SampleSet.from_part(Path(input_path))
+    fc, name, extra = forecast(samples, cfg, checkpoint, show_progress=not quiet)
+    origin = samples.arrays["origin"][:, None, None]                         # [S, 1, 1, 2]
+    rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
+    xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
+    table = predictions_table(samples.sample_id, fc.prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
+                              source=str(samples.source), history_steps=samples.history_steps, **extra)
+    write_parquet(table, Path(out))
+    save_config(cfg, config_path_for(out))
+    summary = {"model": name, "samples": len(samples), "modes": int(fc.prob.shape[1]),
+               "future_steps": samples.future_steps, "seconds": time.perf_counter() - started, "out": str(out)}
+    if not quiet:
+        console.print(summary_table(f"amd predict -> {out}", ["model", "samples", "modes", "future steps", "seconds"],
+                                    [(name, summary["samples"], summary["modes"], summary["future_steps"],
+                                      summary["seconds"])]))
+    return summary
