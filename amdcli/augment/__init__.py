@@ -1,0 +1,1 @@
+"""Batch-time augmentations of trajectories (TA: Simplify, Shift, Mask, Subset; random scene rotation)."""
