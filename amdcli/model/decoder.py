@@ -1,0 +1,41 @@
+"""Multi-modal decoder: a single-layer GRU per mode and a Laplace MDN head (paper "Multi-modal Decoder").
+
+All B x K modes run as one batch through one GRU (shared weights, no loop over modes): the mode's
+F_cross feature is both the initial hidden state and the input at every future step (as in HiVT's
+GRU decoder). Per step the head gives the Laplace location (as a displacement, summed over steps so
+the track starts at the target's current position, the frame origin) and scale (softplus + floor);
+per mode a logit gives its probability.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torch.nn import functional as F
+
+from amdcli.model.layers import MLP
+
+
+class MultiModalDecoder(nn.Module):
+    def __init__(self, hidden_dim: int, future_steps: int, min_scale: float):
+        super().__init__()
+        d = hidden_dim
+        self.future_steps = future_steps
+        self.min_scale = min_scale
+        self.step_embed = nn.Parameter(torch.randn(future_steps, d) * 0.02)   # [T_f, D]
+        self.gru = nn.GRU(d, d, batch_first=True)
+        self.loc_head = MLP(d, d, 2)
+        self.scale_head = MLP(d, d, 2)
+        self.logit_head = MLP(d, d, 1)
+
+    def forward(self, f_cross: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """F_cross [B, K, D] -> loc [B, K, T_f, 2], scale [B, K, T_f, 2] (> 0), logits [B, K]."""
+        b, k, d = f_cross.shape
+        h0 = f_cross.reshape(1, b * k, d)                                      # [1, B*K, D]
+        x = h0[0, :, None] + self.step_embed                                   # [B*K, T_f, D]
+        out, _ = self.gru(x, h0.contiguous())                                  # [B*K, T_f, D]
+        out = out.view(b, k, self.future_steps, d)                             # [B, K, T_f, D]
+        loc = torch.cumsum(self.loc_head(out), dim=2)                          # [B, K, T_f, 2]
+        scale = F.softplus(self.scale_head(out)) + self.min_scale              # [B, K, T_f, 2]
+        logits = self.logit_head(f_cross).squeeze(-1)                          # [B, K]
+        return loc, scale, logits
