@@ -21,6 +21,8 @@ def _root() -> None:
 # Stage registration: each line adds one working command (see amdcli/commands/).
 from amdcli.commands import predict as _predict  # noqa: E402
 app.command("predict")(_predict.predict)
+from amdcli.commands import evaluate as _evaluate  # noqa: E402
+app.command("evaluate")(_evaluate.evaluate)
 from amdcli.commands import label_tail as _label_tail  # noqa: E402
 app.command("label-tail")(_label_tail.label_tail)
 

@@ -1,0 +1,81 @@
+"""Qualitative plots in the style of the paper's Fig. 3: history, ground truth, every mode with its
+probability (the most likely in bold), lanes where the data has them; drawn in the target frame."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from amdcli.atomic import atomic_path  # noqa: E402
+from amdcli.data.samples import SampleSet  # noqa: E402
+
+
+def _panel(ax, samples: SampleSet, row: int, local: np.ndarray, prob: np.ndarray, title: str) -> None:
+    a = samples.arrays
+    lanes, lmask = a["lane_nodes"][row], a["lane_node_mask"][row]               # [L, P, 2], [L, P]
+    first = True
+    for lane, m in zip(lanes, lmask):
+        if m.any():
+            ax.plot(lane[m, 0], lane[m, 1], color="0.82", lw=1.0, zorder=1, label="lanes" if first else None)
+            first = False
+    first = True
+    for nb, m, ok in zip(a["nbr_hist"][row], a["nbr_hist_mask"][row], a["nbr_mask"][row]):
+        if ok and m.any():
+            ax.plot(nb[m, 0], nb[m, 1], color="tab:purple", alpha=0.45, lw=0.8, zorder=2,
+                    label="neighbours" if first else None)
+            first = False
+    hist, hm = a["target_hist"][row], a["target_hist_mask"][row]
+    fut, fm = a["target_fut"][row], a["target_fut_mask"][row]
+    ax.plot(hist[hm, 0], hist[hm, 1], "o-", color="tab:blue", ms=2.5, lw=1.5, label="history", zorder=4)
+    ax.plot(fut[fm, 0], fut[fm, 1], "--", color="tab:green", lw=1.8, label="ground truth", zorder=4)
+    top = prob.max()
+    for j in range(len(prob))[::-1]:                                             # most likely drawn last
+        bold = j == 0
+        ax.plot(local[j, :, 0], local[j, :, 1], color="tab:red", zorder=5 if bold else 3,
+                lw=2.6 if bold else 1.0, alpha=1.0 if bold else 0.25 + 0.6 * prob[j] / top,
+                label="most likely" if bold else None)
+        ax.annotate(f"{prob[j]:.2f}", local[j, -1], fontsize=6 if not bold else 7, color="tab:red",
+                    fontweight="bold" if bold else "normal")
+    ax.set_title(title, fontsize=8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.tick_params(labelsize=6)
+
+
+def plot_cases(samples: SampleSet, rows: np.ndarray, local: np.ndarray, prob: np.ndarray, titles: list[str],
+               path: Path, suptitle: str) -> Path:
+    """One PNG with a panel per case: rows index `samples`; local [n, K, T_f, 2], prob [n, K] sorted."""
+    n = len(rows)
+    ncols = min(3, max(n, 1))
+    nrows = max(1, -(-n // ncols))
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.6 * ncols, 3.4 * nrows), squeeze=False)
+    for i, ax in enumerate(axes.flat):
+        if i < n:
+            _panel(ax, samples, int(rows[i]), local[i], prob[i], titles[i])
+        else:
+            ax.axis("off")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=6, fontsize=7, frameon=False)
+    fig.suptitle(suptitle, fontsize=10)
+    fig.tight_layout(rect=(0, 0.04, 1, 0.96))
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, dpi=110, format="png")
+    plt.close(fig)
+    return path
+
+
+def pick_cases(min_fde: np.ndarray, tail: np.ndarray | None, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(worst n samples by minFDE, a random sample of n other tail samples); indices into the arrays."""
+    finite = np.isfinite(min_fde)
+    order = np.argsort(np.where(finite, -min_fde, np.inf), kind="stable")
+    worst = order[: min(n, int(finite.sum()))]
+    if tail is None:
+        return worst, np.array([], np.int64)
+    pool = np.setdiff1d(np.flatnonzero(tail & finite), worst)
+    rng = np.random.default_rng(seed)
+    return worst, np.sort(rng.choice(pool, size=min(n, len(pool)), replace=False)) if len(pool) else pool

@@ -1,0 +1,193 @@
+"""`amd evaluate` as a library function: prediction files + the preprocessed parts -> report folder."""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from amdcli.atomic import atomic_output_dir
+from amdcli.config import save_config
+from amdcli.console import console, err_console
+from amdcli.data.manifest import find_root, part_dirs, read_manifest
+from amdcli.errors import AmdInputError
+from amdcli.evaluate.ground_truth import GroundTruth, load_ground_truth, positions, target_ids
+from amdcli.evaluate.report import print_tables, write_report
+from amdcli.evaluate.scores import SampleScores, aggregate, horizon_steps, ks_for, pool, score_samples
+from amdcli.evaluate.subsets import find_tails, read_tails, subset_masks
+from amdcli.evaluate.tables import ModelInfo, paper_tables
+from amdcli.predict.predictions_io import Predictions, load_predictions
+
+NUSCENES_HORIZONS_S = (2.0, 4.0, 6.0)
+POOLED = "all parts"
+
+
+@dataclass
+class EvaluateConfig:
+    """What `amd evaluate` reads from --config / --set."""
+
+    ks: list[int] = field(default_factory=lambda: [1, 5, 10])   # each model also gets k = its K
+    miss_threshold_m: float = 2.0
+    horizons_s: list[float] = field(default_factory=list)        # empty: 2/4/6 s on nuScenes, else the full horizon
+    table1_horizon_s: float = 0.0                                # 0: 2 s on nuScenes (as the paper), else full
+    figures: bool = True
+    figure_cases: int = 6
+    seed: int = 0
+
+
+@dataclass
+class Scored:
+    scores: SampleScores
+    pred: Predictions
+    gt: GroundTruth
+    rows: np.ndarray            # [S] row of each predicted sample in gt (and in the part's SampleSet)
+    path: Path
+
+
+def _dataset(parts: dict[str, Path]) -> str:
+    try:
+        return str(read_manifest(find_root(next(iter(parts.values())))).get("dataset", ""))
+    except AmdInputError:
+        return ""
+
+
+def _match_part(pred: Predictions, path: Path, ids: dict[str, np.ndarray]) -> str:
+    """The part holding every sample of a prediction file."""
+    for name, part_ids in ids.items():
+        if positions(part_ids, pred.sample_id)[1].all():
+            return name
+    best = max(ids, key=lambda n: int(positions(ids[n], pred.sample_id)[1].sum()))
+    have = int(positions(ids[best], pred.sample_id)[1].sum())
+    raise AmdInputError(path, f"its {len(pred.sample_id)} samples do not match the samples of any part given "
+                              f"with --data (closest: '{best}' holds {have} of them)")
+
+
+def _horizons(cfg: EvaluateConfig, dataset: str, full_s: float) -> tuple[list[float], float]:
+    if cfg.horizons_s:
+        horizons = sorted(round(float(h), 6) for h in cfg.horizons_s)
+    elif dataset == "nuscenes":
+        horizons = [h for h in NUSCENES_HORIZONS_S if h <= full_s + 1e-9] or [full_s]
+    else:
+        horizons = [full_s]
+    if abs(horizons[-1] - full_s) > 1e-6 and not cfg.horizons_s:
+        horizons.append(full_s)
+    t1 = cfg.table1_horizon_s or (min(horizons) if dataset == "nuscenes" else horizons[-1])
+    if not any(abs(t1 - h) < 1e-9 for h in horizons):
+        horizons = sorted(set(horizons) | {t1})
+    return horizons, t1
+
+
+def score_files(pred_paths: list[Path], data: Path, cfg: EvaluateConfig, tails: Path | None = None):
+    """Load, match and score every prediction file: (list of Scored, horizons, table-1 horizon)."""
+    if not pred_paths:
+        raise AmdInputError(None, "give at least one predictions.parquet")
+    parts = part_dirs(Path(data))
+    ids = {name: target_ids(d) for name, d in parts.items()}
+    dataset = _dataset(parts)
+    preds = [(Path(p), load_predictions(Path(p))) for p in pred_paths]
+    matched = [(path, pred, _match_part(pred, path, ids)) for path, pred in preds]
+    gts = {name: load_ground_truth(name, parts[name]) for name in dict.fromkeys(m[2] for m in matched)}
+    full_s = round(min(g.future_steps * g.dt_s for g in gts.values()), 6)
+    horizons, t1 = _horizons(cfg, dataset, full_s)
+    labels: dict[tuple[str, str], int] = {}
+    for _, pred, part in matched:
+        labels[(pred.model, part)] = labels.get((pred.model, part), 0) + 1
+    out = []
+    for path, pred, part in matched:
+        gt = gts[part]
+        if int(pred.meta["future_steps"]) != gt.future_steps or abs(float(pred.meta.get("dt_s", gt.dt_s)) - gt.dt_s) > 1e-9:
+            raise AmdInputError(path, f"predicts {pred.meta['future_steps']} steps at dt {pred.meta.get('dt_s')} s, "
+                                      f"but part '{part}' has {gt.future_steps} steps at dt {gt.dt_s} s")
+        rows = gt.index_of(pred.sample_id, path)
+        if len(rows) < len(gt.sample_id):
+            err_console.print(f"note: {path} covers {len(rows)} of the {len(gt.sample_id)} samples of '{part}'")
+        try:
+            steps = horizon_steps(tuple(horizons), gt.dt_s, gt.future_steps)
+        except ValueError as exc:
+            raise AmdInputError(path, str(exc)) from None
+        tails_path = find_tails(parts[part], part, tails)
+        masks = subset_masks(read_tails(tails_path) if tails_path else None, pred.sample_id, tails_path)
+        name = pred.model if labels[(pred.model, part)] == 1 else f"{pred.model}:{path.stem}"
+        metrics = score_samples(pred.xy, gt.fut[rows], gt.fut_mask[rows], steps,
+                                ks_for(pred.num_modes, tuple(cfg.ks)), cfg.miss_threshold_m)
+        out.append(Scored(SampleScores(name, part, pred.num_modes, pred.sample_id, metrics, masks, pred.meta),
+                          pred, gt, rows, path))
+    return out, horizons, t1, parts
+
+
+def _models(scored: list[Scored]) -> list[ModelInfo]:
+    models: dict[str, ModelInfo] = {}
+    for s in scored:
+        m = models.setdefault(s.scores.model, ModelInfo(s.scores.model, s.scores.num_modes, [],
+                                                          s.pred.meta.get("ablation")))
+        m.parts.append(s.scores.part)
+    return list(models.values())
+
+
+def _ablation_flags() -> dict[str, tuple[bool, ...]]:
+    try:
+        from amdcli.train.ablations import ABLATIONS
+    except ImportError:
+        return {}
+    return {name: (f.ta, f.moco, f.ic, f.dcl) for name, f in ABLATIONS.items()}
+
+
+def _figures(scored: list[Scored], fig_dir: Path, cfg: EvaluateConfig, full_s: float) -> list[str]:
+    """Worst and a sample of tail cases, per model on its first part."""
+    from amdcli.data.samples import SampleSet
+    from amdcli.evaluate.figures import pick_cases, plot_cases
+
+    done, files, sets = set(), [], {}
+    for s in scored:
+        if s.scores.model in done:
+            continue
+        done.add(s.scores.model)
+        fde = s.scores.metrics[(full_s, s.scores.num_modes)]["minFDE"]
+        sub = s.scores.subsets
+        tail = sub.get("top_5pct")
+        if tail is None:
+            cols = [c for c in sub if c not in ("all", "normal", "rest")]
+            tail = np.any([sub[c] for c in cols], axis=0) if cols else None
+        worst, tails = pick_cases(fde, tail, cfg.figure_cases, cfg.seed)
+        if s.gt.part not in sets:
+            sets[s.gt.part] = SampleSet.from_part(s.gt.path)
+        samples = sets[s.gt.part]
+        set_rows, _ = positions(samples.sample_id, s.pred.sample_id)
+        safe = s.scores.model.replace("/", "-").replace(":", "-")
+        for kind, idx in (("worst", worst), ("tail", tails)):
+            if len(idx) == 0:
+                continue
+            titles = [f"{s.pred.sample_id[i]}  minFDE {fde[i]:.2f} m" for i in idx]
+            path = plot_cases(samples, set_rows[idx], s.pred.local[idx], s.pred.prob[idx], titles,
+                              fig_dir / f"{safe}_{kind}.png",
+                              f"{s.scores.model} on {s.gt.part}: {kind} cases (K={s.scores.num_modes})")
+            files.append(f"figures/{path.name}")
+    return files
+
+
+def run_evaluate(pred_paths: list[Path], data: Path, out: Path, cfg: EvaluateConfig, tails: Path | None = None,
+                 overwrite: bool = False, quiet: bool = False) -> dict:
+    """Score every prediction file against its part, write report.md/.csv/.json (+ figures) to `out`."""
+    if cfg.miss_threshold_m <= 0 or any(k < 1 for k in cfg.ks) or cfg.figure_cases < 0:
+        raise AmdInputError(None, "config: miss_threshold_m must be > 0, ks >= 1, figure_cases >= 0")
+    scored, horizons, t1, _ = score_files(pred_paths, data, cfg, tails)
+    models = _models(scored)
+    records = [r for s in scored for r in aggregate(s.scores)]
+    for m in models:
+        if len(m.parts) > 1:
+            records += aggregate(pool([s.scores for s in scored if s.scores.model == m.name], POOLED))
+    ks = tuple(sorted(set(cfg.ks)))
+    tables = paper_tables(records, models, horizons, t1, ks, _ablation_flags())
+    inputs = [{"path": str(s.path), "model": s.scores.model, "part": s.scores.part, "samples": len(s.rows),
+               "num_modes": s.scores.num_modes, "meta": s.pred.meta} for s in scored]
+    with atomic_output_dir(Path(out), overwrite) as tmp:
+        figures = _figures(scored, tmp / "figures", cfg, horizons[-1]) if cfg.figures and cfg.figure_cases else []
+        write_report(tmp, tables, records, inputs, asdict(cfg) | {"horizons_s": horizons, "table1_horizon_s": t1},
+                     figures)
+        save_config(cfg, tmp / "config.toml")
+    if not quiet:
+        print_tables(tables)
+        console.print(f"report: {Path(out) / 'report.md'} (+ report.csv, report.json"
+                      f"{', ' + str(len(figures)) + ' figures' if figures else ''})")
+    return {"records": records, "tables": tables, "out": str(out), "figures": figures, "horizons_s": horizons}
