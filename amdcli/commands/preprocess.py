@@ -8,3 +8,5 @@ app = typer.Typer(help="Turn a raw data set into the internal Parquet format (ag
                   no_args_is_help=True)
 
 # Each data set's command registers itself here: app.command("eth-ucy")(preprocess_eth_ucy.eth_ucy), ...
+from amdcli.commands import preprocess_nuscenes as _preprocess_nuscenes  # noqa: E402
+app.command("nuscenes")(_preprocess_nuscenes.nuscenes)

@@ -1,0 +1,246 @@
+"""nuScenes, both input layouts: layout detection, and the logic both readers share.
+
+A reader turns one scene into `SceneTracks` (dense agent x frame grids, global frame) and a `LanePool`
+(the scene's lane polylines, cut into segments of P nodes); `scene_samples` and `select_lanes` then
+make the rows of every prediction target the same way for both layouts:
+- history T_h = 5 steps (4 past frames + current, 2 s), future T_f = 12 steps (6 s) at 2 Hz, masked where
+  the agent is not annotated;
+- target frame: origin = the target's current position, rotation = its current (annotated) yaw;
+- neighbours: agents present at the current frame within `neighbor_radius_m`, nearest first, at most
+  `max_neighbors`;
+- lanes: the `max_lanes` segments nearest to the target (closest node) within `lane_radius_m`, nearest first,
+  with the adjacency among the kept segments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from amdcli.data.schema import AgentRows, LaneRows
+from amdcli.errors import AmdInputError
+
+DT_S = 0.5  # nuScenes keyframes are 2 Hz
+
+
+@dataclass
+class NuScenesConfig:
+    """Parameters of `amd preprocess nuscenes` (TOML / --set keys); docs/data-format.md justifies the defaults."""
+
+    history_steps: int = 5          # 4 past frames + current = 2 s
+    future_steps: int = 12          # 6 s
+    neighbor_radius_m: float = 50.0
+    max_neighbors: int = 32
+    lanes: bool = True              # false: write no lanes.parquet (and need no map files)
+    lane_radius_m: float = 50.0
+    max_lanes: int = 48
+    nodes_per_lane: int = 10        # P
+    lane_spacing_m: float = 2.0     # distance between consecutive nodes
+    lane_min_length_m: float = 4.0  # shorter raster polylines are dropped as noise
+    lane_touch_m: float = 1.0       # segments with nodes this close are adjacent
+    workers: int = 2                # processes over scenes (1 = in-process)
+
+
+@dataclass
+class SceneTracks:
+    """One scene as dense grids over A agents x F frames (frame f = the scene's f-th keyframe)."""
+
+    scene_id: str
+    frame_ids: np.ndarray     # [F] int64, the source's frame number of each column
+    agent_id: np.ndarray      # [A] str
+    agent_type: np.ndarray    # [A] str, one of AGENT_TYPES
+    xy: np.ndarray            # [A, F, 2] float64 global
+    yaw: np.ndarray           # [A, F] float64
+    present: np.ndarray       # [A, F] bool
+    length: np.ndarray        # [A, F] float64
+    width: np.ndarray         # [A, F] float64
+    target: np.ndarray        # [A, F] bool: a prediction sample at (agent, frame)
+    sample_token: np.ndarray | None = None  # [A, F] object: sample ids to use (default scene_frame_agent)
+
+
+@dataclass
+class LanePool:
+    """G lane segments of P nodes of one scene (or map area), with undirected adjacency pairs."""
+
+    node_xy: np.ndarray       # [G, P, 2] float64 global
+    node_mask: np.ndarray     # [G, P] bool
+    lane_type: np.ndarray     # [G] str, one of LANE_TYPES
+    pairs: np.ndarray         # [E, 2] int64, i != j, each undirected pair once or twice
+
+
+def detect_layout(root: Path) -> str:
+    """'agentformer' (label/ or mini/label/) or 'devkit' (v1.0-*/ tables); anything else is refused."""
+    root = Path(root)
+    if not root.exists():
+        raise AmdInputError(root, "no such folder")
+    if not root.is_dir():
+        raise AmdInputError(root, "is a file; give the data set's root folder")
+    if (root / "label").is_dir() or (root / "mini" / "label").is_dir():
+        return "agentformer"
+    if any(p.is_dir() for p in root.glob("v1.0-*")):
+        return "devkit"
+    raise AmdInputError(root, "unknown nuScenes layout: expected label/{train,val}/scene-*.txt (AgentFormer "
+                              "'nuscenes_pred') or v1.0-*/*.json tables with maps/ (official devkit layout)")
+
+
+def scene_samples(tracks: SceneTracks, cfg: NuScenesConfig) -> AgentRows:
+    """The agents rows of every target of a scene: target row first, then neighbours nearest first."""
+    t_h, t_f = cfg.history_steps, cfg.future_steps
+    ta, tf = np.nonzero(tracks.target)                                       # [S] agent, frame
+    order = np.lexsort((ta, tf))
+    ta, tf = ta[order], tf[order]
+    a_n, f_n = tracks.present.shape
+    pad = ((0, 0), (t_h - 1, t_f))
+    xy = np.pad(tracks.xy, pad + ((0, 0),))                                 # [A, F+T-1, 2]
+    yaw, present = np.pad(tracks.yaw, pad), np.pad(tracks.present, pad)
+    win = tf[:, None] + np.arange(t_h + t_f)                                 # [S, T] padded frame index
+
+    cur = tracks.xy[:, tf]                                                   # [A, S, 2]
+    dist = np.hypot(*(cur - cur[ta, np.arange(len(ta))]).transpose(2, 0, 1)).T  # [S, A]
+    cand = tracks.present[:, tf].T & (np.arange(a_n) != ta[:, None]) & (dist <= cfg.neighbor_radius_m)
+    key = np.where(cand, dist, np.inf)
+    nbr = np.argsort(key, axis=1, kind="stable")[:, :cfg.max_neighbors]     # [S, N]
+    nbr_ok = np.isfinite(np.take_along_axis(key, nbr, 1))
+    sel = np.concatenate([ta[:, None], nbr], 1)                              # [S, 1+N]
+    ok = np.concatenate([np.ones((len(ta), 1), bool), nbr_ok], 1)
+    rs, rc = np.nonzero(ok)                                                  # rows, sample-major, target first
+    ra, rw = sel[rs, rc], win[rs]                                            # [R] agent, [R, T] frames
+
+    pos = xy[ra[:, None], rw]                                                # [R, T, 2]
+    mask = present[ra[:, None], rw]                                          # [R, T]
+    origin = tracks.xy[ta, tf][rs]                                           # [R, 2]
+    rotation = tracks.yaw[ta, tf][rs]                                        # [R]
+    if tracks.sample_token is not None:
+        sid = tracks.sample_token[ta, tf].astype(str)
+    else:
+        sid = np.char.add(np.char.add(f"{tracks.scene_id}_", np.char.zfill(tracks.frame_ids[tf].astype(str), 3)),
+                          np.char.add("_", tracks.agent_id[ta].astype(str)))
+    return AgentRows(sample_id=sid[rs].astype(object), scene_id=np.full(len(rs), tracks.scene_id, object),
+                     frame=tracks.frame_ids[tf][rs].astype(np.int64), agent_id=tracks.agent_id[ra].astype(object),
+                     is_target=rc == 0, agent_type=tracks.agent_type[ra].astype(object),
+                     hist_xy=pos[:, :t_h], hist_mask=mask[:, :t_h], fut_xy=pos[:, t_h:], fut_mask=mask[:, t_h:],
+                     origin=origin, rotation=rotation, hist_heading=yaw[ra[:, None], rw[:, :t_h]],
+                     length=tracks.length[ra, tf[rs]], width=tracks.width[ra, tf[rs]])
+
+
+def segment_pairs(node_xy: np.ndarray, node_mask: np.ndarray, touch_m: float) -> np.ndarray:
+    """Pairs (i, j) of segments with a node of i within `touch_m` of a node of j. -> [E, 2] int64."""
+    from scipy.spatial import cKDTree
+
+    seg = np.nonzero(node_mask)[0]
+    if len(seg) == 0:
+        return np.zeros((0, 2), np.int64)
+    pts = cKDTree(node_xy[node_mask]).query_pairs(touch_m, output_type="ndarray")  # [M, 2] node pairs
+    pairs = seg[pts]
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    return np.unique(np.sort(pairs, axis=1), axis=0) if len(pairs) else np.zeros((0, 2), np.int64)
+
+
+def select_lanes(pool: LanePool, sample_id: np.ndarray, target_xy: np.ndarray, cfg: NuScenesConfig) -> LaneRows:
+    """Per sample, the `max_lanes` segments nearest to target_xy [S, 2] within `lane_radius_m`."""
+    g, p = pool.node_mask.shape
+    s = len(sample_id)
+    if g == 0:
+        return empty_lanes(p)
+    d = np.linalg.norm(pool.node_xy[None] - target_xy[:, None, None], axis=-1)  # [S, G, P]
+    dist = np.where(pool.node_mask[None], d, np.inf).min(-1)                     # [S, G]
+    key = np.where(dist <= cfg.lane_radius_m, dist, np.inf)
+    sel = np.argsort(key, axis=1, kind="stable")[:, :cfg.max_lanes]            # [S, L]
+    valid = np.isfinite(np.take_along_axis(key, sel, 1))                        # [S, L], a prefix per row
+    adj = np.zeros((g, g), bool)
+    adj[pool.pairs[:, 0], pool.pairs[:, 1]] = True
+    adj |= adj.T
+    sub = adj[sel[:, :, None], sel[:, None, :]] & valid[:, :, None] & valid[:, None, :]  # [S, L, L]
+    rs, rk = np.nonzero(valid)                                                   # [Q]
+    _, _, nj = np.nonzero(sub)
+    counts = sub.sum(-1)[rs, rk]
+    rows = sel[rs, rk]
+    return LaneRows(sample_id=np.asarray(sample_id, object)[rs], lane_index=rk.astype(np.int32),
+                    lane_type=pool.lane_type[rows].astype(object), node_xy=pool.node_xy[rows],
+                    node_mask=pool.node_mask[rows], adj_offsets=np.r_[0, np.cumsum(counts)].astype(np.int64),
+                    adj_values=nj.astype(np.int32))
+
+
+def empty_lanes(p: int) -> LaneRows:
+    return LaneRows(sample_id=np.zeros(0, object), lane_index=np.zeros(0, np.int32), lane_type=np.zeros(0, object),
+                    node_xy=np.zeros((0, p, 2)), node_mask=np.zeros((0, p), bool),
+                    adj_offsets=np.zeros(1, np.int64), adj_values=np.zeros(0, np.int32))
+
+
+def scene_lanes(pool: LanePool, rows: AgentRows, cfg: NuScenesConfig) -> LaneRows:
+    """`select_lanes` for the target rows of `rows` (a scene's samples)."""
+    t = rows.is_target
+    return select_lanes(pool, rows.sample_id[t], rows.origin[t], cfg)
+
+
+def concat_agents(parts: list[AgentRows]) -> AgentRows:
+    """Concatenate the rows of several scenes (in order)."""
+    names = AgentRows.__dataclass_fields__
+    return AgentRows(**{n: np.concatenate([getattr(r, n) for r in parts]) for n in names})
+
+
+def concat_lanes(parts: list[LaneRows]) -> LaneRows:
+    """Concatenate lane rows; adjacency offsets are shifted so each row keeps its own list."""
+    shift = np.cumsum([0] + [len(r.adj_values) for r in parts[:-1]])
+    offsets = np.concatenate([np.zeros(1, np.int64)] + [r.adj_offsets[1:] + k for r, k in zip(parts, shift)])
+    names = [n for n in LaneRows.__dataclass_fields__ if n != "adj_offsets"]
+    return LaneRows(adj_offsets=offsets, **{n: np.concatenate([getattr(r, n) for r in parts]) for n in names})
+
+
+def _guarded(args):
+    """Run fn(task) in a worker; an AmdInputError comes back as a value (it does not pickle as raised)."""
+    fn, task = args
+    try:
+        return True, fn(task)
+    except AmdInputError as exc:
+        return False, (exc.path, exc.message)
+
+
+def map_scenes(fn, tasks: list, workers: int, description: str) -> list:
+    """[fn(task) for task in tasks], over `workers` processes, with a progress bar; order kept."""
+    from amdcli.console import progress
+
+    pool = None
+    if workers > 1 and len(tasks) > 1:
+        import multiprocessing as mp
+
+        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+        pool = ctx.Pool(min(workers, len(tasks)))  # before the progress bar's thread starts
+    results = []
+    try:
+        calls = ((fn, t) for t in tasks)
+        stream = pool.imap(_guarded, calls, chunksize=4) if pool else map(_guarded, calls)
+        with progress(transient=True) as bar:
+            job = bar.add_task(description, total=len(tasks), info="")
+            for ok, value in stream:
+                if not ok:
+                    raise AmdInputError(*value)
+                results.append(value)
+                bar.advance(job)
+    finally:
+        if pool:
+            pool.terminate()
+    return results
+
+
+def preprocess_nuscenes(root: Path, out: Path, cfg: NuScenesConfig, overwrite: bool = False,
+                        quiet: bool = False) -> dict:
+    """`amd preprocess nuscenes`: detect the layout, read every part, write OUT. Returns the manifest's parts."""
+    from amdcli.config import to_dict
+    from amdcli.preprocess.writer import write_preprocessed
+
+    root = Path(root)
+    layout = detect_layout(root)
+    if Path(out).exists() and not overwrite:
+        raise AmdInputError(out, "output folder already exists; pass --overwrite to replace it")
+    if cfg.history_steps < 1 or cfg.future_steps < 1 or cfg.max_neighbors < 0 or cfg.nodes_per_lane < 2:
+        raise AmdInputError(None, "history_steps, future_steps >= 1, max_neighbors >= 0, nodes_per_lane >= 2")
+    if layout == "agentformer":
+        from amdcli.preprocess.nuscenes_agentformer import agentformer_part_rows as part_rows
+    else:
+        from amdcli.preprocess.nuscenes_devkit import devkit_part_rows as part_rows
+    params = {**to_dict(cfg), "dt_s": DT_S}
+    return write_preprocessed(out, part_rows(root, cfg), dataset="nuscenes", source=root, layout=layout,
+                              params=params, dt_s=DT_S, overwrite=overwrite, quiet=quiet)

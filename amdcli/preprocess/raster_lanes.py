@@ -1,0 +1,191 @@
+"""AgentFormer raster map -> lane polylines, so that one lane encoder serves both nuScenes layouts.
+
+The raster (`map_0.1/scene-*.png` + `meta_scene-*.txt`, 3 px/m) has three binary layers; on disk the PNG is
+BGR (written by cv2), so read as RGB with Pillow the channels are reversed:
+[drivable area, road_divider, lane_divider]. Array layout [x, y]: row = (x - x_min) * scale,
+column = (y - y_min) * scale.
+
+Per layer, once per scene (all numpy/scipy, no loop over pixels):
+1. lines one pixel wide: dividers are thinned (Zhang-Suen, vectorised over the foreground pixels); the
+   drivable area gives its boundary (pixels with a 4-neighbour outside it; the image border is not a boundary);
+2. the 8-connected pixel graph -> minimum spanning forest (drops the small cycles of pixel staircases) ->
+   one depth-first traversal from a virtual root linked to one end of every tree; the traversal order, cut
+   wherever a node's parent is not the previous node, gives ordered chains (a branch starts at its junction);
+3. each chain is resampled at `lane_spacing_m` along its length and cut into segments of P nodes sharing their
+   end nodes; chains shorter than `lane_min_length_m` are dropped as raster noise.
+Adjacency: consecutive segments of a chain, and segments with nodes within `lane_touch_m`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import ndimage, sparse
+from scipy.sparse import csgraph
+
+from amdcli.errors import AmdInputError
+from amdcli.preprocess.nuscenes import LanePool, NuScenesConfig, segment_pairs
+
+LAYERS = ("drivable_boundary", "road_divider", "lane_divider")  # channel order as read by cv2 (BGR)
+# 8-neighbourhood offsets P2..P9 of Zhang-Suen: N, NE, E, SE, S, SW, W, NW as (drow, dcol)
+_RING = np.array([(-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1)])
+
+
+@dataclass
+class RasterMap:
+    layers: np.ndarray   # [3, X, Y] bool: drivable area, road divider, lane divider
+    x_min: float
+    y_min: float
+    scale: float         # pixels per metre
+
+
+def read_raster_map(png: Path, meta: Path) -> RasterMap:
+    """Read one scene's raster and its meta file (x_min, y_min, scale), refusing broken files."""
+    from PIL import Image, UnidentifiedImageError
+
+    for path in (png, meta):
+        if not Path(path).is_file():
+            raise AmdInputError(path, "map file not found (pass --set lanes=false to preprocess without lanes)")
+    try:
+        values = np.array([float(v) for v in Path(meta).read_text().split()], np.float64)
+    except ValueError:
+        raise AmdInputError(meta, "expected three numbers: x_min, y_min, scale") from None
+    if values.shape != (3,) or not np.isfinite(values).all() or values[2] <= 0:
+        raise AmdInputError(meta, "expected three finite numbers: x_min, y_min, scale (> 0)")
+    try:
+        with Image.open(png) as im:
+            rgb = np.asarray(im.convert("RGB"))
+    except (UnidentifiedImageError, OSError) as exc:
+        raise AmdInputError(png, f"not a readable PNG image ({type(exc).__name__})") from None
+    return RasterMap(np.moveaxis(rgb[..., ::-1] > 127, -1, 0), values[0], values[1], values[2])
+
+
+def thin(mask: np.ndarray) -> np.ndarray:
+    """Zhang-Suen thinning of a bool image to 8-connected lines one pixel wide."""
+    m = np.pad(mask, 1).astype(np.uint8)
+    w = m.shape[1]
+    flat = m.reshape(-1)
+    offs = _RING[:, 0] * w + _RING[:, 1]
+    idx = np.flatnonzero(flat)                                               # foreground, shrinks as we go
+    while True:
+        removed = 0
+        for step in (0, 1):
+            idx = idx[flat[idx] == 1]
+            nb = flat[idx[:, None] + offs]                                   # [n, 8] P2..P9
+            b = nb.sum(1)
+            a = ((nb == 0) & (np.roll(nb, -1, axis=1) == 1)).sum(1)
+            p2, p4, p6, p8 = nb[:, 0], nb[:, 2], nb[:, 4], nb[:, 6]
+            if step == 0:
+                c = (p2 * p4 * p6 == 0) & (p4 * p6 * p8 == 0)
+            else:
+                c = (p2 * p4 * p8 == 0) & (p2 * p6 * p8 == 0)
+            gone = idx[(b >= 2) & (b <= 6) & (a == 1) & c]
+            flat[gone] = 0
+            removed += len(gone)
+        if not removed:
+            return m[1:-1, 1:-1].astype(bool)
+
+
+def boundary(mask: np.ndarray) -> np.ndarray:
+    """Pixels of `mask` with a 4-neighbour outside it (the image border counts as inside)."""
+    return mask & ~ndimage.binary_erosion(mask, border_value=1)
+
+
+def pixel_chains(line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Ordered chains of a one-pixel-wide bool image -> (rc [M, 2] int pixel coords, chain id [M])."""
+    rc = np.argwhere(line)
+    n = len(rc)
+    if n == 0:
+        return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
+    index = np.full((line.shape[0] + 2, line.shape[1] + 2), -1, np.int64)
+    index[rc[:, 0] + 1, rc[:, 1] + 1] = np.arange(n)
+    src, dst, wt = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):                       # each undirected edge once
+        j = index[rc[:, 0] + 1 + dr, rc[:, 1] + 1 + dc]
+        ok = j >= 0
+        src.append(np.flatnonzero(ok)), dst.append(j[ok]), wt.append(np.full(ok.sum(), np.hypot(dr, dc)))
+    graph = sparse.coo_matrix((np.concatenate(wt), (np.concatenate(src), np.concatenate(dst))), (n, n)).tocsr()
+    tree = csgraph.minimum_spanning_tree(graph)
+    tree = (tree + tree.T).tocsr()
+    degree = np.diff(tree.indptr)
+    _, comp = csgraph.connected_components(tree, directed=False)
+    # one start per tree: a leaf (degree 1) where it has one, else its only node
+    pref = np.lexsort((np.arange(n), degree != 1, comp))
+    start = pref[np.r_[True, comp[pref][1:] != comp[pref][:-1]]]
+    root = sparse.coo_matrix((np.ones(len(start)), (np.full(len(start), n), start)), (n + 1, n + 1))
+    full = sparse.bmat([[tree, None], [None, sparse.csr_matrix((1, 1))]]).tocsr() + root.tocsr()
+    order, pred = csgraph.depth_first_order(full, n, directed=False, return_predecessors=True)
+    order = order[1:]
+    parent = pred[order]
+    new = np.r_[True, parent[1:] != order[:-1]]                              # chain starts
+    joins = new & (parent != n)                                              # branch: prepend its junction
+    seq = np.concatenate([order, parent[joins]])
+    key = np.concatenate([2 * np.arange(len(order)) + 1, 2 * np.flatnonzero(joins)])
+    chain_of = np.cumsum(new) - 1
+    chain = np.concatenate([chain_of, chain_of[joins]])
+    ordr = np.argsort(key, kind="stable")
+    return rc[seq[ordr]], chain[ordr]
+
+
+def resample_chains(xy: np.ndarray, chain: np.ndarray, spacing: float, min_length: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Points every `spacing` metres along each chain (from its start); chains shorter than min_length dropped.
+
+    xy [M, 2] ordered points, chain [M] (contiguous runs) -> (nodes [K, 2], node chain [K] numbered 0..)."""
+    if len(xy) == 0:
+        return np.zeros((0, 2)), np.zeros(0, np.int64)
+    rank = np.cumsum(np.r_[0, chain[1:] != chain[:-1]])                      # [M] 0, 1, ... per chain
+    first = np.flatnonzero(np.r_[True, rank[1:] != rank[:-1]])               # [C]
+    last = np.r_[first[1:] - 1, len(xy) - 1]
+    step = np.where(rank[1:] == rank[:-1], np.linalg.norm(np.diff(xy, axis=0), axis=1), 0.0)
+    cum = np.r_[0.0, np.cumsum(step)]
+    arc = cum - cum[first][rank]                                             # [M] arc length within chain
+    length = arc[last]                                                       # [C]
+    count = np.where(length >= min_length, np.floor(length / spacing + 1e-9).astype(np.int64) + 1, 0)
+    ch = np.repeat(np.arange(len(first)), count)                             # [K] chain of each node
+    s = (np.arange(len(ch)) - np.repeat(np.cumsum(count) - count, count)) * spacing  # [K] arc position
+    big = length.max() + 1.0                                                 # chains side by side on one axis
+    j = np.searchsorted(rank * big + arc, ch * big + s, side="right") - 1
+    j = np.clip(j, first[ch], np.maximum(last[ch] - 1, first[ch]))           # segment [j, j+1] holds s
+    nxt = np.minimum(j + 1, last[ch])
+    span = arc[nxt] - arc[j]
+    t = np.clip(np.divide(s - arc[j], span, out=np.zeros_like(s), where=span > 0), 0.0, 1.0)[:, None]
+    _, renum = np.unique(ch, return_inverse=True)
+    return xy[j] * (1 - t) + xy[nxt] * t, renum
+
+
+def cut_segments(nodes: np.ndarray, chain: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Cut chains of nodes into segments of P nodes, consecutive segments sharing an end node.
+
+    -> (node_xy [G, P, 2], node_mask [G, P], chained pairs [E, 2])."""
+    if len(nodes) == 0:
+        return np.zeros((0, p, 2)), np.zeros((0, p), bool), np.zeros((0, 2), np.int64)
+    first = np.flatnonzero(np.r_[True, chain[1:] != chain[:-1]])
+    n = np.diff(np.r_[first, len(chain)])                                    # nodes per chain
+    n_seg = np.maximum(1, -(-(n - 1) // (p - 1)))                            # ceil((n-1)/(P-1))
+    seg_chain = np.repeat(np.arange(len(first)), n_seg)                      # [G]
+    k = np.arange(len(seg_chain)) - np.repeat(np.cumsum(n_seg) - n_seg, n_seg)
+    local = k[:, None] * (p - 1) + np.arange(p)                              # [G, P] index within chain
+    mask = local < n[seg_chain, None]
+    idx = first[seg_chain, None] + np.minimum(local, n[seg_chain, None] - 1)
+    follow = np.flatnonzero(seg_chain[1:] == seg_chain[:-1])
+    return nodes[idx], mask, np.stack([follow, follow + 1], 1)
+
+
+def raster_lane_pool(raster: RasterMap, cfg: NuScenesConfig) -> LanePool:
+    """All lane segments of one scene's raster (see the module docstring)."""
+    xy_all, mask_all, types, pairs, base = [], [], [], [], 0
+    for name, layer in zip(LAYERS, raster.layers):
+        line = thin(boundary(layer)) if name == "drivable_boundary" else thin(layer)
+        rc, chain = pixel_chains(line)
+        xy = np.stack([raster.x_min, raster.y_min]) + (rc + 0.5) / raster.scale   # [M, 2] metres
+        nodes, node_chain = resample_chains(xy, chain, cfg.lane_spacing_m, cfg.lane_min_length_m)
+        seg_xy, seg_mask, chained = cut_segments(nodes, node_chain, cfg.nodes_per_lane)
+        xy_all.append(seg_xy), mask_all.append(seg_mask), pairs.append(chained + base)
+        types.append(np.full(len(seg_xy), name, object))
+        base += len(seg_xy)
+    node_xy, node_mask = np.concatenate(xy_all), np.concatenate(mask_all)
+    touch = segment_pairs(node_xy, node_mask, cfg.lane_touch_m)
+    return LanePool(node_xy, node_mask, np.concatenate(types), np.concatenate(pairs + [touch]).astype(np.int64))
