@@ -24,8 +24,7 @@ class MultiModalDecoder(nn.Module):
         self.min_scale = min_scale
         self.step_embed = nn.Parameter(torch.randn(future_steps, d) * 0.02)   # [T_f, D]
         self.gru = nn.GRU(d, d, batch_first=True)
-        self.loc_head = MLP(d, d, 2)
-        self.scale_head = MLP(d, d, 2)
+        self.laplace_head = nn.Linear(d, 4)                                   # per step: loc (2), scale (2)
         self.logit_head = MLP(d, d, 1)
 
     def forward(self, f_cross: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
@@ -35,7 +34,8 @@ class MultiModalDecoder(nn.Module):
         x = h0[0, :, None] + self.step_embed                                   # [B*K, T_f, D]
         out, _ = self.gru(x, h0.contiguous())                                  # [B*K, T_f, D]
         out = out.view(b, k, self.future_steps, d)                             # [B, K, T_f, D]
-        loc = torch.cumsum(self.loc_head(out), dim=2)                          # [B, K, T_f, 2]
-        scale = F.softplus(self.scale_head(out)) + self.min_scale              # [B, K, T_f, 2]
+        step, raw_scale = self.laplace_head(out).split(2, dim=-1)              # [B, K, T_f, 2] each
+        loc = torch.cumsum(step, dim=2)                                        # [B, K, T_f, 2]
+        scale = F.softplus(raw_scale) + self.min_scale                         # [B, K, T_f, 2]
         logits = self.logit_head(f_cross).squeeze(-1)                          # [B, K]
         return loc, scale, logits

@@ -1,0 +1,29 @@
+"""L_target: the direct regression term of L_task.
+
+The paper names a "direct training loss L_target" without defining it. We take the winning mode's
+average displacement error (the L2 distance to the ground truth, averaged over the valid future
+steps): the evaluation metric minADE itself, scale-free. Why a second regression term next to the
+Laplace NLL: the NLL weights every error by 1/b, so where the model grows its scales (exactly the
+hard, long-tail samples) the gradient on the location fades; L_target keeps a location gradient
+of unit size on every sample whatever the predicted uncertainty.
+"""
+
+from __future__ import annotations
+
+import torch
+
+
+def target_loss(loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, winner: torch.Tensor,
+                eps: float = 1e-6) -> torch.Tensor:
+    """loc [B, K, T_f, 2], gt [B, T_f, 2], mask [B, T_f] bool, winner [B] -> scalar mean ADE of the winners.
+
+    sqrt(d^2 + eps) instead of |d| keeps the gradient finite at a perfect prediction.
+    """
+    b = torch.arange(loc.shape[0], device=loc.device)
+    d = loc[b, winner] - gt                                                  # [B, T_f, 2]
+    err = torch.sqrt((d * d).sum(-1) + eps)                                  # [B, T_f]
+    m = mask.to(err.dtype)
+    steps = m.sum(-1)
+    per_sample = (err * m).sum(-1) / steps.clamp(min=1.0)                    # [B]
+    has = (steps > 0).to(err.dtype)
+    return (per_sample * has).sum() / has.sum().clamp(min=1.0)

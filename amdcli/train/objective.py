@@ -1,0 +1,102 @@
+"""The training objective, paper Eq. 9-10, for one batch and any ablation.
+
+    L_task = L_target + gamma1 L_reg + gamma2 L_cls
+    L      = L_task + lambda1 L_moco + lambda2 L_dcl
+
+The two views of a sample:
+- query view: the raw history (only randomly rotated, with the whole scene, if
+  `augment.random_rotation` is on). The query model's forward on it gives the predictions for L_task
+  and the query embedding q for L_moco / L_dcl: one forward with gradient per step.
+- key view: the history after TA (a random non-empty subset of Simplify/Shift/Mask/Subset), encoded
+  by MoCo-DT's momentum key encoder without gradient: k = q_i+ of the paper. With TA off (noTA, base)
+  the key view is the raw history as well, so q and k differ only through the key encoder's weights.
+Neighbours and lanes are the same in both views.
+
+In training mode (`model.training`) a call also moves the key encoder (momentum m at `progress`) before
+encoding the keys and enqueues the keys after the losses, as MoCo's forward does; in eval mode it only
+evaluates. `pseudo_labels` is the [S] long tensor of the current labels of the training set (indexed by
+`batch.index`, -1 = none yet); None or no labelled anchor leaves L_dcl at 0.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from amdcli.augment.trajectory_augmentation import augment_trajectories, random_rotation
+from amdcli.contrastive.moco_dt import MoCoDT, top_k_hard_negatives
+from amdcli.data.samples import AgentBatch
+from amdcli.losses.dcl_loss import dcl_loss
+from amdcli.losses.laplace_nll import laplace_nll
+from amdcli.losses.mode_classification import mode_classification
+from amdcli.losses.moco_loss import moco_loss
+from amdcli.losses.target_loss import target_loss
+from amdcli.losses.winner import winner_mode
+from amdcli.model.config import ContrastiveConfig, LossConfig
+from amdcli.train.ablations import AblationFlags
+
+
+@dataclass
+class LossTerms:
+    total: torch.Tensor      # scalar with gradient
+    target: float
+    reg: float
+    cls: float
+    moco: float
+    dcl: float
+    embedding: torch.Tensor  # [B, D] detached query embeddings, for the feature bank
+    momentum: float = float("nan")  # m used this step (NaN: no key-encoder update)
+
+
+def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pseudo_labels: torch.Tensor | None,
+                   flags: AblationFlags, loss_cfg: LossConfig, contrast_cfg: ContrastiveConfig, progress: float,
+                   generator: torch.Generator) -> LossTerms:
+    """All loss terms of one batch; `model` may be wrapped in DistributedDataParallel."""
+    training = model.training
+    aug = contrast_cfg.augment
+    if training and aug.random_rotation:
+        batch = random_rotation(batch, generator, aug.rotation_max_deg)
+    out = model(batch)                                                       # query view
+    gt, gt_mask = batch.target_fut, batch.target_fut_mask                    # [B, T_f, 2], [B, T_f]
+    winner = winner_mode(out.loc.detach(), gt, gt_mask, loss_cfg.winner)     # [B]
+    l_target = target_loss(out.loc, gt, gt_mask, winner)
+    l_reg = laplace_nll(out.loc, out.scale, gt, gt_mask, winner)
+    l_cls = mode_classification(out.logits, winner, gt_mask)
+    total = loss_cfg.target_weight * l_target + loss_cfg.gamma1 * l_reg + loss_cfg.gamma2 * l_cls
+    # Keeps the projection head in the graph when no contrastive term uses it (DDP wants every
+    # parameter to get a gradient each step); adds exactly 0.
+    total = total + 0.0 * out.embedding.sum()
+    zero = torch.zeros((), device=total.device)
+    l_moco, l_dcl, m = zero, zero, float("nan")
+
+    if flags.contrastive and moco is not None:
+        q = out.embedding                                                    # [B, D]
+        if flags.ta:
+            key_hist, key_mask, _ = augment_trajectories(batch.target_hist, batch.target_hist_mask, aug, generator)
+        else:
+            key_hist, key_mask = batch.target_hist, batch.target_hist_mask
+        if training:
+            m = moco.momentum_at(progress)
+            moco.update_key_encoder(model, m)
+        k = moco.keys(batch, key_hist, key_mask)                             # [B, D] q_i+
+        queue = moco.queue.clone()                                           # [Q, D] before this batch's keys
+        if flags.moco:
+            own_old_key = moco.queue_index[None] == batch.index[:, None]     # [B, Q] not a negative
+            negatives = top_k_hard_negatives(q, queue, contrast_cfg.top_k, own_old_key)  # [B, K]
+            l_moco = moco_loss(q, k, negatives, contrast_cfg.moco_temperature)
+            total = total + loss_cfg.lambda1 * l_moco
+        if flags.dcl and pseudo_labels is not None:
+            labels_all = torch.as_tensor(pseudo_labels, dtype=torch.long, device=q.device)  # [S]
+            labels = labels_all[batch.index]                                 # [B]
+            if bool((labels >= 0).any()):
+                l_dcl = dcl_loss(q, k, queue, labels, moco.queue_labels(labels_all), contrast_cfg.alpha,
+                                 contrast_cfg.dcl_temperature)
+                total = total + loss_cfg.lambda2 * l_dcl
+        if training:
+            moco.enqueue(k, batch.index)
+
+    return LossTerms(total=total, target=float(l_target.detach()), reg=float(l_reg.detach()),
+                     cls=float(l_cls.detach()), moco=float(l_moco.detach()), dcl=float(l_dcl.detach()),
+                     embedding=out.embedding.detach(), momentum=m)
