@@ -1,0 +1,61 @@
+"""The pseudo-labels of a run: the initial ones (amd cluster output or one clustering of the initial
+encoder) and iterative clustering (IC) on the epoch's feature bank, with the same k-means as `amd cluster`.
+
+K-means runs on rank 0 and its labels are broadcast, so every rank trains with identical labels.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+from sklearn.metrics import adjusted_rand_score
+
+from amdcli.cluster.encode import encode_all
+from amdcli.contrastive.iterative_clustering import kmeans_labels
+from amdcli.data.samples import SampleSet
+from amdcli.train.config import TrainConfig
+from amdcli.train.distributed import DistInfo, broadcast_
+from amdcli.train.pseudo_labels import labels_from_clusters
+from amdcli.train.state import RunState
+
+
+def _kmeans_broadcast(features: np.ndarray, cfg: TrainConfig, info: DistInfo, seed: int) -> torch.Tensor:
+    labels = torch.zeros(len(features), dtype=torch.long)
+    if info.is_main:
+        c = cfg.contrastive
+        labels = torch.from_numpy(np.asarray(kmeans_labels(features, c.n_clusters, seed, c.kmeans_n_init)[0],
+                                             np.int64))
+    return broadcast_(labels, info)
+
+
+def initial_labels(model: torch.nn.Module, train: SampleSet, cfg: TrainConfig, info: DistInfo,
+                   device: torch.device, init_labels: Path | None, train_part: str) -> torch.Tensor:
+    """[S] labels the run starts with: from `--init-labels`, else k-means of the initial encoder's features.
+
+    For the noIC ablation these stay fixed for the whole run (the paper's static clustering).
+    """
+    if init_labels is not None:
+        return torch.from_numpy(labels_from_clusters(init_labels, train.sample_id, train_part))
+    features = encode_all(model, train, cfg.val_batch_size, device)             # [S, D]
+    return _kmeans_broadcast(features, cfg, info, cfg.seed)
+
+
+def cluster_labels(model: torch.nn.Module, train: SampleSet, state: RunState, cfg: TrainConfig,
+                   info: DistInfo, device: torch.device) -> torch.Tensor:
+    """IC: k-means on this epoch's feature bank -> the new [S] pseudo-labels.
+
+    Samples the epoch did not visit (the remainder after equal shards of whole batches) are encoded
+    now with the current encoder, so every sample gets a label from this clustering.
+    """
+    bank = state.bank
+    missing = np.flatnonzero(~bank.filled)
+    if len(missing):
+        bank.add(missing, encode_all(model, train, cfg.val_batch_size, device, indices=missing))
+    return _kmeans_broadcast(bank.features, cfg, info, cfg.seed + state.epoch + 1)
+
+
+def label_agreement(old: np.ndarray, new: np.ndarray) -> float:
+    """Adjusted Rand index of two labelings (1 = the same partition, ~0 = unrelated)."""
+    return float(adjusted_rand_score(old, new))

@@ -1,0 +1,49 @@
+"""Rich live progress of a training run: epoch, step, samples/s, every loss term, ETA."""
+
+from __future__ import annotations
+
+import math
+
+from amdcli.console import err_console, progress
+
+SHOWN = ("total", "target", "reg", "cls", "moco", "dcl")
+
+
+class LiveProgress:
+    """One bar per epoch (count, elapsed, ETA) with the latest step's speed and loss terms beside it."""
+
+    def __init__(self, epochs: int, steps_per_epoch: int, enabled: bool = True):
+        self.epochs, self.enabled = epochs, enabled
+        self.bar = progress() if enabled else None
+        self.task = None
+
+    def __enter__(self) -> "LiveProgress":
+        if self.bar is not None:
+            self.bar.__enter__()
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.bar is not None:
+            self.bar.__exit__(*exc)
+
+    def start_epoch(self, epoch: int, steps: int, done: int) -> None:
+        if self.bar is None:
+            return
+        if self.task is not None:
+            self.bar.remove_task(self.task)
+        self.task = self.bar.add_task(f"epoch {epoch + 1}/{self.epochs}", total=steps, completed=done, info="")
+
+    def step(self, step_in_epoch: int, samples_per_s: float, terms: dict[str, float]) -> None:
+        if self.bar is None:
+            return
+        losses = " ".join(f"{k} {terms[k]:.3f}" for k in SHOWN if k in terms and not math.isnan(terms[k]))
+        self.bar.update(self.task, completed=step_in_epoch, info=f"{samples_per_s:,.0f} samples/s  {losses}")
+
+    def end_epoch(self, row: dict) -> None:
+        if self.bar is None:
+            return
+        val = ""
+        if not math.isnan(row.get("val_min_ade", math.nan)):
+            val = f"  val minADE {row['val_min_ade']:.3f} minFDE {row['val_min_fde']:.3f}"
+        err_console.print(f"epoch {int(row['epoch'])}/{self.epochs}: loss {row['total']:.4f}  "
+                          f"{row['samples_per_s']:,.0f} samples/s{val}", highlight=False)

@@ -1,0 +1,117 @@
+"""The run folder: config.toml, metrics.csv, last.pt, best.pt, pseudo_labels.parquet, loss_curve.png.
+
+A new run refuses a folder that already holds one (unless overwrite); `--resume` reads its last.pt and
+refuses a checkpoint whose architecture, ablation or training data do not match. Only rank 0 writes.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from amdcli.config import save_config, to_dict
+from amdcli.data.samples import SampleSet
+from amdcli.errors import AmdInputError
+from amdcli.train.checkpoint import (BEST, LAST, architecture_mismatch, load_state_checked, read_checkpoint,
+                                     restore_rng, save_checkpoint)
+from amdcli.train.config import DataConfig, TrainConfig
+from amdcli.train.distributed import DistInfo, barrier
+from amdcli.train.metrics_log import METRICS, write_metrics
+from amdcli.train.parts import RunParts
+from amdcli.train.plots import LOSS_CURVE, plot_loss_curve
+from amdcli.train.pseudo_labels import PSEUDO_LABELS, write_label_history
+from amdcli.train.state import RunState
+
+CONFIG = "config.toml"
+RUN_FILES = (CONFIG, METRICS, LAST, BEST, PSEUDO_LABELS, LOSS_CURVE)
+
+
+def _limited(samples: SampleSet, limit: int) -> SampleSet:
+    if limit <= 0 or limit >= len(samples):
+        return samples
+    return samples.subset(np.unique(np.linspace(0, len(samples) - 1, limit).round().astype(np.int64)))
+
+
+def load_sets(parts: RunParts, data: DataConfig) -> tuple[SampleSet, SampleSet | None]:
+    """The train and validation SampleSets (an unknown schema is refused by SampleSet.from_part)."""
+    kw = dict(max_neighbors=None if data.max_neighbors < 0 else data.max_neighbors,
+              max_lanes=None if data.max_lanes < 0 else data.max_lanes)
+    train = _limited(SampleSet.from_part(parts.train_dir, **kw), data.limit_train)
+    val = _limited(SampleSet.from_part(parts.val_dir, **kw), data.limit_val) if parts.val_dir else None
+    if val is not None and (val.history_steps, val.future_steps) != (train.history_steps, train.future_steps):
+        raise AmdInputError(parts.val_dir, f"has history/future steps {(val.history_steps, val.future_steps)}, "
+                                           f"the train part {(train.history_steps, train.future_steps)}")
+    return train, val
+
+
+class RunFolder:
+    def __init__(self, path: Path, main: bool):
+        self.path, self.main = Path(path), main
+
+    def save(self, name: str, checkpoint: dict) -> None:
+        if self.main:
+            save_checkpoint(checkpoint, self.path / name)
+
+    def restore(self, saved: dict, model: torch.nn.Module, moco: torch.nn.Module, optimizer, scheduler,
+                generator: torch.Generator, info: DistInfo) -> RunState:
+        """Put the networks, optimiser, scheduler and RNGs back where last.pt left them."""
+        path = self.path / LAST
+        load_state_checked(model, saved["model"], path, "checkpoint weights")
+        load_state_checked(moco, saved["moco"], path, "checkpoint MoCo state")
+        try:
+            optimizer.load_state_dict(saved["optimizer"])
+            scheduler.load_state_dict(saved["scheduler"])
+        except (ValueError, KeyError, RuntimeError) as exc:
+            raise AmdInputError(path, f"optimiser state does not match this config ({exc})") from None
+        restore_rng(saved["rng"], generator)
+        ranks = saved.get("rank_rng", {})
+        if ranks.get("world_size") == info.world_size:
+            torch.set_rng_state(ranks["torch"][info.rank].contiguous())
+            generator.set_state(ranks["generator"][info.rank].contiguous())
+        state = RunState.from_dict(saved)
+        return state
+
+    def write_epoch_outputs(self, state: RunState, train: SampleSet, cfg: TrainConfig) -> None:
+        """metrics.csv, loss_curve.png and pseudo_labels.parquet, each rewritten whole from the state."""
+        if not self.main:
+            return
+        write_metrics(state.metrics, self.path / METRICS)
+        if state.metrics:
+            plot_loss_curve(state.metrics, self.path / LOSS_CURVE, f"amd train ({cfg.ablation})")
+        if state.label_history:
+            write_label_history(state.label_epochs, state.label_matrix(), train.sample_id, self.path / PSEUDO_LABELS)
+
+
+def open_run(out: Path, cfg: TrainConfig, train: SampleSet, parts: RunParts, *, resume: bool, overwrite: bool,
+             info: DistInfo) -> tuple[RunFolder, dict | None]:
+    """Check the folder (every rank), then let rank 0 prepare it; returns the checkpoint to resume from."""
+    out = Path(out)
+    saved = None
+    if resume:
+        if not (out / LAST).is_file():
+            raise AmdInputError(out, f"nothing to resume: no {LAST} here (start the run without --resume)")
+        saved = read_checkpoint(out / LAST)
+        diff = architecture_mismatch(saved, to_dict(cfg.model), train.history_steps, train.future_steps)
+        if diff:
+            raise AmdInputError(out / LAST, f"checkpoint architecture does not match the config: {diff}")
+        if saved.get("ablation") != cfg.ablation:
+            raise AmdInputError(out / LAST, f"checkpoint is of ablation {saved.get('ablation')!r}, "
+                                            f"the config says {cfg.ablation!r}")
+        if len(saved["pseudo_labels"]) != len(train) or saved.get("train_part") != parts.train_name:
+            raise AmdInputError(out / LAST, f"checkpoint was trained on {len(saved['pseudo_labels'])} samples of "
+                                            f"part {saved.get('train_part')!r}, the data gives {len(train)} of "
+                                            f"{parts.train_name!r}")
+    elif out.exists() and any((out / f).exists() for f in RUN_FILES) and not overwrite:
+        raise AmdInputError(out, "already holds a run; pass --resume to continue it or --overwrite to start over")
+    barrier(info)
+    folder = RunFolder(out, info.is_main)
+    if info.is_main:
+        if not resume:
+            for name in RUN_FILES:
+                (out / name).unlink(missing_ok=True)
+        out.mkdir(parents=True, exist_ok=True)
+        save_config(cfg, out / CONFIG)
+    barrier(info)
+    return folder, saved

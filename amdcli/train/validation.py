@@ -1,0 +1,29 @@
+"""Validation during training: minADE / minFDE over all K modes on the validation part."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from amdcli.data.samples import SampleSet
+from amdcli.evaluate.metrics import min_ade, min_fde
+
+
+@torch.no_grad()
+def validate(model: torch.nn.Module, samples: SampleSet, batch_size: int,
+             device: torch.device | str = "cpu") -> dict[str, float]:
+    """{"val_min_ade", "val_min_fde"}: means over samples with a valid future (target frame, metres)."""
+    was_training = model.training
+    model.eval()
+    ade, fde = [], []
+    for i in range(0, len(samples), batch_size):
+        batch = samples.batch(np.arange(i, min(i + batch_size, len(samples))), device)
+        out = model(batch)
+        order = out.logits.argsort(-1, descending=True)                       # [B, K] most probable first
+        loc = out.loc.gather(1, order[..., None, None].expand_as(out.loc))    # [B, K, T_f, 2]
+        ade.append(min_ade(loc.cpu(), batch.target_fut.cpu(), batch.target_fut_mask.cpu()))
+        fde.append(min_fde(loc.cpu(), batch.target_fut.cpu(), batch.target_fut_mask.cpu()))
+    model.train(was_training)
+    ade_t, fde_t = torch.cat(ade), torch.cat(fde)                             # [S]
+    ok = ~torch.isnan(ade_t)
+    return {"val_min_ade": float(ade_t[ok].mean()), "val_min_fde": float(fde_t[ok].mean())}
