@@ -8,6 +8,8 @@ import io
 import math
 from pathlib import Path
 
+from rich import box
+
 from amdcli.atomic import write_json, write_text
 from amdcli.console import console, summary_table
 from amdcli.evaluate.tables import PaperTable
@@ -58,5 +60,10 @@ def write_report(out_dir: Path, tables: list[PaperTable], records: list[dict], i
 
 
 def print_tables(tables: list[PaperTable]) -> None:
+    """Every table on the terminal; on a narrow terminal cells wrap instead of being cut off."""
     for t in tables:
-        console.print(summary_table(t.title, t.columns, t.rows))
+        table = summary_table(t.title, t.columns, t.rows)
+        table.box = box.SIMPLE_HEAD                           # no vertical rules: room for "minADE/minFDE"
+        for col in table.columns:
+            col.overflow = "fold"
+        console.print(table)
