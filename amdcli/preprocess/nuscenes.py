@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amdcli.data.schema import AgentRows, LaneRows
+from amdcli.data.schema import AgentRows
 from amdcli.errors import AmdInputError
 
 DT_S = 0.5  # nuScenes keyframes are 2 Hz
@@ -40,6 +40,7 @@ class NuScenesConfig:
     lane_spacing_m: float = 2.0     # distance between consecutive nodes
     lane_min_length_m: float = 4.0  # shorter raster polylines are dropped as noise
     lane_touch_m: float = 1.0       # segments with nodes this close are adjacent
+    lane_side_m: float = 4.0        # devkit centrelines: side-by-side neighbours (middle nodes this close)
     workers: int = 2                # processes over scenes (1 = in-process)
 
 
@@ -58,16 +59,6 @@ class SceneTracks:
     width: np.ndarray         # [A, F] float64
     target: np.ndarray        # [A, F] bool: a prediction sample at (agent, frame)
     sample_token: np.ndarray | None = None  # [A, F] object: sample ids to use (default scene_frame_agent)
-
-
-@dataclass
-class LanePool:
-    """G lane segments of P nodes of one scene (or map area), with undirected adjacency pairs."""
-
-    node_xy: np.ndarray       # [G, P, 2] float64 global
-    node_mask: np.ndarray     # [G, P] bool
-    lane_type: np.ndarray     # [G] str, one of LANE_TYPES
-    pairs: np.ndarray         # [E, 2] int64, i != j, each undirected pair once or twice
 
 
 def detect_layout(root: Path) -> str:
@@ -125,68 +116,12 @@ def scene_samples(tracks: SceneTracks, cfg: NuScenesConfig) -> AgentRows:
                      length=tracks.length[ra, tf[rs]], width=tracks.width[ra, tf[rs]])
 
 
-def segment_pairs(node_xy: np.ndarray, node_mask: np.ndarray, touch_m: float) -> np.ndarray:
-    """Pairs (i, j) of segments with a node of i within `touch_m` of a node of j. -> [E, 2] int64."""
-    from scipy.spatial import cKDTree
-
-    seg = np.nonzero(node_mask)[0]
-    if len(seg) == 0:
-        return np.zeros((0, 2), np.int64)
-    pts = cKDTree(node_xy[node_mask]).query_pairs(touch_m, output_type="ndarray")  # [M, 2] node pairs
-    pairs = seg[pts]
-    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
-    return np.unique(np.sort(pairs, axis=1), axis=0) if len(pairs) else np.zeros((0, 2), np.int64)
-
-
-def select_lanes(pool: LanePool, sample_id: np.ndarray, target_xy: np.ndarray, cfg: NuScenesConfig) -> LaneRows:
-    """Per sample, the `max_lanes` segments nearest to target_xy [S, 2] within `lane_radius_m`."""
-    g, p = pool.node_mask.shape
-    s = len(sample_id)
-    if g == 0:
-        return empty_lanes(p)
-    d = np.linalg.norm(pool.node_xy[None] - target_xy[:, None, None], axis=-1)  # [S, G, P]
-    dist = np.where(pool.node_mask[None], d, np.inf).min(-1)                     # [S, G]
-    key = np.where(dist <= cfg.lane_radius_m, dist, np.inf)
-    sel = np.argsort(key, axis=1, kind="stable")[:, :cfg.max_lanes]            # [S, L]
-    valid = np.isfinite(np.take_along_axis(key, sel, 1))                        # [S, L], a prefix per row
-    adj = np.zeros((g, g), bool)
-    adj[pool.pairs[:, 0], pool.pairs[:, 1]] = True
-    adj |= adj.T
-    sub = adj[sel[:, :, None], sel[:, None, :]] & valid[:, :, None] & valid[:, None, :]  # [S, L, L]
-    rs, rk = np.nonzero(valid)                                                   # [Q]
-    _, _, nj = np.nonzero(sub)
-    counts = sub.sum(-1)[rs, rk]
-    rows = sel[rs, rk]
-    return LaneRows(sample_id=np.asarray(sample_id, object)[rs], lane_index=rk.astype(np.int32),
-                    lane_type=pool.lane_type[rows].astype(object), node_xy=pool.node_xy[rows],
-                    node_mask=pool.node_mask[rows], adj_offsets=np.r_[0, np.cumsum(counts)].astype(np.int64),
-                    adj_values=nj.astype(np.int32))
-
-
-def empty_lanes(p: int) -> LaneRows:
-    return LaneRows(sample_id=np.zeros(0, object), lane_index=np.zeros(0, np.int32), lane_type=np.zeros(0, object),
-                    node_xy=np.zeros((0, p, 2)), node_mask=np.zeros((0, p), bool),
-                    adj_offsets=np.zeros(1, np.int64), adj_values=np.zeros(0, np.int32))
-
-
-def scene_lanes(pool: LanePool, rows: AgentRows, cfg: NuScenesConfig) -> LaneRows:
-    """`select_lanes` for the target rows of `rows` (a scene's samples)."""
-    t = rows.is_target
-    return select_lanes(pool, rows.sample_id[t], rows.origin[t], cfg)
-
-
 def concat_agents(parts: list[AgentRows]) -> AgentRows:
     """Concatenate the rows of several scenes (in order)."""
     names = AgentRows.__dataclass_fields__
     return AgentRows(**{n: np.concatenate([getattr(r, n) for r in parts]) for n in names})
 
 
-def concat_lanes(parts: list[LaneRows]) -> LaneRows:
-    """Concatenate lane rows; adjacency offsets are shifted so each row keeps its own list."""
-    shift = np.cumsum([0] + [len(r.adj_values) for r in parts[:-1]])
-    offsets = np.concatenate([np.zeros(1, np.int64)] + [r.adj_offsets[1:] + k for r, k in zip(parts, shift)])
-    names = [n for n in LaneRows.__dataclass_fields__ if n != "adj_offsets"]
-    return LaneRows(adj_offsets=offsets, **{n: np.concatenate([getattr(r, n) for r in parts]) for n in names})
 
 
 def _guarded(args):

@@ -18,7 +18,8 @@ import pyarrow.compute as pc
 
 from amdcli.data.schema import AgentRows, LaneRows
 from amdcli.errors import AmdInputError
-from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, scene_lanes, scene_samples
+from amdcli.preprocess.lane_segments import scene_lanes
+from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, scene_samples
 
 EGO_ID = 99
 TYPES = {"Car": "car", "Bus": "bus", "Truck": "truck", "Emergency": "emergency", "Construction": "construction",
@@ -140,7 +141,7 @@ def agentformer_scene(task: SceneTask) -> tuple[AgentRows, LaneRows | None]:
     if not task.cfg.lanes:
         return rows, None
     raster = read_raster_map(task.map_dir / f"{scene}.png", task.map_dir / f"meta_{scene}.txt")
-    return rows, scene_lanes(raster_lane_pool(raster, task.cfg), rows, task.cfg)
+    return rows, scene_lanes(raster_lane_pool(raster, task.cfg), rows, task.cfg.lane_radius_m, task.cfg.max_lanes)
 
 
 def agentformer_parts(root: Path) -> dict[str, tuple[list[Path], Path]]:
@@ -162,7 +163,8 @@ def agentformer_parts(root: Path) -> dict[str, tuple[list[Path], Path]]:
 
 def agentformer_part_rows(root: Path, cfg: NuScenesConfig):
     """Yield one writer Part per subset (scenes read in parallel)."""
-    from amdcli.preprocess.nuscenes import concat_agents, concat_lanes, map_scenes
+    from amdcli.preprocess.lane_segments import concat_lanes
+    from amdcli.preprocess.nuscenes import concat_agents, map_scenes
     from amdcli.preprocess.writer import Part
 
     parts = agentformer_parts(root)

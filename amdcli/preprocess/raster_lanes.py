@@ -26,7 +26,8 @@ from scipy import ndimage, sparse
 from scipy.sparse import csgraph
 
 from amdcli.errors import AmdInputError
-from amdcli.preprocess.nuscenes import LanePool, NuScenesConfig, segment_pairs
+from amdcli.preprocess.lane_segments import LanePool, polylines_to_pool, segment_pairs
+from amdcli.preprocess.nuscenes import NuScenesConfig
 
 LAYERS = ("drivable_boundary", "road_divider", "lane_divider")  # channel order as read by cv2 (BGR)
 # 8-neighbourhood offsets P2..P9 of Zhang-Suen: N, NE, E, SE, S, SW, W, NW as (drow, dcol)
@@ -129,63 +130,18 @@ def pixel_chains(line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return rc[seq[ordr]], chain[ordr]
 
 
-def resample_chains(xy: np.ndarray, chain: np.ndarray, spacing: float, min_length: float
-                    ) -> tuple[np.ndarray, np.ndarray]:
-    """Points every `spacing` metres along each chain (from its start); chains shorter than min_length dropped.
-
-    xy [M, 2] ordered points, chain [M] (contiguous runs) -> (nodes [K, 2], node chain [K] numbered 0..)."""
-    if len(xy) == 0:
-        return np.zeros((0, 2)), np.zeros(0, np.int64)
-    rank = np.cumsum(np.r_[0, chain[1:] != chain[:-1]])                      # [M] 0, 1, ... per chain
-    first = np.flatnonzero(np.r_[True, rank[1:] != rank[:-1]])               # [C]
-    last = np.r_[first[1:] - 1, len(xy) - 1]
-    step = np.where(rank[1:] == rank[:-1], np.linalg.norm(np.diff(xy, axis=0), axis=1), 0.0)
-    cum = np.r_[0.0, np.cumsum(step)]
-    arc = cum - cum[first][rank]                                             # [M] arc length within chain
-    length = arc[last]                                                       # [C]
-    count = np.where(length >= min_length, np.floor(length / spacing + 1e-9).astype(np.int64) + 1, 0)
-    ch = np.repeat(np.arange(len(first)), count)                             # [K] chain of each node
-    s = (np.arange(len(ch)) - np.repeat(np.cumsum(count) - count, count)) * spacing  # [K] arc position
-    big = length.max() + 1.0                                                 # chains side by side on one axis
-    j = np.searchsorted(rank * big + arc, ch * big + s, side="right") - 1
-    j = np.clip(j, first[ch], np.maximum(last[ch] - 1, first[ch]))           # segment [j, j+1] holds s
-    nxt = np.minimum(j + 1, last[ch])
-    span = arc[nxt] - arc[j]
-    t = np.clip(np.divide(s - arc[j], span, out=np.zeros_like(s), where=span > 0), 0.0, 1.0)[:, None]
-    _, renum = np.unique(ch, return_inverse=True)
-    return xy[j] * (1 - t) + xy[nxt] * t, renum
-
-
-def cut_segments(nodes: np.ndarray, chain: np.ndarray, p: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Cut chains of nodes into segments of P nodes, consecutive segments sharing an end node.
-
-    -> (node_xy [G, P, 2], node_mask [G, P], chained pairs [E, 2])."""
-    if len(nodes) == 0:
-        return np.zeros((0, p, 2)), np.zeros((0, p), bool), np.zeros((0, 2), np.int64)
-    first = np.flatnonzero(np.r_[True, chain[1:] != chain[:-1]])
-    n = np.diff(np.r_[first, len(chain)])                                    # nodes per chain
-    n_seg = np.maximum(1, -(-(n - 1) // (p - 1)))                            # ceil((n-1)/(P-1))
-    seg_chain = np.repeat(np.arange(len(first)), n_seg)                      # [G]
-    k = np.arange(len(seg_chain)) - np.repeat(np.cumsum(n_seg) - n_seg, n_seg)
-    local = k[:, None] * (p - 1) + np.arange(p)                              # [G, P] index within chain
-    mask = local < n[seg_chain, None]
-    idx = first[seg_chain, None] + np.minimum(local, n[seg_chain, None] - 1)
-    follow = np.flatnonzero(seg_chain[1:] == seg_chain[:-1])
-    return nodes[idx], mask, np.stack([follow, follow + 1], 1)
-
-
 def raster_lane_pool(raster: RasterMap, cfg: NuScenesConfig) -> LanePool:
     """All lane segments of one scene's raster (see the module docstring)."""
-    xy_all, mask_all, types, pairs, base = [], [], [], [], 0
+    xy, chain, types, base = [], [], [], 0
     for name, layer in zip(LAYERS, raster.layers):
         line = thin(boundary(layer)) if name == "drivable_boundary" else thin(layer)
-        rc, chain = pixel_chains(line)
-        xy = np.stack([raster.x_min, raster.y_min]) + (rc + 0.5) / raster.scale   # [M, 2] metres
-        nodes, node_chain = resample_chains(xy, chain, cfg.lane_spacing_m, cfg.lane_min_length_m)
-        seg_xy, seg_mask, chained = cut_segments(nodes, node_chain, cfg.nodes_per_lane)
-        xy_all.append(seg_xy), mask_all.append(seg_mask), pairs.append(chained + base)
-        types.append(np.full(len(seg_xy), name, object))
-        base += len(seg_xy)
-    node_xy, node_mask = np.concatenate(xy_all), np.concatenate(mask_all)
-    touch = segment_pairs(node_xy, node_mask, cfg.lane_touch_m)
-    return LanePool(node_xy, node_mask, np.concatenate(types), np.concatenate(pairs + [touch]).astype(np.int64))
+        rc, ch = pixel_chains(line)
+        xy.append(np.stack([raster.x_min, raster.y_min]) + (rc + 0.5) / raster.scale)   # [M, 2] metres
+        n_chains = int(ch.max()) + 1 if len(ch) else 0
+        chain.append(ch + base), types.append(np.full(n_chains, name, object))
+        base += n_chains
+    pool = polylines_to_pool(np.concatenate(xy), np.concatenate(chain), np.concatenate(types),
+                             cfg.lane_spacing_m, cfg.nodes_per_lane, cfg.lane_min_length_m)
+    touch = segment_pairs(pool.node_xy, pool.node_mask, cfg.lane_touch_m)
+    pool.pairs = np.concatenate([pool.pairs, touch]).astype(np.int64)
+    return pool
