@@ -1,0 +1,93 @@
+"""AMDModel end to end on synthetic samples: shapes, masks, the history override, gradients."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+import torch
+
+from amdcli.data.samples import SampleSet
+from amdcli.data.synthetic import write_synthetic_root
+from amdcli.model.amd import AMDModel, ModelOutput
+from amdcli.model.config import ModelConfig
+
+CFG = ModelConfig(hidden_dim=32, num_heads=4, num_modes=6, embedding_dim=16, dropout=0.0)
+
+
+@pytest.fixture(scope="module", params=[False, True], ids=["no-map", "lanes"])
+def batch(request, tmp_path_factory):
+    root = write_synthetic_root(tmp_path_factory.mktemp("syn"), {"train": 12}, lanes=request.param)
+    return SampleSet.from_part(root / "train").batch(np.arange(12))
+
+
+def _model(batch) -> AMDModel:
+    torch.manual_seed(0)
+    return AMDModel(CFG, batch.target_hist.shape[1], batch.target_fut.shape[1]).eval()
+
+
+def test_output_shapes(batch):
+    out = _model(batch)(batch)
+    assert isinstance(out, ModelOutput)
+    b, t_f = len(batch), batch.target_fut.shape[1]
+    assert out.loc.shape == (b, 6, t_f, 2) and out.scale.shape == (b, 6, t_f, 2)
+    assert out.logits.shape == (b, 6) and out.embedding.shape == (b, 16)
+    assert (out.scale > 0).all() and torch.isfinite(out.loc).all()
+    torch.testing.assert_close(out.embedding.norm(dim=1), torch.ones(b))
+
+
+def test_encode_equals_forward_embedding(batch):
+    model = _model(batch)
+    torch.testing.assert_close(model.encode(batch), model(batch).embedding)
+
+
+def test_masked_inputs_do_not_change_the_output(batch):
+    model = _model(batch)
+    ref = model(batch)
+    g = torch.Generator().manual_seed(1)
+    junk = lambda x: torch.randn(x.shape, generator=g) * 50
+    nbr_mask = batch.nbr_mask.clone()
+    nbr_mask[:, -1] = False                                          # drop a neighbour entirely
+    base = dataclasses.replace(batch, nbr_mask=nbr_mask)
+    ref = model(base)
+    noisy = dataclasses.replace(
+        base,
+        target_hist=torch.where(base.target_hist_mask[..., None], base.target_hist, junk(base.target_hist)),
+        nbr_hist=torch.where((base.nbr_hist_mask & base.nbr_mask[..., None])[..., None], base.nbr_hist,
+                             junk(base.nbr_hist)),
+        lane_nodes=torch.where((base.lane_node_mask & base.lane_mask[..., None])[..., None], base.lane_nodes,
+                               junk(base.lane_nodes)))
+    out = model(noisy)
+    for name in ("loc", "scale", "logits", "embedding"):
+        torch.testing.assert_close(getattr(out, name), getattr(ref, name), atol=1e-5, rtol=1e-5)
+    # ...while a neighbour that is present does count
+    moved = dataclasses.replace(base, nbr_hist=base.nbr_hist + 3.0)
+    assert not torch.allclose(model(moved).loc, ref.loc)
+
+
+def test_history_override_is_used(batch):
+    model = _model(batch)
+    ref = model(batch)
+    same = model(batch, batch.target_hist.clone(), batch.target_hist_mask.clone())
+    torch.testing.assert_close(same.loc, ref.loc)
+    mask = batch.target_hist_mask.clone()
+    mask[:, :4] = False
+    other = model(batch, batch.target_hist, mask)
+    assert not torch.allclose(other.embedding, ref.embedding)
+    torch.testing.assert_close(model.encode(batch, batch.target_hist, mask), other.embedding)
+
+
+def test_gradients_reach_every_parameter(tmp_path):
+    root = write_synthetic_root(tmp_path, {"train": 8}, lanes=True)
+    batch = SampleSet.from_part(root / "train").batch(np.arange(8))
+    model = _model(batch).train()
+    out = model(batch)
+    (out.loc.sum() + out.scale.sum() + out.logits.sum() + out.embedding.sum()).backward()
+    missing = [n for n, p in model.named_parameters() if p.grad is None or not p.grad.abs().sum() > 0]
+    assert missing == []
+
+
+def test_heads_must_divide_hidden():
+    with pytest.raises(ValueError):
+        AMDModel(ModelConfig(hidden_dim=30, num_heads=4), 8, 12)

@@ -1,0 +1,143 @@
+"""compute_losses: every ablation trains every parameter, the loss goes down, views and queue behave."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from amdcli.contrastive.moco_dt import MoCoDT
+from amdcli.data.samples import SampleSet
+from amdcli.data.synthetic import write_synthetic_root
+from amdcli.model.amd import AMDModel
+from amdcli.model.config import AugmentConfig, ContrastiveConfig, LossConfig, ModelConfig
+from amdcli.train.ablations import ABLATIONS, TABLE6_MODEL, ablation_flags
+from amdcli.train.objective import compute_losses
+from amdcli.errors import AmdInputError
+
+MODEL = ModelConfig(hidden_dim=32, num_heads=4, num_modes=5, embedding_dim=16, dropout=0.0)
+CONTRAST = ContrastiveConfig(queue_size=32, top_k=8)
+
+
+@pytest.fixture(scope="module")
+def samples(tmp_path_factory) -> SampleSet:
+    root = write_synthetic_root(tmp_path_factory.mktemp("syn"), {"train": 48}, lanes=True)
+    return SampleSet.from_part(root / "train")
+
+
+def _setup(samples, contrast=CONTRAST):
+    torch.manual_seed(0)
+    model = AMDModel(MODEL, samples.history_steps, samples.future_steps).train()
+    return model, MoCoDT(model, contrast).train()
+
+
+def test_ablation_table():
+    assert set(ABLATIONS) == {"full", "noTA", "noMoCo", "noIC", "noDCL", "base"}
+    assert set(TABLE6_MODEL) == set(ABLATIONS)
+    assert ABLATIONS["base"] == ablation_flags("base") and not ABLATIONS["base"].contrastive
+    assert all(ABLATIONS["full"].__dict__.values())
+    for name, off in (("noTA", "ta"), ("noMoCo", "moco"), ("noIC", "ic"), ("noDCL", "dcl")):
+        flags = ABLATIONS[name].__dict__
+        assert [k for k, v in flags.items() if not v] == [off]
+    with pytest.raises(AmdInputError):
+        ablation_flags("nope")
+
+
+@pytest.mark.parametrize("name", list(ABLATIONS))
+def test_gradients_flow_for_every_ablation(samples, name):
+    model, moco = _setup(samples)
+    labels = torch.arange(len(samples)) % 3
+    moco.enqueue(model.encode(samples.batch(np.arange(16, 48))).detach(), torch.arange(16, 48))
+    terms = compute_losses(model, moco, samples.batch(np.arange(16)), labels, ABLATIONS[name], LossConfig(),
+                           CONTRAST, 0.5, torch.Generator().manual_seed(0))
+    terms.total.backward()
+    assert torch.isfinite(terms.total)
+    no_grad = [n for n, p in model.named_parameters() if p.grad is None]
+    assert no_grad == []                                         # DDP needs a gradient on every parameter
+    zero = [n for n, p in model.named_parameters() if not p.grad.abs().sum() > 0]
+    flags = ABLATIONS[name]
+    if flags.contrastive:
+        assert zero == []
+    else:                                                        # base: only the projection head is unused
+        assert zero and all(n.startswith("projection.") for n in zero)
+    assert (terms.moco > 0) == flags.moco and (terms.dcl > 0) == flags.dcl
+    assert terms.embedding.shape == (16, 16) and not terms.embedding.requires_grad
+    expected = (terms.target + terms.reg + 0.5 * terms.cls + (terms.moco if flags.moco else 0.0)
+                + (0.1 * terms.dcl if flags.dcl else 0.0))
+    assert terms.total.item() == pytest.approx(expected, rel=1e-5)
+
+
+def test_total_decreases_with_adam(samples):
+    model, moco = _setup(samples)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    g = torch.Generator().manual_seed(0)
+    labels = torch.arange(len(samples)) % 4
+    batch = samples.batch(np.arange(32))
+    totals = []
+    for step in range(25):
+        terms = compute_losses(model, moco, batch, labels, ABLATIONS["full"], LossConfig(), CONTRAST, step / 25, g)
+        opt.zero_grad()
+        terms.total.backward()
+        opt.step()
+        totals.append(terms.total.item())
+    assert np.mean(totals[-5:]) < 0.8 * np.mean(totals[:5])
+
+
+def test_training_call_moves_key_encoder_and_queue_eval_does_not(samples):
+    model, moco = _setup(samples)
+    batch = samples.batch(np.arange(8))
+    g = torch.Generator().manual_seed(0)
+    with torch.no_grad():
+        for p in model.parameters():
+            p.add_(0.01)
+    key_before = [p.clone() for p in moco.key_encoder.parameters()]
+    compute_losses(model, moco, batch, None, ABLATIONS["full"], LossConfig(), CONTRAST, 0.0, g)
+    assert int(moco.queue_ptr) == 8 and moco.queue_index[:8].tolist() == list(range(8))
+    for k0, q, k in zip(key_before, model.parameters(), moco.key_encoder.parameters()):
+        torch.testing.assert_close(k, 0.95 * k0 + 0.05 * q)      # m_e at progress 0
+    model.eval()
+    queue, key_now = moco.queue.clone(), [p.clone() for p in moco.key_encoder.parameters()]
+    terms = compute_losses(model, moco, batch, None, ABLATIONS["full"], LossConfig(), CONTRAST, 0.9, g)
+    assert torch.equal(moco.queue, queue) and int(moco.queue_ptr) == 8 and math.isnan(terms.momentum)
+    assert all(torch.equal(a, b) for a, b in zip(key_now, moco.key_encoder.parameters()))
+
+
+def test_no_ta_key_view_is_the_raw_history(samples):
+    """Without TA (and rotation) the step draws no random numbers: the key view is the raw history."""
+    model, moco = _setup(samples)
+    g = torch.Generator().manual_seed(0)
+    state = g.get_state()
+    compute_losses(model, moco, samples.batch(np.arange(8)), None, ABLATIONS["noTA"], LossConfig(), CONTRAST, 0.0, g)
+    assert torch.equal(g.get_state(), state)
+    compute_losses(model, moco, samples.batch(np.arange(8)), None, ABLATIONS["full"], LossConfig(), CONTRAST, 0.0, g)
+    assert not torch.equal(g.get_state(), state)
+
+
+def test_dcl_needs_labels(samples):
+    model, moco = _setup(samples)
+    batch = samples.batch(np.arange(8))
+    g = torch.Generator().manual_seed(0)
+    none = compute_losses(model, moco, batch, None, ABLATIONS["full"], LossConfig(), CONTRAST, 0.0, g)
+    unlabelled = compute_losses(model, moco, batch, torch.full((len(samples),), -1), ABLATIONS["full"],
+                                LossConfig(), CONTRAST, 0.0, g)
+    assert none.dcl == 0.0 and unlabelled.dcl == 0.0
+    labelled = compute_losses(model, moco, batch, torch.zeros(len(samples), dtype=torch.long), ABLATIONS["full"],
+                              LossConfig(), CONTRAST, 0.0, g)
+    assert labelled.dcl > 0
+
+
+def test_random_rotation_flag(samples):
+    model, moco = _setup(samples)
+    rot = dataclasses.replace(CONTRAST, augment=AugmentConfig(random_rotation=True))
+    batch = samples.batch(np.arange(8))
+    g = torch.Generator().manual_seed(0)
+    state = g.get_state()
+    terms = compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(), rot, 0.0, g)
+    assert not torch.equal(g.get_state(), state) and torch.isfinite(terms.total)
+    model.eval()                                                 # never at evaluation
+    state = g.get_state()
+    compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(), rot, 0.0, g)
+    assert torch.equal(g.get_state(), state)
