@@ -15,6 +15,7 @@ A checkpoint is a dict of tensors and primitive containers only (no pickled clas
     feature_bank              {"features": [S, D], "filled": [S] bool}: the current epoch's bank so far
     metrics                   list of per-epoch metric dicts (metrics.csv is rewritten from it on resume)
     best_score                the lowest validation score so far (best.pt holds that state)
+    rank_rng, rank_weights    per-rank torch/generator RNG states and weight digests (torchrun runs)
 
 Writes are atomic (temporary file + rename), so an interruption never leaves a truncated checkpoint.
 """

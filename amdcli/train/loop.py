@@ -205,10 +205,13 @@ def _end_epoch(state: RunState, cfg: TrainConfig, flags, model: AMDModel, train:
 def _checkpoint(state: RunState, cfg: TrainConfig, model, moco, optimizer, scheduler, generator,
                 info: DistInfo, train: SampleSet, parts, momentum: float) -> dict:
     rng = capture_rng(generator)
+    digest = torch.frombuffer(bytearray(weights_hash(model).encode()), dtype=torch.uint8)        # [16]
+    rank_hashes = [bytes(r.tolist()).decode() for r in all_gather_cat(digest[None], info)]
     rank_rng = [all_gather_cat(rng["torch"][None], info), all_gather_cat(rng["generator"][None], info)]
     return {"config": to_dict(cfg), "history_steps": train.history_steps, "future_steps": train.future_steps,
             "dt_s": train.dt_s, "ablation": cfg.ablation, "train_part": parts.train_name,
             "val_part": parts.val_name, **state.to_dict(), "model": model.state_dict(),
             "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "moco": moco.state_dict(),
             "momentum": float(momentum), "rng": rng,
-            "rank_rng": {"torch": rank_rng[0], "generator": rank_rng[1], "world_size": info.world_size}}
+            "rank_rng": {"torch": rank_rng[0], "generator": rank_rng[1], "world_size": info.world_size},
+            "rank_weights": rank_hashes}

@@ -40,5 +40,5 @@ def _fmt(v) -> str:
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return ""
     if isinstance(v, float):
-        return f"{v:.6g}"
+        return f"{v:.9g}"
     return str(v)

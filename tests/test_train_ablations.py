@@ -1,0 +1,51 @@
+"""Every ablation of Table 6 trains a few steps on a real ETH/UCY slice and its loss goes down."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from amdcli.train.checkpoint import read_checkpoint
+from amdcli.train.config import resolve_train_config
+from amdcli.train.loop import fit
+from amdcli.train.metrics_log import read_metrics
+from amdcli.train.pseudo_labels import INITIAL_EPOCH
+from test_train_fixtures import TINY, make_eth_slice
+
+ABLATION_NAMES = ("full", "noTA", "noMoCo", "noIC", "noDCL", "base")
+
+
+@pytest.fixture(scope="module")
+def eth_root(tmp_path_factory):
+    return make_eth_slice(tmp_path_factory.mktemp("eth"))
+
+
+@pytest.mark.real_data
+@pytest.mark.parametrize("ablation", ABLATION_NAMES)
+def test_every_ablation_trains_and_its_loss_goes_down(eth_root, tmp_path, ablation):
+    cfg = resolve_train_config(None, TINY + ["epochs=3", f'ablation="{ablation}"'])
+    result = fit(eth_root, tmp_path / "run", cfg, quiet=True)
+    rows = read_metrics(tmp_path / "run" / "metrics.csv")
+    assert [r["epoch"] for r in rows] == [1, 2, 3] and result.steps == 15
+    first, last = rows[0], rows[-1]
+    assert last["total"] < first["total"]
+    assert last["reg"] < first["reg"] and last["target"] < first["target"]
+    assert last["val_min_ade"] < first["val_min_ade"]          # it learns something that transfers
+    state = read_checkpoint(tmp_path / "run" / "last.pt")
+    history = state["label_history"]
+    if ablation in ("base",):
+        assert all(r["moco"] == 0 and r["dcl"] == 0 for r in rows) and history["epochs"] == []
+    if ablation == "noMoCo":
+        assert all(r["moco"] == 0 for r in rows) and all(r["dcl"] > 0 for r in rows)
+    if ablation == "noDCL":
+        assert all(r["dcl"] == 0 for r in rows) and all(r["moco"] > 0 for r in rows)
+    if ablation == "noIC":   # one static clustering, fixed for the run
+        assert history["epochs"] == [INITIAL_EPOCH]
+        assert torch.equal(state["pseudo_labels"], history["labels"][0].long())
+    if ablation == "full":   # initial clustering, then IC after every epoch
+        assert history["epochs"] == [INITIAL_EPOCH, 0, 1, 2]
+        assert all(not math.isnan(r["label_ari"]) for r in rows)
+        assert state["pseudo_labels"].max() < 4
+        assert (tmp_path / "run" / "loss_curve.png").stat().st_size > 5000
