@@ -20,7 +20,7 @@ class ModelConfig:
     encoder_layers: int = 1         # TrEnc (phi_T) layers over the history steps
     scene_layers: int = 1           # self-attention layers over the merged target/neighbour/lane tokens
     embedding_dim: int = 64         # size of the L2-normalised contrastive embedding (projection head output)
-    dropout: float = 0.1
+    dropout: float = 0.0             # off by default: ~8 % of CPU time at 0.1; TA and the contrastive terms regularise
     min_scale: float = 1e-3         # floor of the Laplace scales, metres
 
 

@@ -1,8 +1,10 @@
 """Multi-modal decoder: a single-layer GRU per mode and a Laplace MDN head (paper "Multi-modal Decoder").
 
 All B x K modes run as one batch through one GRU (shared weights, no loop over modes): the mode's
-F_cross feature is both the initial hidden state and the input at every future step (as in HiVT's
-GRU decoder). Per step the head gives the Laplace location (as a displacement, summed over steps so
+F_cross feature is the initial hidden state, and the input at future step t is a learned step
+embedding (small: STEP_INPUT values), which tells the GRU where it is. HiVT feeds the mode feature
+itself at every step; with B x K sequences that input projection was ~40 % of the decoder's CPU time
+and the mode information is already in the hidden state. Per step the head gives the Laplace location (as a displacement, summed over steps so
 the track starts at the target's current position, the frame origin) and scale (softplus + floor);
 per mode a logit gives its probability.
 """
@@ -15,6 +17,8 @@ from torch.nn import functional as F
 
 from amdcli.model.layers import MLP
 
+STEP_INPUT = 16
+
 
 class MultiModalDecoder(nn.Module):
     def __init__(self, hidden_dim: int, future_steps: int, min_scale: float):
@@ -22,8 +26,8 @@ class MultiModalDecoder(nn.Module):
         d = hidden_dim
         self.future_steps = future_steps
         self.min_scale = min_scale
-        self.step_embed = nn.Parameter(torch.randn(future_steps, d) * 0.02)   # [T_f, D]
-        self.gru = nn.GRU(d, d, batch_first=True)
+        self.step_embed = nn.Parameter(torch.randn(future_steps, STEP_INPUT))  # [T_f, STEP_INPUT]
+        self.gru = nn.GRU(STEP_INPUT, d, batch_first=True)
         self.laplace_head = nn.Linear(d, 4)                                   # per step: loc (2), scale (2)
         self.logit_head = MLP(d, d, 1)
 
@@ -31,7 +35,7 @@ class MultiModalDecoder(nn.Module):
         """F_cross [B, K, D] -> loc [B, K, T_f, 2], scale [B, K, T_f, 2] (> 0), logits [B, K]."""
         b, k, d = f_cross.shape
         h0 = f_cross.reshape(1, b * k, d)                                      # [1, B*K, D]
-        x = h0[0, :, None] + self.step_embed                                   # [B*K, T_f, D]
+        x = self.step_embed.expand(b * k, -1, -1)                              # [B*K, T_f, STEP_INPUT]
         out, _ = self.gru(x, h0.contiguous())                                  # [B*K, T_f, D]
         out = out.view(b, k, self.future_steps, d)                             # [B, K, T_f, D]
         step, raw_scale = self.laplace_head(out).split(2, dim=-1)              # [B, K, T_f, 2] each

@@ -26,7 +26,7 @@ import torch
 from torch import nn
 
 from amdcli.augment.trajectory_augmentation import augment_trajectories, random_rotation
-from amdcli.contrastive.moco_dt import MoCoDT, top_k_hard_negatives
+from amdcli.contrastive.moco_dt import MoCoDT, top_k_hard_negatives, unwrap
 from amdcli.data.samples import AgentBatch
 from amdcli.losses.dcl_loss import dcl_loss
 from amdcli.losses.laplace_nll import laplace_nll
@@ -54,7 +54,7 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
                    flags: AblationFlags, loss_cfg: LossConfig, contrast_cfg: ContrastiveConfig, progress: float,
                    generator: torch.Generator) -> LossTerms:
     """All loss terms of one batch; `model` may be wrapped in DistributedDataParallel."""
-    training = model.training
+    training = unwrap(model).training                                        # DDP wrapper or not
     aug = contrast_cfg.augment
     if training and aug.random_rotation:
         batch = random_rotation(batch, generator, aug.rotation_max_deg)
