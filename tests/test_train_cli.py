@@ -1,0 +1,117 @@
+"""`amd train` through the CLI: options map onto config keys; bad input is one line and exit code 2."""
+
+from __future__ import annotations
+
+import sys
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from amdcli.cli import app
+from amdcli.data.schema import with_metadata
+from amdcli.data.synthetic import write_synthetic_root
+from test_train_fixtures import TINY
+
+runner = CliRunner()
+SETS = [a for kv in TINY + ["epochs=1"] for a in ("--set", kv)]
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    return write_synthetic_root(tmp_path_factory.mktemp("syn") / "data", {"train": 96, "val": 32})
+
+
+@pytest.fixture(scope="module")
+def run(data, tmp_path_factory):
+    out = tmp_path_factory.mktemp("cli") / "run"
+    res = runner.invoke(app, ["train", str(data), "--out", str(out), *SETS, "--lambda1", "0.5", "--lambda2",
+                              "0.2", "--m-early", "0.9", "--m-mid", "0.95", "--m-late", "0.99", "--ablation", "noIC"])
+    assert res.exit_code == 0, res.output
+    return out
+
+
+def _one_error_line(res, *needles):
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("error:"), res.output
+    for n in needles:
+        assert n in lines[0], lines[0]
+
+
+def test_table8_options_and_ablation_reach_the_resolved_config(run):
+    cfg = tomllib.loads((run / "config.toml").read_text())
+    assert cfg["loss"]["lambda1"] == 0.5 and cfg["loss"]["lambda2"] == 0.2
+    assert (cfg["contrastive"]["m_early"], cfg["contrastive"]["m_mid"], cfg["contrastive"]["m_late"]) == (0.9, 0.95, 0.99)
+    assert cfg["ablation"] == "noIC" and cfg["data"]["train_part"] == ""
+    assert {p.name for p in run.iterdir()} >= {"config.toml", "metrics.csv", "last.pt", "best.pt",
+                                               "pseudo_labels.parquet", "loss_curve.png"}
+
+
+def test_unknown_config_key(data, tmp_path):
+    res = runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "r"), "--set", "optim.lrr=1"])
+    _one_error_line(res, "unknown config key 'optim.lrr'")
+    assert not (tmp_path / "r").exists()
+
+
+def test_unknown_schema(tmp_path):
+    root = write_synthetic_root(tmp_path / "data", {"train": 8})
+    table = with_metadata(pa.table({"sample_id": ["a"], "score": [1.0]}), "tails", "label-tail")
+    pq.write_table(table, root / "train" / "agents.parquet")
+    res = runner.invoke(app, ["train", str(root), "--out", str(tmp_path / "r")])
+    _one_error_line(res, "agents.parquet", "is a 'tails' table")
+    pq.write_table(pa.table({"x": [1]}), root / "train" / "agents.parquet")
+    _one_error_line(runner.invoke(app, ["train", str(root), "--out", str(tmp_path / "r")]), "no amdcli metadata")
+
+
+def test_resume_checks(data, run, tmp_path):
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run, copy)
+    res = runner.invoke(app, ["train", str(data), "--out", str(copy), "--resume", "--set", "model.hidden_dim=32"])
+    _one_error_line(res, "last.pt", "architecture does not match", "model.hidden_dim: checkpoint 16 vs config 32")
+    res = runner.invoke(app, ["train", str(data), "--out", str(copy), "--resume", "--ablation", "full"])
+    _one_error_line(res, "ablation 'noIC'")
+    _one_error_line(runner.invoke(app, ["train", str(data), "--out", str(copy)]), "--resume", "--overwrite")
+    _one_error_line(runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "new"), "--resume"]),
+                    "nothing to resume")
+    # more epochs on resume: continues from epoch 1 of the saved run
+    res = runner.invoke(app, ["train", str(data), "--out", str(copy), "--resume", "--epochs", "2", "--quiet"])
+    assert res.exit_code == 0, res.output
+    assert len((copy / "metrics.csv").read_text().splitlines()) == 3
+
+
+def test_foreign_checkpoint_is_refused_without_unpickling(run, tmp_path):
+    from amdcli.errors import AmdInputError
+    from amdcli.train.checkpoint import load_model
+
+    class Boom:
+        def __reduce__(self):
+            return (exec, ("raise SystemExit('unpickled!')",))
+
+    evil = tmp_path / "evil.pt"
+    torch.save({"format": "amdcli-checkpoint", "x": Boom()}, evil)
+    with pytest.raises(AmdInputError, match="not an amdcli checkpoint"):
+        load_model(evil)
+    torch.save({"model": {}}, tmp_path / "plain.pt")
+    with pytest.raises(AmdInputError, match="no amdcli format marker"):
+        load_model(tmp_path / "plain.pt")
+    model, meta = load_model(run)                                  # a run folder: its best.pt
+    assert meta["checkpoint"].endswith("best.pt") and meta["ablation"] == "noIC"
+
+
+def test_init_labels_must_cover_the_training_samples(data, tmp_path):
+    table = with_metadata(pa.table({"sample_id": ["nope"], "cluster": pa.array([0], pa.int64()),
+                                    "distance": [0.0]}), "clusters", "cluster")
+    pq.write_table(table, tmp_path / "clusters.parquet")
+    res = runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "r"), *SETS,
+                              "--init-labels", str(tmp_path / "clusters.parquet")])
+    _one_error_line(res, "clusters.parquet", "has no cluster for 96 of the 96 training samples")

@@ -1,0 +1,51 @@
+"""`amd train` under torchrun with two processes (gloo on CPU), no code change: both ranks end with
+identical weights, rank 0 alone writes the run folder, and the MoCo queue is the same on every rank."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+
+import pytest
+
+from amdcli.train.checkpoint import read_checkpoint
+from amdcli.train.loop import weights_hash
+from test_train_fixtures import TINY, make_eth_slice
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.mark.real_data
+def test_two_processes_agree_on_the_weights(tmp_path):
+    root = make_eth_slice(tmp_path)
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nnodes", "1", "--nproc-per-node", "2",
+           "--master-addr", "127.0.0.1", "--master-port", str(_free_port()),
+           "-m", "amdcli.cli", "train", str(root), "--out", str(out), "--quiet", "--epochs", "2",
+           *[a for kv in TINY + ["model.dropout=0.1", "checkpoint_every=3"] for a in ("--set", kv)]]
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    state = read_checkpoint(out / "last.pt")
+    # 160 samples over 2 ranks of 32 per step: 2 steps per epoch, each step sees 64 samples
+    assert state["step"] == 4 and state["rank_rng"]["world_size"] == 2
+    hashes = state["rank_weights"]
+    assert len(hashes) == 2 and hashes[0] == hashes[1]
+    from amdcli.model.amd import AMDModel
+    from amdcli.train.checkpoint import model_config_from
+
+    model = AMDModel(model_config_from(state, out / "last.pt"), 8, 12)
+    model.load_state_dict(state["model"])
+    assert weights_hash(model) == hashes[0]
+    # every step enqueued both ranks' keys: 4 steps x 64 keys fill the 64-slot queue with real indices
+    assert (state["moco"]["queue_index"] >= 0).all()
+    # the per-rank RNG streams differ (different augmentations on the two shards)
+    assert not (state["rank_rng"]["generator"][0] == state["rank_rng"]["generator"][1]).all()
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(
+        ["config.toml", "metrics.csv", "last.pt", "best.pt", "pseudo_labels.parquet", "loss_curve.png"])

@@ -1,0 +1,135 @@
+"""Unit tests of the training plumbing: schedule, sharding, part selection, RNG capture, checkpoint files,
+metrics.csv, pseudo-label matching and history, config checks."""
+
+from __future__ import annotations
+
+import math
+import random
+
+import numpy as np
+import pyarrow.parquet as pq
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from amdcli.config import to_dict
+from amdcli.data.schema import read_checked
+from amdcli.data.synthetic import write_synthetic_root
+from amdcli.errors import AmdInputError
+from amdcli.train.checkpoint import (architecture_mismatch, capture_rng, read_checkpoint, restore_rng,
+                                     save_checkpoint)
+from amdcli.train.config import TABLE8_OPTIONS, TrainConfig, resolve_train_config
+from amdcli.train.distributed import DistInfo, epoch_permutation, shard_indices
+from amdcli.train.metrics_log import read_metrics, write_metrics
+from amdcli.train.parts import select_parts
+from amdcli.train.pseudo_labels import match_ids, write_label_history
+from amdcli.train.schedule import warmup_cosine
+
+
+def test_schedule_warms_up_then_decays_to_the_floor():
+    f = warmup_cosine(total_steps=10, warmup_steps=3, min_lr_ratio=0.1)
+    assert [f(s) for s in range(3)] == [0.25, 0.5, 0.75]
+    assert f(3) == 1.0 and f(10) == pytest.approx(0.1)
+    assert f(3 + 7 / 2) == pytest.approx(0.1 + 0.9 * 0.5)      # half way through the cosine
+    values = [f(s) for s in range(3, 11)]
+    assert values == sorted(values, reverse=True)
+
+
+@settings(max_examples=50, deadline=None)
+@given(n=st.integers(1, 300), world=st.integers(1, 4), seed=st.integers(0, 10), epoch=st.integers(0, 5))
+def test_shards_are_disjoint_equal_and_deterministic(n, world, seed, epoch):
+    shards = [shard_indices(n, seed, epoch, DistInfo(r, world)) for r in range(world)]
+    assert len({len(s) for s in shards}) == 1 and len(shards[0]) == n // world
+    joined = np.concatenate(shards)
+    assert len(np.unique(joined)) == len(joined) and ((joined >= 0) & (joined < n)).all()
+    assert all(np.array_equal(s, shard_indices(n, seed, epoch, DistInfo(r, world))) for r, s in enumerate(shards))
+
+
+def test_epochs_shuffle_differently():
+    assert not np.array_equal(epoch_permutation(100, 0, 0), epoch_permutation(100, 0, 1))
+    assert sorted(epoch_permutation(100, 0, 3)) == list(range(100))
+
+
+def test_part_selection(tmp_path):
+    two = write_synthetic_root(tmp_path / "two", {"a/train": 8, "a/val": 8, "b/train": 8, "b/test": 8})
+    with pytest.raises(AmdInputError, match="choose one with --train-part"):
+        select_parts(two)
+    p = select_parts(two, "a/train")
+    assert (p.train_name, p.val_name) == ("a/train", "a/val")
+    p = select_parts(two / "b" / "train")                      # a part folder: itself, no b/val sibling
+    assert (p.train_name, p.val_name) == ("b/train", None)
+    assert select_parts(two, "b/train", "a/val").val_name == "a/val"
+    with pytest.raises(AmdInputError, match="no part 'c/train'"):
+        select_parts(two, "c/train")
+    flat = write_synthetic_root(tmp_path / "flat", {"train": 8, "val": 8, "test": 8})
+    p = select_parts(flat)
+    assert (p.train_name, p.val_name) == ("train", "val")
+    assert select_parts(flat, val_part="none").val_dir is None
+
+
+def test_rng_states_round_trip_through_a_weights_only_checkpoint(tmp_path):
+    g = torch.Generator().manual_seed(5)
+    torch.manual_seed(1), np.random.seed(2), random.seed(3)
+    save_checkpoint({"rng": capture_rng(g)}, tmp_path / "c.pt")
+    expected = (torch.rand(3), torch.rand(3, generator=g), np.random.rand(3), random.random())
+    torch.manual_seed(9), np.random.seed(9), random.seed(9), g.manual_seed(9)
+    restore_rng(read_checkpoint(tmp_path / "c.pt")["rng"], g)
+    got = (torch.rand(3), torch.rand(3, generator=g), np.random.rand(3), random.random())
+    assert torch.equal(got[0], expected[0]) and torch.equal(got[1], expected[1])
+    assert np.array_equal(got[2], expected[2]) and got[3] == expected[3]
+    torch.load(tmp_path / "c.pt", weights_only=True)           # only tensors and primitives inside
+
+
+def test_checkpoint_refusals(tmp_path):
+    with pytest.raises(AmdInputError, match="checkpoint not found"):
+        read_checkpoint(tmp_path / "none.pt")
+    (tmp_path / "text.pt").write_text("hello")
+    with pytest.raises(AmdInputError, match="not an amdcli checkpoint"):
+        read_checkpoint(tmp_path / "text.pt")
+    save_checkpoint({"x": 1}, tmp_path / "v.pt")
+    state = torch.load(tmp_path / "v.pt", weights_only=True)
+    torch.save({**state, "version": 99}, tmp_path / "v.pt")
+    with pytest.raises(AmdInputError, match="version 99 is not supported"):
+        read_checkpoint(tmp_path / "v.pt")
+    assert not list(tmp_path.glob(".*tmp*"))                   # atomic writes leave no temporaries
+
+
+def test_architecture_mismatch_names_every_difference():
+    cfg = TrainConfig()
+    state = {"config": to_dict(cfg), "history_steps": 8, "future_steps": 12}
+    assert architecture_mismatch(state, to_dict(cfg.model), 8, 12) is None
+    other = dict(to_dict(cfg.model), hidden_dim=32)
+    msg = architecture_mismatch(state, other, 8, 10)
+    assert "model.hidden_dim: checkpoint 64 vs config 32" in msg and "future_steps: checkpoint 12 vs data 10" in msg
+
+
+def test_metrics_csv_round_trip(tmp_path):
+    rows = [{"epoch": 1, "step": 5, "total": 2.5, "val_min_ade": math.nan}, {"epoch": 2, "step": 10, "total": 1.25}]
+    write_metrics(rows, tmp_path / "m.csv")
+    back = read_metrics(tmp_path / "m.csv")
+    assert back[0]["total"] == 2.5 and math.isnan(back[0]["val_min_ade"]) and back[1]["step"] == 10
+    assert (tmp_path / "m.csv").read_text().splitlines()[0].startswith("epoch,step,total,target,reg,cls,moco,dcl")
+
+
+def test_match_ids_and_label_history(tmp_path):
+    pos, found = match_ids(np.array(["c", "a", "b"], object), np.array(["b", "x", "c"], object))
+    assert found.tolist() == [True, False, True] and pos[[0, 2]].tolist() == [2, 0]
+    ids = np.array(["s0", "s1", "s2"], object)
+    write_label_history([-1, 0], np.array([[0, 1, 1], [1, 0, 0]]), ids, tmp_path / "p.parquet")
+    t = read_checked(tmp_path / "p.parquet", "pseudo_labels", ("epoch", "sample_id", "label"))
+    assert t.column("epoch").to_pylist() == [-1, -1, -1, 0, 0, 0]
+    assert t.column("sample_id").to_pylist() == ["s0", "s1", "s2"] * 2
+    assert t.column("label").to_pylist() == [0, 1, 1, 1, 0, 0]
+    assert pq.read_schema(tmp_path / "p.parquet").field("label").type == "int32"
+
+
+def test_config_checks_and_table8_keys():
+    cfg = resolve_train_config(None, [f"{key}=0.5" for key in TABLE8_OPTIONS.values()])
+    assert cfg.loss.lambda1 == cfg.loss.lambda2 == cfg.contrastive.m_mid == 0.5
+    with pytest.raises(AmdInputError, match="must be one of full, noTA"):
+        resolve_train_config(None, ['ablation="noFoo"'])
+    with pytest.raises(AmdInputError, match="'batch_size' must be >= 1"):
+        resolve_train_config(None, ["batch_size=0"])
+    with pytest.raises(AmdInputError, match="unknown config key 'model.hidden'"):
+        resolve_train_config(None, ["model.hidden=3"])
