@@ -31,13 +31,14 @@ class PredictionErrorConfig:
 @dataclass
 class RiskConfig:
     """Constant-velocity disc TTC. Radius from the agent's (length, width) where known, else from the
-    default size of its type. radius_rule: "mean_half_extent" r = (L + W) / 4 (a car 4.5 x 1.9 m -> 1.6 m,
-    between the inscribed half-width 0.95 m and the circumscribed half-diagonal 2.44 m), "half_width"
-    r = W / 2 (never overlaps boxes that do not touch), "half_diagonal" r = sqrt(L^2 + W^2) / 2
-    (covers the whole box)."""
+    default size of its type. radius_rule: "half_width" r = W / 2 (the inscribed disc: boxes that do not
+    touch never overlap; a car 4.5 x 1.9 m -> 0.95 m), "mean_half_extent" r = (L + W) / 4 (1.6 m),
+    "half_diagonal" r = sqrt(L^2 + W^2) / 2 (the circumscribed disc, 2.44 m). On nuScenes train the
+    larger discs make 4.9% / 19% of the samples "overlapping" (parked rows, queues), half_width 0%."""
 
-    radius_rule: str = "mean_half_extent"
-    pedestrian_radius_m: float = 0.3     # shoulder half-width of an adult
+    radius_rule: str = "half_width"
+    pedestrian_radius_m: float = 0.2     # body footprint (shoulder half-width ~0.2-0.25 m); 0.3 m makes 11-62%
+                                         # of the ETH/UCY test windows overlap (walking groups)
     cyclist_length_m: float = 1.8        # bicycle / motorcycle
     cyclist_width_m: float = 0.7
     car_length_m: float = 4.5            # car, vehicle, emergency, unknown
@@ -52,34 +53,37 @@ class StateThresholds:
     """Kinematic thresholds of the vehicle-state tags for vehicles (every type but pedestrian).
 
     Rationale and measured shares in docs/long-tail.md: comfort limits of passenger cars are about
-    +-2 to 3 m/s^2 (harsh-braking studies flag decelerations beyond about 3 m/s^2, 0.3 g); a lane is
-    about 3.5 m wide, so a centre shift of 2.5 m with a small heading change is a lane change.
+    +-2 to 3 m/s^2 (ISO 15622 caps ACC at +2 / -3.5 m/s^2 averaged over 2 s; harsh-braking studies flag
+    about 0.3 g); a lane is about 3.5 m wide, so a centre shift of 2.5 m within 3 s with no net heading
+    change is a quick lane change. Each default tags about 2-4% of nuScenes train+val.
     """
 
     min_speed_mps: float = 2.0           # below it the heading is undefined (standing still, jitter)
-    accel_window_s: float = 1.0          # longitudinal acceleration = speed change over this window / its length
-    rapid_accel_mps2: float = 2.0        # rapid acceleration: windowed acceleration above this
-    rapid_decel_mps2: float = 3.0        # rapid deceleration: windowed acceleration below minus this
+    accel_window_s: float = 2.0          # longitudinal acceleration = speed change over this window / its length
+                                         # (ISO 15622 ACC limits are averages over 2 s; 2 Hz boxes are noisy)
+    rapid_accel_mps2: float = 2.5        # rapid acceleration: windowed acceleration above this
+    rapid_decel_mps2: float = 2.5        # rapid deceleration: windowed acceleration below minus this
     lane_change_window_s: float = 3.0    # window of the lateral displacement
     lane_change_lateral_m: float = 2.5   # sharp lane change: |lateral shift| above this within the window ...
-    lane_change_max_heading_deg: float = 15.0  # ... with a heading change over the window below this
+    lane_change_max_heading_deg: float = 15.0  # ... with a heading change across the window below this
     turn_window_s: float = 3.0           # window of the heading change
-    sharp_turn_deg: float = 60.0         # sharp turn: |heading change| within the window above this
+    sharp_turn_deg: float = 55.0         # sharp turn: |heading change| within the window above this
 
 
 @dataclass
 class PedestrianThresholds(StateThresholds):
-    """The same tags for pedestrians (walking speed about 1.3 m/s; a lateral shift is a side-step)."""
+    """The same tags for pedestrians (walking speed about 1.3 m/s; a lateral shift is a side-step).
+    Set so that each tag holds about 2-3% of the ETH/UCY test windows (docs/long-tail.md)."""
 
     min_speed_mps: float = 0.5
-    accel_window_s: float = 1.6
-    rapid_accel_mps2: float = 1.0
-    rapid_decel_mps2: float = 1.0
+    accel_window_s: float = 1.6          # 4 steps at 2.5 Hz: smooths the annotation noise
+    rapid_accel_mps2: float = 0.5
+    rapid_decel_mps2: float = 0.5
     lane_change_window_s: float = 2.4
-    lane_change_lateral_m: float = 1.0
+    lane_change_lateral_m: float = 0.8
     lane_change_max_heading_deg: float = 15.0
     turn_window_s: float = 2.4
-    sharp_turn_deg: float = 60.0
+    sharp_turn_deg: float = 70.0
 
 
 @dataclass

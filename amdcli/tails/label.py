@@ -12,17 +12,19 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+from rich.console import Group
 
 from amdcli.atomic import atomic_output_dir, write_parquet
 from amdcli.config import save_config, to_dict
 from amdcli.console import console, progress, summary_table
-from amdcli.data.manifest import part_dirs
+from amdcli.data import samples as samples_module
+from amdcli.data.manifest import AGENTS, part_dirs
 from amdcli.data.samples import SampleSet
-from amdcli.data.schema import AGENT_TYPES, with_metadata
+from amdcli.data.schema import AGENT_COLUMNS, AGENT_TYPES, read_checked, table_metadata, with_metadata
 from amdcli.errors import AmdInputError
 from amdcli.tails.config import TailConfig, validate
 from amdcli.tails.prediction_error import kalman_errors, predictions_min_fde
-from amdcli.tails.time_to_collision import disc_radius, min_ttc
+from amdcli.tails.time_to_collision import disc_radius, min_ttc_and_gap
 from amdcli.tails.top_k import RISK_K_PERCENT, TOP_K_PERCENT, top_k_flags
 from amdcli.tails.vehicle_state import TAGS, state_tags
 
@@ -44,12 +46,23 @@ class PartTails:
         return int(np.asarray(self.table.column(column).to_numpy(zero_copy_only=False), bool).sum())
 
 
+def load_agents(part_dir: Path) -> SampleSet:
+    """A part's samples without its lanes (the tails need none; nuScenes lanes are ~70% of the load time).
+
+    The agent arrays are those of SampleSet.from_part (its agents half), so both see the same samples.
+    """
+    path = Path(part_dir) / AGENTS
+    table = read_checked(path, "agents", AGENT_COLUMNS)
+    arrays, ids, scenes, frames = samples_module._agent_arrays(table, path, None)
+    return SampleSet(arrays, ids, scenes, frames, float(table_metadata(table)["dt_s"]), path)
+
+
 def _chunk_labels(a: dict[str, np.ndarray], dt_s: float, cfg: TailConfig) -> dict[str, np.ndarray]:
     """Kalman errors, min TTC and state tags of one chunk of samples (arrays as in SampleSet.arrays)."""
     kade, kfde = kalman_errors(a["target_hist"], a["target_hist_mask"], a["target_fut"], a["target_fut_mask"],
                                cfg.prediction_error.kalman)
     nbr_mask = a["nbr_hist_mask"] & a["nbr_mask"][..., None]                      # [S, N, T_h]
-    ttc = min_ttc(a["target_hist"], a["target_hist_mask"], disc_radius(a["target_size"], a["target_type"], cfg.risk),
+    ttc, gap = min_ttc_and_gap(a["target_hist"], a["target_hist_mask"], disc_radius(a["target_size"], a["target_type"], cfg.risk),
                   a["nbr_hist"], nbr_mask, disc_radius(a["nbr_size"], a["nbr_type"], cfg.risk), dt_s,
                   cfg.risk.along_history)
     track = np.concatenate([a["target_hist"], a["target_fut"]], axis=1)            # [S, T_h + T_f, 2]
@@ -57,7 +70,7 @@ def _chunk_labels(a: dict[str, np.ndarray], dt_s: float, cfg: TailConfig) -> dic
     ped = a["target_type"] == PEDESTRIAN                                           # [S]
     veh_tags = state_tags(track, track_mask, dt_s, cfg.vehicle_state.vehicle)
     ped_tags = state_tags(track, track_mask, dt_s, cfg.vehicle_state.pedestrian) if ped.any() else veh_tags
-    out = {"kalman_ade": kade, "kalman_fde": kfde, "min_ttc_s": ttc}
+    out = {"kalman_ade": kade, "kalman_fde": kfde, "min_ttc_s": ttc, "min_gap_m": gap}
     out.update({tag: np.where(ped, ped_tags[tag], veh_tags[tag]) for tag in TAGS})
     return out
 
@@ -80,7 +93,8 @@ def label_samples(samples: SampleSet, cfg: TailConfig, score: np.ndarray | None 
     top = top_k_flags(cols["score"], sid, TOP_K_PERCENT)
     with np.errstate(divide="ignore"):
         cols["inv_ttc"] = 1.0 / cols["min_ttc_s"]
-    risk = top_k_flags(cols["inv_ttc"], sid, RISK_K_PERCENT, eligible=np.isfinite(cols["min_ttc_s"]))
+    risk = top_k_flags(cols["inv_ttc"], sid, RISK_K_PERCENT, eligible=np.isfinite(cols["min_ttc_s"]),
+                       secondary=-cols["min_gap_m"])                              # deeper overlap = riskier
     cols.update({f"top_{k}pct": top[k] for k in TOP_K_PERCENT})
     cols["rest"] = ~top[5]
     cols.update({f"risk_top_{k}pct": risk[k] for k in RISK_K_PERCENT})
@@ -89,7 +103,7 @@ def label_samples(samples: SampleSet, cfg: TailConfig, score: np.ndarray | None 
 
 
 COLUMNS = ("sample_id", "score", "kalman_ade", "kalman_fde", *[f"top_{k}pct" for k in TOP_K_PERCENT], "rest",
-           "min_ttc_s", "inv_ttc", *[f"risk_top_{k}pct" for k in RISK_K_PERCENT], *TAGS, "normal")
+           "min_ttc_s", "inv_ttc", "min_gap_m", *[f"risk_top_{k}pct" for k in RISK_K_PERCENT], *TAGS, "normal")
 
 
 def tails_table(sample_id: np.ndarray, cols: dict[str, np.ndarray], cfg: TailConfig, part: str, dt_s: float,
@@ -111,7 +125,7 @@ def label_tail(path: Path, cfg: TailConfig, out: Path | None = None, by: Path | 
         existing = [d / TAILS for d in parts.values() if (d / TAILS).exists()]
         if existing:
             raise AmdInputError(existing[0], "already labelled; pass --overwrite to replace it (or --out DIR)")
-    sets = {name: SampleSet.from_part(d) for name, d in parts.items()}
+    sets = {name: load_agents(d) for name, d in parts.items()}
     scores, source = _scores_by(by, sets, cfg) if by is not None else ({}, "kalman")
     results: dict[str, PartTails] = {}
     with progress(transient=True) as bar:
@@ -176,8 +190,15 @@ SUMMARY_ROWS = (*[(f"top_{k}pct", f"Top {k}%") for k in TOP_K_PERCENT], ("rest",
                 ("sharp_lane_change", "SLC sharp lane change"), ("sharp_turn", "ST sharp turn"), ("normal", "Normal"))
 
 
-def summary(results: dict[str, PartTails], title: str):
-    """A rich table, one column per part: samples, mean Kalman FDE, then count and share of every tag."""
+def summary(results: dict[str, PartTails], title: str, parts_per_table: int = 3) -> Group:
+    """Rich tables, one column per part (a few parts per table so they fit a terminal): samples,
+    mean Kalman FDE, then the count and share of every tag."""
+    names = list(results)
+    chunks = [names[i:i + parts_per_table] for i in range(0, len(names), parts_per_table)]
+    return Group(*[_summary_chunk({n: results[n] for n in chunk}, title) for chunk in chunks])
+
+
+def _summary_chunk(results: dict[str, PartTails], title: str):
     rows = [("samples", *[str(r.table.num_rows) for r in results.values()]),
             ("mean Kalman FDE (m)", *[f"{np.nanmean(r.table.column('kalman_fde').to_numpy()):.2f}"
                                       for r in results.values()])]

@@ -74,13 +74,15 @@ def step_velocity(xy: np.ndarray, mask: np.ndarray, dt_s: float) -> tuple[np.nda
     return np.where(ok[..., None], (xy - prev_xy) / gap, 0.0), ok
 
 
-def min_ttc(target_hist: np.ndarray, target_mask: np.ndarray, target_radius: np.ndarray,
-            nbr_hist: np.ndarray, nbr_hist_mask: np.ndarray, nbr_radius: np.ndarray, dt_s: float,
-            along_history: bool = True) -> np.ndarray:
-    """Minimum TTC of each target against its neighbours -> [S] seconds (inf: no conflict or no neighbour).
+def min_ttc_and_gap(target_hist: np.ndarray, target_mask: np.ndarray, target_radius: np.ndarray,
+                    nbr_hist: np.ndarray, nbr_hist_mask: np.ndarray, nbr_radius: np.ndarray, dt_s: float,
+                    along_history: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum TTC of each target against its neighbours, and the smallest gap between the discs.
 
     target_hist [S, T_h, 2], target_mask [S, T_h], target_radius [S], nbr_hist [S, N, T_h, 2],
     nbr_hist_mask [S, N, T_h] (False for padded neighbours), nbr_radius [S, N]; one common frame.
+    -> (TTC [S] seconds, inf: no conflict or no neighbour; gap [S] metres = min |d| - R over the same
+    pairs and steps, negative where the discs overlap; it ranks the overlapping samples by depth).
     """
     tv, tok = step_velocity(np.asarray(target_hist, np.float64), target_mask, dt_s)  # [S, T_h, 2], [S, T_h]
     nv, nok = step_velocity(np.asarray(nbr_hist, np.float64), nbr_hist_mask, dt_s)   # [S, N, T_h, 2]
@@ -90,6 +92,13 @@ def min_ttc(target_hist: np.ndarray, target_mask: np.ndarray, target_radius: np.
     d = np.asarray(nbr_hist, np.float64) - np.asarray(target_hist, np.float64)[:, None]  # [S, N, T, 2]
     w = nv - tv[:, None]                                                             # [S, N, T, 2]
     radius = (nbr_radius + target_radius[:, None])[..., None]                        # [S, N, 1]
-    ttc = ttc_discs(d, w, radius)                                                    # [S, N, T]
-    ttc = np.where(nok & tok[:, None], ttc, np.inf)
-    return ttc.reshape(len(ttc), -1).min(axis=1, initial=np.inf)                      # [S]
+    ok = nok & tok[:, None]                                                          # [S, N, T]
+    ttc = np.where(ok, ttc_discs(d, w, radius), np.inf)                              # [S, N, T]
+    gap = np.where(ok, np.hypot(d[..., 0], d[..., 1]) - radius, np.inf)             # [S, N, T]
+    s = len(ttc)
+    return ttc.reshape(s, -1).min(axis=1, initial=np.inf), gap.reshape(s, -1).min(axis=1, initial=np.inf)
+
+
+def min_ttc(*args, **kwargs) -> np.ndarray:
+    """The TTC half of `min_ttc_and_gap` -> [S] seconds."""
+    return min_ttc_and_gap(*args, **kwargs)[0]

@@ -6,10 +6,11 @@ over slow segments and unwrapped. With w the number of steps of a window:
 - rapid acceleration / deceleration: the tangential (longitudinal) acceleration averaged over the
   window, (speed_{t+w} - speed_t) / (w dt), above `rapid_accel_mps2` / below -`rapid_decel_mps2`;
 - sharp turn: the heading change between the first and last segment of a window above `sharp_turn_deg`;
-- sharp lane change: within a window whose heading change stays below `lane_change_max_heading_deg`,
-  the end point's lateral displacement from the start point exceeds `lane_change_lateral_m`. The lateral
-  axis is normal to the mean of the initial and final headings: with a heading change of zero it is the
-  initial heading's normal, and a circular arc (a curved road) has no lateral displacement.
+- sharp lane change: the lateral displacement over a window exceeds `lane_change_lateral_m` while the
+  heading just after the window differs from the heading just before it by less than
+  `lane_change_max_heading_deg` (the agent drives on in its old direction). The lateral axis is normal
+  to the mean of those two headings: with no heading change it is the initial heading's normal, and a
+  circular arc (a curved road) has no lateral displacement.
 A sample can carry several tags; `normal` carries none. Windows longer than the track are shortened to it.
 """
 
@@ -69,13 +70,24 @@ def windowed_heading_change(kin: Kinematics, w: int) -> np.ndarray:
 
 
 def windowed_lateral_shift(xy: np.ndarray, kin: Kinematics, w: int) -> tuple[np.ndarray, np.ndarray]:
-    """Lateral displacement over w steps (p_t -> p_{t+w}) normal to the mean of the first and last segment
-    headings of the window, and that heading change -> ([S, T-w], [S, T-w]), NaN where undefined."""
-    change = windowed_heading_change(kin, w)                             # [S, T-w]
-    mean_heading = kin.heading[:, : kin.heading.shape[1] - w + 1] + 0.5 * np.nan_to_num(change)
-    d = xy[:, w:] - xy[:, :-w]                                           # [S, T-w, 2]
+    """Lateral displacement from p_t to p_{t+w} and the heading change across the window.
+
+    The reference headings are those of the segments just outside the window (t-1 and t+w), so a
+    manoeuvre inside the window does not tilt them; the lateral axis is normal to their mean, which is
+    the chord direction of a circular arc. -> ([S, T-2-w], [S, T-2-w]) for t = 1..T-2-w, NaN where undefined.
+    """
+    n_seg = kin.heading.shape[1]                                         # T - 1
+    if n_seg - w - 1 < 1:
+        empty = np.full((len(xy), 0), np.nan)
+        return empty, empty
+    before = slice(0, n_seg - w - 1)                                     # segments t - 1
+    after = slice(w + 1, n_seg)                                          # segments t + w
+    ok = kin.moving[:, before] & kin.moving[:, after]
+    change = kin.heading[:, after] - kin.heading[:, before]              # [S, T-2-w]
+    mean_heading = kin.heading[:, before] + 0.5 * change
+    d = xy[:, w + 1: n_seg] - xy[:, 1: n_seg - w]                        # p_{t+w} - p_t, t = 1..T-2-w
     lateral = -np.sin(mean_heading) * d[..., 0] + np.cos(mean_heading) * d[..., 1]
-    return np.where(np.isnan(change), np.nan, lateral), change
+    return np.where(ok, lateral, np.nan), np.where(ok, change, np.nan)
 
 
 def state_tags(xy: np.ndarray, mask: np.ndarray, dt_s: float, th: StateThresholds) -> dict[str, np.ndarray]:
