@@ -2,7 +2,7 @@
 maps/prediction/prediction_scenes.json. Minimal but real in schema: nuscenes-devkit itself loads it.
 
 Each scene has 20 keyframes at 2 Hz on a straight two-lane road along +x (lanes at y = 0 and y = 3.5, both
-eastbound, each followed by a left-turn lane connector) and five agents: car "lead" (y = 0, 10 m/s), truck "side"
+eastbound, 80 m long, each followed by a left-turn lane connector) and five agents: car "lead" (y = 0, 10 m/s), truck "side"
 (y = 3.5, 8 m/s, missing at keyframes 0-2 and 9), pedestrian "walker" (y = -6, 1.2 m/s), car "far" (200 m away),
 a traffic cone (not an agent: refused by category), plus the ego (LIDAR_TOP ego poses, y = -3.5). The
 prediction-challenge targets are "lead" at keyframes 4, 5, 6 and "side" at keyframe 7.
@@ -34,6 +34,7 @@ AGENTS = {  # name: (category, size [w, l, h], y, speed m/s, x at frame 0, frame
 }
 TARGETS = [("lead", 4), ("lead", 5), ("lead", 6), ("side", 7)]
 EGO_Y, EGO_SPEED, EGO_X0 = -3.5, 9.0, 0.0
+LANE_M = 80.0  # lane length; the connectors start at x = LANE_M
 
 
 def token(*parts) -> str:
@@ -128,7 +129,7 @@ def left_turn(x0: float, y0: float, radius: float) -> dict:
 
 
 def write_map(root: Path, location: str, offsets: list[tuple[float, float]]) -> None:
-    """Per scene offset: two eastbound lanes 0..250 m at y = 0 and 3.5, each ending in a left-turn connector."""
+    """Per scene offset: two eastbound lanes 0..LANE_M at y = 0 and 3.5, each ending in a left-turn connector."""
     m = {k: [] for k in ("polygon", "line", "node", "drivable_area", "road_segment", "road_block", "lane",
                          "ped_crossing", "walkway", "stop_line", "carpark_area", "road_divider", "lane_divider",
                          "traffic_light", "lane_connector")}
@@ -145,18 +146,18 @@ def write_map(root: Path, location: str, offsets: list[tuple[float, float]]) -> 
     for i, (ox, oy) in enumerate(offsets):
         for j, y in enumerate((0.0, 3.5)):
             lane, conn = token("lane", location, i, j), token("conn", location, i, j)
-            m["lane"].append({"token": lane, "polygon_token": polygon(f"lane{i}{j}", ox, oy + y - 1.75, ox + 250,
+            m["lane"].append({"token": lane, "polygon_token": polygon(f"lane{i}{j}", ox, oy + y - 1.75, ox + LANE_M,
                                                                       oy + y + 1.75),
                               "lane_type": "CAR", "from_edge_line_token": None, "to_edge_line_token": None,
                               "left_lane_divider_segments": [], "right_lane_divider_segments": []})
-            m["lane_connector"].append({"token": conn, "polygon_token": polygon(f"conn{i}{j}", ox + 250, oy + y - 1.75,
-                                                                               ox + 262 + j * 3.5, oy + y + 12)})
-            m["arcline_path_3"][lane] = [straight(ox, oy + y, 250.0)]
-            m["arcline_path_3"][conn] = [left_turn(ox + 250.0, oy + y, 10.0 + j * 3.5)]
+            m["lane_connector"].append({"token": conn, "polygon_token": polygon(f"conn{i}{j}", ox + LANE_M, oy + y - 1.75,
+                                                                               ox + LANE_M + 12 + j * 3.5, oy + y + 12)})
+            m["arcline_path_3"][lane] = [straight(ox, oy + y, LANE_M)]
+            m["arcline_path_3"][conn] = [left_turn(ox + LANE_M, oy + y, 10.0 + j * 3.5)]
             m["connectivity"][lane] = {"incoming": [], "outgoing": [conn]}
             m["connectivity"][conn] = {"incoming": [lane], "outgoing": []}
         m["drivable_area"].append({"token": token("drivable", location, i),
-                                   "polygon_tokens": [polygon(f"drivable{i}", ox, oy - 2, ox + 270, oy + 20)]})
+                                   "polygon_tokens": [polygon(f"drivable{i}", ox, oy - 2, ox + LANE_M + 20, oy + 20)]})
     (root / "maps" / "expansion").mkdir(parents=True, exist_ok=True)
     (root / "maps" / "expansion" / f"{location}.json").write_text(json.dumps(m))
 

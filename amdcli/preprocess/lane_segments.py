@@ -35,7 +35,9 @@ class LanePool:
 
 def resample_chains(xy: np.ndarray, chain: np.ndarray, spacing: float, min_length: float
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Points every `spacing` metres along each chain (from its start); chains shorter than min_length dropped.
+    """Points at equal steps along each chain, both ends included: round(length / spacing) steps (at least one),
+    so the step is `spacing` up to rounding (within [2/3, 2] x spacing on chains shorter than 2.5 spacings, closer
+    to it the longer the chain). Chains shorter than min_length are dropped.
 
     xy [M, 2] ordered points, chain [M] (contiguous runs) -> (nodes [K, 2], node chain [K] numbered 0..,
     kept [C'] the rank among the input chains of each kept chain)."""
@@ -48,9 +50,11 @@ def resample_chains(xy: np.ndarray, chain: np.ndarray, spacing: float, min_lengt
     cum = np.r_[0.0, np.cumsum(step)]
     arc = cum - cum[first][rank]                                             # [M] arc length within chain
     length = arc[last]                                                       # [C]
-    count = np.where(length >= min_length, np.floor(length / spacing + 1e-9).astype(np.int64) + 1, 0)
+    steps = np.maximum(np.round(length / spacing), 1).astype(np.int64)      # [C]
+    count = np.where((length >= min_length) & (length > 0), steps + 1, 0)
     ch = np.repeat(np.arange(len(first)), count)                             # [K] chain of each node
-    s = (np.arange(len(ch)) - np.repeat(np.cumsum(count) - count, count)) * spacing  # [K] arc position
+    k = np.arange(len(ch)) - np.repeat(np.cumsum(count) - count, count)
+    s = k * (length / steps)[ch]                                             # [K] arc position
     big = length.max() + 1.0                                                 # chains side by side on one axis
     j = np.searchsorted(rank * big + arc, ch * big + s, side="right") - 1
     j = np.clip(j, first[ch], np.maximum(last[ch] - 1, first[ch]))           # segment [j, j+1] holds s
