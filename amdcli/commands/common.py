@@ -6,6 +6,7 @@ import functools
 from typing import Callable, TypeVar
 
 import typer
+from rich.markup import escape
 
 from amdcli.console import err_console
 from amdcli.errors import AmdInputError
@@ -21,7 +22,7 @@ def exits_on_input_error(fn: F) -> F:
         try:
             return fn(*args, **kwargs)
         except AmdInputError as exc:
-            err_console.print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
+            err_console.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
             raise typer.Exit(2) from None
 
     return wrapper  # type: ignore[return-value]
