@@ -21,6 +21,8 @@ def _root() -> None:
 # Stage registration: each line adds one working command (see amdcli/commands/).
 from amdcli.commands import train as _train  # noqa: E402
 app.command("train")(_train.train)
+from amdcli.commands import cluster as _cluster  # noqa: E402
+app.command("cluster")(_cluster.cluster)
 from amdcli.commands import preprocess as _preprocess  # noqa: E402
 app.add_typer(_preprocess.app, name="preprocess")
 from amdcli.commands import predict as _predict  # noqa: E402
