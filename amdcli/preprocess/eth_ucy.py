@@ -79,6 +79,13 @@ def discover_parts(raw_dir: Path) -> tuple[str, dict[str, list[Path]]]:
     return layout, parts
 
 
+def _progress(quiet: bool):
+    """A transient progress bar, shown only on a terminal (so logs and captured stderr stay clean)."""
+    bar = progress(transient=True)
+    bar.disable = quiet or not err_console.is_terminal   # rich's own switch: start/stop do nothing
+    return bar
+
+
 def _window_one(path: Path, data: bytes, cfg: EthUcyConfig) -> FileWindows | tuple[str, str]:
     """Worker: parse and window one file; an input error comes back as (path, message) (it is not picklable)."""
     try:
@@ -97,8 +104,8 @@ def window_files(paths: list[Path], cfg: EthUcyConfig, quiet: bool = False) -> d
         first.setdefault(digest[p], p)
     jobs = sorted(first.values(), key=lambda p: -len(data[p]))
     done: dict[str, FileWindows | tuple[str, str]] = {}
-    with progress(transient=True) as bar:
-        task = bar.add_task("windowing files", total=len(jobs), info="", visible=not quiet)
+    with _progress(quiet) as bar:
+        task = bar.add_task("windowing files", total=len(jobs), info="")
         if cfg.workers > 1 and len(jobs) > 1:
             with ProcessPoolExecutor(min(cfg.workers, len(jobs))) as pool:
                 futures = {pool.submit(_window_one, p, data[p], cfg): p for p in jobs}
@@ -176,8 +183,8 @@ def preprocess_eth_ucy(raw_dir: Path, out: Path, cfg: EthUcyConfig | None = None
     def generate():
         """Parts in order; with workers > 1 the next part is built on a thread while the writer writes."""
         names = list(parts)
-        with progress(transient=True) as bar, ThreadPoolExecutor(1) as ahead:
-            task = bar.add_task("writing parts", total=len(names), info="", visible=not quiet)
+        with _progress(quiet) as bar, ThreadPoolExecutor(1) as ahead:
+            task = bar.add_task("writing parts", total=len(names), info="")
             pending = ahead.submit(build, names[0]) if cfg.workers > 1 else None
             for i, name in enumerate(names):
                 bar.update(task, info=name)

@@ -129,8 +129,10 @@ def social_gan_windows(track: RawTrack, history_steps: int, future_steps: int, m
     p_sample, p_seen = p_sample[other], p_seen[other]
     n_seen = np.bincount(p_sample, minlength=len(sample_seen))
     dist = _observed_distance(seen_xy, seen_mask, sample_seen[p_sample], p_seen, history_steps)
-    nearest = np.argsort(dist, kind="stable")                      # nearest first, ties by pedestrian id
-    nearest = nearest[np.argsort(p_sample[nearest], kind="stable")]  # grouped by sample again
+    # one stable sort by (sample, distance): d/(1+d)/2 maps [0, inf] into [0, 0.5] monotonically, so adding
+    # it to the (sorted, integer) sample index orders within each sample; ties keep pedestrian-id order
+    frac = np.divide(dist, 1.0 + dist, out=np.ones_like(dist), where=np.isfinite(dist))
+    nearest = np.argsort(p_sample + 0.5 * frac, kind="stable")
     p_sample, p_seen = p_sample[nearest], p_seen[nearest]
     rank = np.arange(len(p_sample)) - (np.cumsum(n_seen) - n_seen)[p_sample]
     keep = rank < max_neighbors
@@ -144,12 +146,14 @@ def _observed_distance(seen_xy: np.ndarray, seen_mask: np.ndarray, target: np.nd
     """[pairs] target-neighbour distance at the neighbour's last observed step (the current frame where it is
     annotated there); inf for a neighbour seen only in the future. Only observed steps count, so the choice
     of neighbours leaks nothing of the future into the model's input."""
+    hist_mask = seen_mask[:, :history_steps]                            # [N, T_h]
+    last = history_steps - 1 - np.argmax(hist_mask[:, ::-1], axis=1)    # [N] last observed step of each entry
+    observed = hist_mask.any(axis=1)                                     # [N]
+    at_last = seen_xy[np.arange(len(last)), last]                        # [N, 2] its position there
     dist = np.empty(len(target))
-    for lo in range(0, len(target), PAIR_CHUNK):                     # chunks of pairs, vectorised inside
+    for lo in range(0, len(target), PAIR_CHUNK):                         # chunks of pairs, vectorised inside
         sl = slice(lo, lo + PAIR_CHUNK)
-        mask = seen_mask[other[sl], :history_steps]                  # [c, T_h]
-        last = history_steps - 1 - np.argmax(mask[:, ::-1], axis=1)  # [c] last observed step
-        pick = np.arange(len(last))
-        d = seen_xy[target[sl], last] - seen_xy[other[sl], last]     # [c, 2]
-        dist[sl] = np.where(mask[pick, last], np.hypot(d[:, 0], d[:, 1]), np.inf)
+        o = other[sl]
+        d = seen_xy[target[sl], last[o]] - at_last[o]                    # [c, 2] target at the same step
+        dist[sl] = np.where(observed[o], np.hypot(d[:, 0], d[:, 1]), np.inf)
     return dist
