@@ -148,3 +148,15 @@ def test_by_predictions_that_do_not_match_exit_2(root, tmp_path):
     res = _invoke(root / "test", "--by", root / "test" / "agents.parquet")     # not a predictions file
     assert res.exit_code == 2
     assert _tails_files(root) == []
+
+
+def test_horizon_steps_scores_the_first_steps_only(root, tmp_path):
+    from amdcli.baselines import kalman_cv
+
+    res = _invoke(root / "test", "--out", tmp_path / "h4", "--set", "prediction_error.horizon_steps=4", "--no-figures")
+    assert res.exit_code == 0, res.output
+    table = read_checked(tmp_path / "h4" / "test" / "tails.parquet", "tails")
+    a = SampleSet.from_part(root / "test").arrays
+    pred = kalman_cv(a["target_hist"].astype(np.float64), a["target_hist_mask"], 4)
+    expected = np.linalg.norm(pred[:, -1] - a["target_fut"][:, 3], axis=-1)        # synthetic futures are complete
+    np.testing.assert_allclose(np.array(table.column("kalman_fde")), expected, rtol=1e-5, atol=1e-5)

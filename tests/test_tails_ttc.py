@@ -134,3 +134,39 @@ def test_ttc_is_invariant_to_rigid_motion(seed, theta, dx, dy):
     moved = min_ttc(target @ R.T + (dx, dy), tmask, r_t, nbr @ R.T + (dx, dy), nmask, r_n, DT)
     assert (base >= 0).all()
     np.testing.assert_allclose(moved, base, rtol=1e-6, atol=1e-9)
+
+
+def _reference_min_ttc(target, tmask, r_t, nbr, nmask, r_n, dt):
+    """Loops over samples, neighbours and steps; velocity from the previous valid step of each agent."""
+    out = np.full(len(target), np.inf)
+    for s in range(len(target)):
+        for n in range(nbr.shape[1]):
+            for t in range(target.shape[1]):
+                prev_t = [k for k in range(t) if tmask[s, k]]
+                prev_n = [k for k in range(t) if nmask[s, n, k]]
+                if not (tmask[s, t] and nmask[s, n, t] and prev_t and prev_n):
+                    continue
+                vt = (target[s, t] - target[s, prev_t[-1]]) / ((t - prev_t[-1]) * dt)
+                vn = (nbr[s, n, t] - nbr[s, n, prev_n[-1]]) / ((t - prev_n[-1]) * dt)
+                d, w, R = nbr[s, n, t] - target[s, t], vn - vt, r_t[s] + r_n[s, n]
+                if d @ d <= R * R:
+                    out[s] = 0.0
+                    continue
+                a, b, c = w @ w, 2 * d @ w, d @ d - R * R
+                if a > 0 and b < 0 and b * b - 4 * a * c >= 0:
+                    out[s] = min(out[s], (-b - np.sqrt(b * b - 4 * a * c)) / (2 * a))
+    return out
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**31 - 1))
+def test_min_ttc_matches_a_loop_reference(seed):
+    rng = np.random.default_rng(seed)
+    s, n, t = 4, 3, 5
+    target = np.cumsum(rng.normal(0, 1, (s, t, 2)), axis=1)
+    nbr = np.cumsum(rng.normal(0, 1, (s, n, t, 2)), axis=2) + rng.normal(0, 3, (s, n, 1, 2))
+    tmask, nmask = rng.random((s, t)) > 0.2, rng.random((s, n, t)) > 0.3
+    nmask[0] = False                                                             # a sample without neighbours
+    r_t, r_n = rng.uniform(0.2, 1.0, s), rng.uniform(0.2, 1.0, (s, n))
+    np.testing.assert_allclose(min_ttc(target, tmask, r_t, nbr, nmask, r_n, DT),
+                               _reference_min_ttc(target, tmask, r_t, nbr, nmask, r_n, DT), rtol=1e-9)

@@ -26,6 +26,8 @@ class KalmanConfig:
 class PredictionErrorConfig:
     kalman: KalmanConfig = field(default_factory=KalmanConfig)
     by_k: int = 0            # with --by: minFDE over the first by_k modes (0 = all modes)
+    horizon_steps: int = 0   # errors over the first horizon_steps future steps (0 = the whole future);
+                             # the paper's nuScenes Table 1 uses 2 s = 4 steps
 
 
 @dataclass
@@ -111,8 +113,8 @@ def validate(cfg: TailConfig, source: str = "config") -> TailConfig:
     k = cfg.prediction_error.kalman
     if min(k.p0, k.q, k.r) <= 0:
         raise AmdInputError(source, "prediction_error.kalman p0, q and r must be positive")
-    if cfg.prediction_error.by_k < 0 or cfg.chunk_samples < 1:
-        raise AmdInputError(source, "prediction_error.by_k must be >= 0 and chunk_samples >= 1")
+    if min(cfg.prediction_error.by_k, cfg.prediction_error.horizon_steps) < 0 or cfg.chunk_samples < 1:
+        raise AmdInputError(source, "prediction_error.by_k and horizon_steps must be >= 0, chunk_samples >= 1")
     for group in ("vehicle", "pedestrian"):
         th = getattr(cfg.vehicle_state, group)
         for f in fields(th):

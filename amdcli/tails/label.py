@@ -59,8 +59,9 @@ def load_agents(part_dir: Path) -> SampleSet:
 
 def _chunk_labels(a: dict[str, np.ndarray], dt_s: float, cfg: TailConfig) -> dict[str, np.ndarray]:
     """Kalman errors, min TTC and state tags of one chunk of samples (arrays as in SampleSet.arrays)."""
-    kade, kfde = kalman_errors(a["target_hist"], a["target_hist_mask"], a["target_fut"], a["target_fut_mask"],
-                               cfg.prediction_error.kalman)
+    h = cfg.prediction_error.horizon_steps or None                                 # None: the whole future
+    kade, kfde = kalman_errors(a["target_hist"], a["target_hist_mask"], a["target_fut"][:, :h],
+                               a["target_fut_mask"][:, :h], cfg.prediction_error.kalman)
     nbr_mask = a["nbr_hist_mask"] & a["nbr_mask"][..., None]                      # [S, N, T_h]
     ttc, gap = min_ttc_and_gap(a["target_hist"], a["target_hist_mask"], disc_radius(a["target_size"], a["target_type"], cfg.risk),
                   a["nbr_hist"], nbr_mask, disc_radius(a["nbr_size"], a["nbr_type"], cfg.risk), dt_s,
@@ -176,8 +177,9 @@ def _scores_by(by: Path, sets: dict[str, SampleSet], cfg: TailConfig) -> tuple[d
             raise AmdInputError(by, f"does not match the samples: {int((~found).sum())} of the {len(sid)} samples "
                                     f"of part '{name}' have no prediction (e.g. {sid[~found][0]!r})")
         total += len(sid)
-        scores[name] = predictions_min_fde(pred.local[order[pos]], samples.arrays["target_fut"],
-                                           samples.arrays["target_fut_mask"], cfg.prediction_error.by_k)
+        h = cfg.prediction_error.horizon_steps or None
+        scores[name] = predictions_min_fde(pred.local[order[pos]][:, :, :h], samples.arrays["target_fut"][:, :h],
+                                           samples.arrays["target_fut_mask"][:, :h], cfg.prediction_error.by_k)
     if total != len(pid):
         raise AmdInputError(by, f"does not match the samples: it has {len(pid)} samples, the parts "
                                 f"{', '.join(sets)} have {total}")

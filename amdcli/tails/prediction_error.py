@@ -11,7 +11,8 @@ import numpy as np
 import torch
 
 from amdcli.baselines import kalman_cv
-from amdcli.evaluate.metrics import ade, fde, min_fde
+from amdcli.baselines.constant_velocity import last_valid_index
+from amdcli.evaluate.metrics import min_fde
 from amdcli.tails.config import KalmanConfig
 
 
@@ -22,10 +23,24 @@ def kalman_errors(hist: np.ndarray, hist_mask: np.ndarray, fut: np.ndarray, fut_
     NaN where a sample has no valid future step.
     """
     pred = kalman_cv(hist, hist_mask, fut.shape[1], p0=cfg.p0, q=cfg.q, r=cfg.r)    # [S, T_f, 2]
-    p = torch.from_numpy(pred)[:, None]                                             # [S, 1, T_f, 2]
-    gt = torch.from_numpy(np.asarray(fut, np.float64))
-    m = torch.from_numpy(np.asarray(fut_mask, bool))
-    return ade(p, gt, m)[:, 0].numpy(), fde(p, gt, m)[:, 0].numpy()
+    return displacement_errors(pred, fut, fut_mask)
+
+
+def displacement_errors(pred: np.ndarray, fut: np.ndarray, fut_mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """One trajectory per sample: pred, fut [S, T_f, 2], fut_mask [S, T_f] -> (ADE [S], FDE [S]).
+
+    The definitions of `amdcli.evaluate.metrics` (ADE over valid steps, FDE at the last valid step, NaN
+    without one) in numpy: for one mode this is several times faster than the torch round trip.
+    """
+    mask = np.asarray(fut_mask, bool)
+    d = pred - np.asarray(fut, np.float64)
+    err = np.where(mask, np.hypot(d[..., 0], d[..., 1]), 0.0)                      # [S, T_f]
+    n = mask.sum(axis=1)
+    last = last_valid_index(mask)                                                   # [S], -1 = none
+    with np.errstate(invalid="ignore", divide="ignore"):
+        ade = np.where(n > 0, err.sum(axis=1) / n, np.nan)
+    fde = np.where(last >= 0, err[np.arange(len(err)), np.maximum(last, 0)], np.nan)
+    return ade, fde
 
 
 def predictions_min_fde(local: np.ndarray, fut: np.ndarray, fut_mask: np.ndarray, k: int = 0) -> np.ndarray:

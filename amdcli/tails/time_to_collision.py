@@ -83,20 +83,28 @@ def min_ttc_and_gap(target_hist: np.ndarray, target_mask: np.ndarray, target_rad
     nbr_hist_mask [S, N, T_h] (False for padded neighbours), nbr_radius [S, N]; one common frame.
     -> (TTC [S] seconds, inf: no conflict or no neighbour; gap [S] metres = min |d| - R over the same
     pairs and steps, negative where the discs overlap; it ranks the overlapping samples by depth).
+    Only the P real (target, neighbour) pairs are computed: padding is most of [S, N] on real data.
     """
-    tv, tok = step_velocity(np.asarray(target_hist, np.float64), target_mask, dt_s)  # [S, T_h, 2], [S, T_h]
-    nv, nok = step_velocity(np.asarray(nbr_hist, np.float64), nbr_hist_mask, dt_s)   # [S, N, T_h, 2]
+    s = len(target_hist)
+    si, ni = np.nonzero(nbr_hist_mask.any(axis=-1))                                  # [P] pairs, sorted by si
+    out_ttc, out_gap = np.full(s, np.inf), np.full(s, np.inf)
+    if len(si) == 0:
+        return out_ttc, out_gap
+    t_xy, t_ok = np.asarray(target_hist, np.float64)[si], np.asarray(target_mask, bool)[si]   # [P, T_h, 2]
+    n_xy, n_ok = np.asarray(nbr_hist, np.float64)[si, ni], np.asarray(nbr_hist_mask, bool)[si, ni]
+    tv, tok = step_velocity(t_xy, t_ok, dt_s)                                        # [P, T_h, 2], [P, T_h]
+    nv, nok = step_velocity(n_xy, n_ok, dt_s)
     if not along_history:
-        tv, tok, nv, nok = tv[:, -1:], tok[:, -1:], nv[:, :, -1:], nok[:, :, -1:]
-        target_hist, nbr_hist = target_hist[:, -1:], nbr_hist[:, :, -1:]
-    d = np.asarray(nbr_hist, np.float64) - np.asarray(target_hist, np.float64)[:, None]  # [S, N, T, 2]
-    w = nv - tv[:, None]                                                             # [S, N, T, 2]
-    radius = (nbr_radius + target_radius[:, None])[..., None]                        # [S, N, 1]
-    ok = nok & tok[:, None]                                                          # [S, N, T]
-    ttc = np.where(ok, ttc_discs(d, w, radius), np.inf)                              # [S, N, T]
-    gap = np.where(ok, np.hypot(d[..., 0], d[..., 1]) - radius, np.inf)             # [S, N, T]
-    s = len(ttc)
-    return ttc.reshape(s, -1).min(axis=1, initial=np.inf), gap.reshape(s, -1).min(axis=1, initial=np.inf)
+        t_xy, n_xy, tv, nv, tok, nok = t_xy[:, -1:], n_xy[:, -1:], tv[:, -1:], nv[:, -1:], tok[:, -1:], nok[:, -1:]
+    d, w = n_xy - t_xy, nv - tv                                                      # [P, T, 2]
+    radius = (np.asarray(target_radius, np.float64)[si] + np.asarray(nbr_radius, np.float64)[si, ni])[:, None]
+    ok = nok & tok                                                                   # [P, T]
+    ttc = np.where(ok, ttc_discs(d, w, radius), np.inf).min(axis=1)                  # [P]
+    gap = np.where(ok, np.hypot(d[..., 0], d[..., 1]) - radius, np.inf).min(axis=1)  # [P]
+    starts = np.flatnonzero(np.r_[True, si[1:] != si[:-1]])                          # first pair of each sample
+    out_ttc[si[starts]] = np.minimum.reduceat(ttc, starts)
+    out_gap[si[starts]] = np.minimum.reduceat(gap, starts)
+    return out_ttc, out_gap
 
 
 def min_ttc(*args, **kwargs) -> np.ndarray:
