@@ -29,6 +29,8 @@ from amdcli.commands import predict as _predict  # noqa: E402
 app.command("predict")(_predict.predict)
 from amdcli.commands import evaluate as _evaluate  # noqa: E402
 app.command("evaluate")(_evaluate.evaluate)
+from amdcli.commands import demo as _demo  # noqa: E402
+app.command("demo")(_demo.demo)
 from amdcli.commands import label_tail as _label_tail  # noqa: E402
 app.command("label-tail")(_label_tail.label_tail)
 

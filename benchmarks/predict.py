@@ -1,0 +1,140 @@
+"""Benchmark `amd predict` and `amd evaluate` on synthetic nuScenes-sized data (2 cores, CPU).
+
+Prints: per-scene latency at batch size 1 (median, p95) and throughput at a large batch, for the AMD model
+(default ModelConfig, K = 10) and the constant-velocity baseline in the same run; then evaluate over
+9,041 samples x 10 modes, against nuscenes-devkit's metric functions looped per sample as the baseline.
+
+    .venv/bin/python benchmarks/predict.py [--threads 2] [--scenes 200]
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from amdcli.baselines import constant_velocity
+from amdcli.data.frames import to_global
+from amdcli.data.samples import SampleSet
+from amdcli.data.synthetic import write_synthetic_root
+from amdcli.model.amd import AMDModel
+from amdcli.model.config import ModelConfig
+
+
+def _amd_step(model, samples, idx):
+    batch = samples.batch(idx)
+    out = model(batch)
+    prob = torch.softmax(out.logits.double(), -1)
+    xy = to_global(out.loc.double().numpy(), samples.arrays["origin"][idx][:, None, None],
+                   samples.arrays["rotation"][idx][:, None, None])
+    return prob, xy
+
+
+def _cv_step(samples, idx):
+    a = samples.arrays
+    fut = constant_velocity(a["target_hist"][idx].astype(np.float64), a["target_hist_mask"][idx], samples.future_steps)
+    return to_global(fut, a["origin"][idx][:, None], a["rotation"][idx][:, None])
+
+
+def _latency(fn, n):
+    times = []
+    for i in range(n):
+        t0 = time.perf_counter()
+        fn(np.array([i]))
+        times.append(time.perf_counter() - t0)
+    return np.median(times) * 1e3, np.percentile(times, 95) * 1e3
+
+
+def _throughput(fn, total, batch):
+    t0 = time.perf_counter()
+    for start in range(0, total, batch):
+        fn(np.arange(start, min(start + batch, total)))
+    return total / (time.perf_counter() - t0)
+
+
+def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
+    root = write_synthetic_root(tmp / "data", {"val": max(scenes, batch * 2)}, lanes=True, history_steps=5,
+                                future_steps=12, dt_s=0.5, n_neighbors=8)
+    samples = SampleSet.from_part(root / "val")
+    model = AMDModel(ModelConfig(num_modes=10), samples.history_steps, samples.future_steps).eval()
+    n_params = sum(p.numel() for p in model.parameters())
+    print(f"predict: {scenes} scenes at batch 1, {len(samples)} at batch {batch}; 8 neighbours, 4 lanes x 10 "
+          f"nodes, K=10, {n_params:,} parameters")
+    threads = torch.get_num_threads()
+    for t in sorted({1, threads}):
+        torch.set_num_threads(t)
+        with torch.inference_mode():
+            _amd_step(model, samples, np.arange(8))                                # warm-up
+            amd_med, amd_p95 = _latency(lambda i: _amd_step(model, samples, i), scenes)
+            amd_tp = _throughput(lambda i: _amd_step(model, samples, i), len(samples), batch)
+        cv_med, cv_p95 = _latency(lambda i: _cv_step(samples, i), scenes)
+        cv_tp = _throughput(lambda i: _cv_step(samples, i), len(samples), batch)
+        print(f" torch threads {t}:")
+        print(f"  AMD  latency median {amd_med:.2f} ms  p95 {amd_p95:.2f} ms   throughput {amd_tp:,.0f} scenes/s")
+        print(f"  CV   latency median {cv_med:.3f} ms  p95 {cv_p95:.3f} ms   throughput {cv_tp:,.0f} scenes/s")
+        print(f"  ratio AMD/CV latency {amd_med / cv_med:.0f}x, CV/AMD throughput {cv_tp / amd_tp:.0f}x")
+    torch.set_num_threads(threads)
+
+
+def bench_evaluate(tmp: Path, n: int = 9041, k: int = 10) -> None:
+    from nuscenes.eval.prediction import metrics as dk
+
+    from amdcli.atomic import write_parquet
+    from amdcli.data.frames import to_local
+    from amdcli.evaluate.ground_truth import load_ground_truth
+    from amdcli.evaluate.run import EvaluateConfig, run_evaluate
+    from amdcli.evaluate.scores import aggregate, score_samples
+    from amdcli.predict.predictions_io import predictions_table
+
+    root = write_synthetic_root(tmp / "eval", {"val": n}, history_steps=5, future_steps=12, dt_s=0.5, n_neighbors=1)
+    gt = load_ground_truth("val", root / "val")
+    rng = np.random.default_rng(0)
+    xy = gt.fut[:, None] + rng.normal(0, 1.5, (n, k, 12, 2)).cumsum(2) * 0.3      # [S, K, T, 2]
+    prob = rng.dirichlet(np.ones(k), n)
+    samples = SampleSet.from_part(root / "val")
+    local = to_local(xy, samples.arrays["origin"][:, None, None], samples.arrays["rotation"][:, None, None])
+    write_parquet(predictions_table(gt.sample_id, prob, xy, local, np.ones_like(xy), model="noise", dt_s=0.5),
+                  tmp / "p.parquet")
+    order = np.argsort(-prob, 1)
+    sorted_xy = np.take_along_axis(xy, order[..., None, None], 1)
+    horizons = {2.0: 4, 4.0: 8, 6.0: 12}
+    t0 = time.perf_counter()
+    metrics = score_samples(sorted_xy, gt.fut, gt.fut_mask, horizons, (1, 5, 10), 2.0)
+    from amdcli.evaluate.scores import SampleScores
+    aggregate(SampleScores("m", "val", k, gt.sample_id, metrics, {"all": np.ones(n, bool)}, {}))
+    core = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    run_evaluate([tmp / "p.parquet"], root / "val", tmp / "rep", EvaluateConfig(figures=False), quiet=True)
+    full = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    run_evaluate([tmp / "p.parquet"], root / "val", tmp / "rep2", EvaluateConfig(), quiet=True)
+    with_fig = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    for i in range(n):                       # devkit baseline: its functions, one sample at a time, 6 s only
+        g = dk.stack_ground_truth(gt.fut[i], k)
+        dk.min_ade_k(xy[i], g, prob[i]), dk.min_fde_k(xy[i], g, prob[i]), dk.miss_rate_top_k(xy[i], g, prob[i], 2.0)
+    devkit = time.perf_counter() - t0
+    print(f"evaluate: {n} samples x {k} modes x 12 steps")
+    print(f"  metrics at 3 horizons x k in (1, 5, 10): {core * 1e3:.0f} ms; nuscenes-devkit per-sample loop "
+          f"(6 s only, all k at once): {devkit * 1e3:.0f} ms ({devkit / core:.0f}x slower)")
+    print(f"  run_evaluate end to end (read files, score, tables, report): {full:.2f} s; with figures {with_fig:.2f} s")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--scenes", type=int, default=200)
+    ap.add_argument("--batch", type=int, default=512)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        bench_predict(Path(tmp), args.scenes, args.batch)
+        bench_evaluate(Path(tmp))
+
+
+if __name__ == "__main__":
+    main()
