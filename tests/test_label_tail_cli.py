@@ -67,10 +67,10 @@ def test_labels_every_part_beside_agents(root):
 
 
 def test_second_run_needs_overwrite(root):
-    assert _invoke(root / "test").exit_code == 0
-    res = _invoke(root / "test")
+    assert _invoke(root / "test", "--no-figures").exit_code == 0
+    res = _invoke(root / "test", "--no-figures")
     assert res.exit_code == 2 and "already labelled" in res.output
-    res = _invoke(root / "test", "--overwrite", "--set", "vehicle_state.pedestrian.sharp_turn_deg=10")
+    res = _invoke(root / "test", "--no-figures", "--overwrite", "--set", "vehicle_state.pedestrian.sharp_turn_deg=10")
     assert res.exit_code == 0, res.output
     assert load_config(TailConfig, root / "test" / "tails.toml").vehicle_state.pedestrian.sharp_turn_deg == 10.0
 
