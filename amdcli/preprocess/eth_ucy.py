@@ -116,7 +116,7 @@ def window_files(paths: list[Path], cfg: EthUcyConfig, quiet: bool = False) -> d
             for p in jobs:
                 done[digest[p]] = _window_one(p, data[p], cfg)
                 bar.update(task, advance=1, info=p.name)
-    for p in jobs:  # report the first bad file in a stable order
+    for p in first.values():  # report the first bad file in input order
         if isinstance(done[digest[p]], tuple):
             raise AmdInputError(*done[digest[p]])
     return {p: done[digest[p]] for p in paths}  # type: ignore[misc]
