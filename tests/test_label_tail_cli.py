@@ -6,16 +6,15 @@ import shutil
 from pathlib import Path
 
 import numpy as np
-import pyarrow as pa
 import pytest
 from typer.testing import CliRunner
 
+from amdcli.atomic import write_parquet
 from amdcli.cli import app
 from amdcli.config import load_config
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import read_checked, table_metadata, with_metadata
 from amdcli.data.synthetic import write_synthetic_root
-from amdcli.atomic import write_parquet
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.tails.config import TailConfig
 from amdcli.tails.label import COLUMNS

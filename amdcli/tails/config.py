@@ -75,7 +75,8 @@ class StateThresholds:
 @dataclass
 class PedestrianThresholds(StateThresholds):
     """The same tags for pedestrians (walking speed about 1.3 m/s; a lateral shift is a side-step).
-    Set so that each tag holds about 2-3% of the ETH/UCY test windows (docs/long-tail.md)."""
+    Set so that each tag holds about 1-3% of the ETH/UCY test windows but biwi_eth, whose noisier
+    annotations get far more (docs/long-tail.md)."""
 
     min_speed_mps: float = 0.5
     accel_window_s: float = 1.6          # 4 steps at 2.5 Hz: smooths the annotation noise
