@@ -85,14 +85,15 @@ class SampleSet:
                          self.scene_id[idx], self.frame[idx], self.dt_s, self.source)
 
     @classmethod
-    def from_part(cls, part_dir: Path, max_neighbors: int | None = None, max_lanes: int | None = None) -> "SampleSet":
-        """Load `part_dir/agents.parquet` (and `lanes.parquet` where present)."""
+    def from_part(cls, part_dir: Path, max_neighbors: int | None = None, max_lanes: int | None = None,
+                  lanes: bool = True) -> "SampleSet":
+        """Load `part_dir/agents.parquet` (and `lanes.parquet` where present, unless `lanes` is False)."""
         part_dir = Path(part_dir)
         path = part_dir / AGENTS if part_dir.is_dir() else part_dir
         table = read_checked(path, "agents", AGENT_COLUMNS)
         arrays, ids, scenes, frames = _agent_arrays(table, path, max_neighbors)
         lanes_path = path.with_name(LANES)
-        if lanes_path.is_file():
+        if lanes and lanes_path.is_file():
             arrays.update(_lane_arrays(read_checked(lanes_path, "lanes", LANE_COLUMNS), ids, arrays["origin"],
                                        arrays["rotation"], lanes_path, max_lanes))
         else:

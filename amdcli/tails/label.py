@@ -17,10 +17,9 @@ from rich.console import Group
 from amdcli.atomic import atomic_output_dir, write_parquet
 from amdcli.config import save_config, to_dict
 from amdcli.console import console, progress, summary_table
-from amdcli.data import samples as samples_module
-from amdcli.data.manifest import AGENTS, part_dirs
+from amdcli.data.manifest import part_dirs
 from amdcli.data.samples import SampleSet
-from amdcli.data.schema import AGENT_COLUMNS, AGENT_TYPES, read_checked, table_metadata, with_metadata
+from amdcli.data.schema import AGENT_TYPES, with_metadata
 from amdcli.errors import AmdInputError
 from amdcli.tails.config import TailConfig, validate
 from amdcli.tails.prediction_error import kalman_errors, predictions_min_fde
@@ -51,10 +50,7 @@ def load_agents(part_dir: Path) -> SampleSet:
 
     The agent arrays are those of SampleSet.from_part (its agents half), so both see the same samples.
     """
-    path = Path(part_dir) / AGENTS
-    table = read_checked(path, "agents", AGENT_COLUMNS)
-    arrays, ids, scenes, frames = samples_module._agent_arrays(table, path, None)
-    return SampleSet(arrays, ids, scenes, frames, float(table_metadata(table)["dt_s"]), path)
+    return SampleSet.from_part(part_dir, lanes=False)
 
 
 def _chunk_labels(a: dict[str, np.ndarray], dt_s: float, cfg: TailConfig) -> dict[str, np.ndarray]:
