@@ -68,7 +68,8 @@ def test_hand_computed_window(tmp_path):
     assert not fm[1].any() and not hm[3].any()
     np.testing.assert_array_equal(fm[3], np.arange(8, 20) >= 15)
     hx, hy = fixed_to_numpy(t.column("hist_x"), 8), fixed_to_numpy(t.column("hist_y"), 8)
-    np.testing.assert_allclose(hx[0], 0.4 * np.arange(8)) and np.testing.assert_allclose(hy[4], 2 + 0.4 * np.arange(8))
+    np.testing.assert_allclose(hx[0], 0.4 * np.arange(8))
+    np.testing.assert_allclose(hy[4], 2 + 0.4 * np.arange(8))
     assert hx[1, 5:].tolist() == [0.0] * 3                             # invalid steps hold 0
     np.testing.assert_allclose(t.column("origin_x").to_numpy(), [2.8] * 4 + [5.0] * 4)
     np.testing.assert_allclose(t.column("origin_y").to_numpy(), [0.0] * 4 + [4.8] * 4)
