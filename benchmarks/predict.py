@@ -87,7 +87,7 @@ def bench_evaluate(tmp: Path, n: int = 9041, k: int = 10) -> None:
     from amdcli.data.frames import to_local
     from amdcli.evaluate.ground_truth import load_ground_truth
     from amdcli.evaluate.run import EvaluateConfig, run_evaluate
-    from amdcli.evaluate.scores import aggregate, score_samples
+    from amdcli.evaluate.scores import SampleScores, aggregate, score_samples
     from amdcli.predict.predictions_io import predictions_table
 
     root = write_synthetic_root(tmp / "eval", {"val": n}, history_steps=5, future_steps=12, dt_s=0.5, n_neighbors=1)
@@ -101,17 +101,20 @@ def bench_evaluate(tmp: Path, n: int = 9041, k: int = 10) -> None:
                   tmp / "p.parquet")
     order = np.argsort(-prob, 1)
     sorted_xy = np.take_along_axis(xy, order[..., None, None], 1)
-    horizons = {2.0: 4, 4.0: 8, 6.0: 12}
     t0 = time.perf_counter()
-    metrics = score_samples(sorted_xy, gt.fut, gt.fut_mask, horizons, (1, 5, 10), 2.0)
-    from amdcli.evaluate.scores import SampleScores
+    metrics = score_samples(sorted_xy, gt.fut, gt.fut_mask, {6.0: 12}, (1, 5, 10), 2.0)
+    core6 = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    metrics = score_samples(sorted_xy, gt.fut, gt.fut_mask, {2.0: 4, 4.0: 8, 6.0: 12}, (1, 5, 10), 2.0)
     aggregate(SampleScores("m", "val", k, gt.sample_id, metrics, {"all": np.ones(n, bool)}, {}))
     core = time.perf_counter() - t0
+    cfg = EvaluateConfig(figures=False, horizons_s=[2.0, 4.0, 6.0])
     t0 = time.perf_counter()
-    run_evaluate([tmp / "p.parquet"], root / "val", tmp / "rep", EvaluateConfig(figures=False), quiet=True)
+    run_evaluate([tmp / "p.parquet"], root / "val", tmp / "rep", cfg, quiet=True)
     full = time.perf_counter() - t0
     t0 = time.perf_counter()
-    run_evaluate([tmp / "p.parquet"], root / "val", tmp / "rep2", EvaluateConfig(), quiet=True)
+    run_evaluate([tmp / "p.parquet"], root / "val", tmp / "rep2", EvaluateConfig(horizons_s=[2.0, 4.0, 6.0]),
+                 quiet=True)
     with_fig = time.perf_counter() - t0
     t0 = time.perf_counter()
     for i in range(n):                       # devkit baseline: its functions, one sample at a time, 6 s only
@@ -119,8 +122,9 @@ def bench_evaluate(tmp: Path, n: int = 9041, k: int = 10) -> None:
         dk.min_ade_k(xy[i], g, prob[i]), dk.min_fde_k(xy[i], g, prob[i]), dk.miss_rate_top_k(xy[i], g, prob[i], 2.0)
     devkit = time.perf_counter() - t0
     print(f"evaluate: {n} samples x {k} modes x 12 steps")
-    print(f"  metrics at 3 horizons x k in (1, 5, 10): {core * 1e3:.0f} ms; nuscenes-devkit per-sample loop "
-          f"(6 s only, all k at once): {devkit * 1e3:.0f} ms ({devkit / core:.0f}x slower)")
+    print(f"  metrics at 6 s, k in (1, 5, 10): {core6 * 1e3:.0f} ms; nuscenes-devkit functions looped per sample "
+          f"(6 s, every k): {devkit * 1e3:.0f} ms ({devkit / core6:.0f}x slower)")
+    print(f"  metrics + subset means at 2/4/6 s, k in (1, 5, 10): {core * 1e3:.0f} ms")
     print(f"  run_evaluate end to end (read files, score, tables, report): {full:.2f} s; with figures {with_fig:.2f} s")
 
 

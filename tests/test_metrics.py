@@ -146,3 +146,22 @@ def test_properties_monotone_in_k_and_invariant_to_rigid_motion(seed):
     shift = torch.as_tensor(rng.normal(0, 10, 2))
     torch.testing.assert_close(min_ade(pred @ rot.T + shift, gt @ rot.T + shift, mask), min_ade(pred, gt, mask))
     torch.testing.assert_close(min_fde(pred @ rot.T + shift, gt @ rot.T + shift, mask), min_fde(pred, gt, mask))
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_mode_errors_one_pass_equals_the_definitions(seed):
+    """The one-pass helper used by `amd evaluate` gives exactly min_ade / min_fde / miss_rate for every k."""
+    from amdcli.evaluate.metrics import mode_errors
+
+    rng = np.random.default_rng(seed)
+    s, k_modes, t = 6, 5, 7
+    gt = torch.as_tensor(rng.normal(0, 3, (s, t, 2)))
+    pred = gt[:, None] + torch.as_tensor(rng.normal(0, 1.5, (s, k_modes, t, 2)))
+    mask = torch.as_tensor(rng.random((s, t)) < 0.7)
+    mask[0] = False                                   # one sample without any valid step
+    a, f, worst = mode_errors(pred, gt, mask)
+    for k in range(1, k_modes + 1):
+        torch.testing.assert_close(a[:, :k].amin(-1), min_ade(pred, gt, mask, k), equal_nan=True)
+        torch.testing.assert_close(f[:, :k].amin(-1), min_fde(pred, gt, mask, k), equal_nan=True)
+        assert torch.equal((worst[:, :k] >= 2.0).all(-1), miss_rate(pred, gt, mask, k))

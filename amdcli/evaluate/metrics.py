@@ -49,6 +49,21 @@ def fde(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> torch.Tenso
     return torch.where((last >= 0)[:, None], out, torch.full_like(out, float("nan")))
 
 
+def mode_errors(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, ...]:
+    """(ADE, FDE, max error) of every mode from one displacement pass -> three [S, K] tensors.
+
+    For evaluating many k at once: minADE_k = ade[:, :k].amin(-1), MR_k = (max[:, :k] >= thr).all(-1).
+    """
+    mask = mask.bool()
+    err = displacement(pred, gt, mask)                            # [S, K, T]
+    n = mask.sum(-1, keepdim=True).to(err.dtype)                  # [S, 1]
+    steps = torch.arange(mask.shape[-1], device=mask.device)
+    last = torch.where(mask, steps, -1).amax(-1)                  # [S]
+    final = err.gather(-1, last.clamp(min=0)[:, None, None].expand(-1, err.shape[1], 1))[..., 0]
+    final = torch.where((last >= 0)[:, None], final, torch.full_like(final, float("nan")))
+    return err.sum(-1) / n, final, err.amax(-1)
+
+
 def min_ade(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, k: int | None = None) -> torch.Tensor:
     """minADE_k: the lowest ADE among the k most probable modes -> [S]."""
     return ade(_top_k(pred, k), gt, mask).amin(-1)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from amdcli.evaluate.metrics import min_ade, min_fde, miss_rate
+from amdcli.evaluate.metrics import mode_errors
 
 METRICS = ("minADE", "minFDE", "MR")
 
@@ -53,11 +53,11 @@ def score_samples(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray, horizons: 
     p, g, m = torch.as_tensor(pred), torch.as_tensor(gt), torch.as_tensor(mask, dtype=torch.bool)
     out = {}
     for h, n in horizons.items():
-        ph, gh, mh = p[:, :, :n], g[:, :n], m[:, :n]                         # truncated to the horizon
-        valid = mh.any(-1).numpy()                                           # [S]
+        ade, fde, worst = mode_errors(p[:, :, :n], g[:, :n], m[:, :n])      # [S, K] each, truncated to the horizon
+        valid = m[:, :n].any(-1).numpy()                                     # [S]
         for k in ks:
-            mr = miss_rate(ph, gh, mh, k, threshold_m).numpy().astype(np.float64)
-            out[(h, k)] = {"minADE": min_ade(ph, gh, mh, k).numpy(), "minFDE": min_fde(ph, gh, mh, k).numpy(),
+            mr = (worst[:, :k] >= threshold_m).all(-1).numpy().astype(np.float64)
+            out[(h, k)] = {"minADE": ade[:, :k].amin(-1).numpy(), "minFDE": fde[:, :k].amin(-1).numpy(),
                            "MR": np.where(valid, mr, np.nan)}
     return out
 
