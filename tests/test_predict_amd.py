@@ -22,13 +22,13 @@ runner = CliRunner()
 CFG = ModelConfig(hidden_dim=16, num_heads=2, num_modes=4, embedding_dim=8)
 
 
-def _checkpoint(path, history_steps=8, future_steps=12, cfg=CFG, tamper=False, ablation="full"):
+def _checkpoint(path, history_steps=8, future_steps=12, cfg=CFG, tamper=False, ablation="full", data=None):
     torch.manual_seed(0)
     model = AMDModel(cfg, history_steps, future_steps)
     state = model.state_dict()
     if tamper:
         state = {k: v for k, v in list(state.items())[1:]}          # a missing weight: another architecture
-    save_checkpoint({"config": {"model": dataclasses.asdict(cfg)}, "model": state, "history_steps": history_steps,
+    save_checkpoint({"config": {"model": dataclasses.asdict(cfg), "data": data or {}}, "model": state, "history_steps": history_steps,
                      "future_steps": future_steps, "dt_s": 0.4, "ablation": ablation, "epoch": 1}, path)
     return model
 
@@ -95,3 +95,18 @@ def test_unavailable_device_exit_2(part, tmp_path):
     res = runner.invoke(app, ["predict", str(part), "--checkpoint", str(tmp_path / "best.pt"), "--device", "cuda",
                               "--out", str(tmp_path / "p.parquet")])
     assert res.exit_code == 2 and "CUDA is not available" in res.output
+
+
+def test_neighbour_cap_of_the_run_is_applied(part, tmp_path):
+    """A run trained with data.max_neighbors = 1 sees one neighbour at predict time too."""
+    model = _checkpoint(tmp_path / "best.pt", data={"max_neighbors": 1, "max_lanes": -1}).eval()
+    res = runner.invoke(app, ["predict", str(part), "--checkpoint", str(tmp_path / "best.pt"), "--out",
+                              str(tmp_path / "p.parquet")])
+    assert res.exit_code == 0, res.output
+    got = load_predictions(tmp_path / "p.parquet")
+    with torch.inference_mode():
+        capped = model(SampleSet.from_part(part, max_neighbors=1).batch(np.arange(10)))
+        full = model(SampleSet.from_part(part).batch(np.arange(10)))
+    prob = torch.softmax(capped.logits.double(), -1).numpy()
+    np.testing.assert_allclose(got.prob, -np.sort(-prob, axis=1), atol=1e-6)
+    assert not np.allclose(torch.softmax(full.logits.double(), -1).numpy(), prob, atol=1e-6)

@@ -46,21 +46,34 @@ def resolve_device(name: str) -> torch.device:
     return device
 
 
-def forecast(samples: SampleSet, cfg: PredictConfig, checkpoint: Path | None,
-             show_progress: bool = True) -> tuple[ModeForecast, str, dict]:
-    """Run the configured predictor: (forecast in the target frame, model name, metadata extras)."""
+def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor | None:
+    """The AMD predictor for --model amd (None for a baseline), refusing inconsistent options first."""
     if cfg.model not in MODELS:
         raise AmdInputError(None, f"unknown model {cfg.model!r} (choose from {', '.join(MODELS)})")
-    if cfg.model == "amd":
-        if checkpoint is None:
-            raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
-        predictor = AMDPredictor(checkpoint, resolve_device(cfg.device))
+    if cfg.model != "amd":
+        if checkpoint is not None:
+            raise AmdInputError(checkpoint, f"--checkpoint only applies to --model amd, not {cfg.model}")
+        return None
+    if checkpoint is None:
+        raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
+    return AMDPredictor(checkpoint, resolve_device(cfg.device))
+
+
+def load_samples(input_path: Path, predictor: AMDPredictor | None) -> SampleSet:
+    """The input's samples, capped at the neighbours / lanes the checkpoint was trained with (data.max_*)."""
+    data = (predictor.meta.get("config") or {}).get("data", {}) if predictor is not None else {}
+    caps = {k: (None if int(data.get(k, -1)) < 0 else int(data[k])) for k in ("max_neighbors", "max_lanes")}
+    return SampleSet.from_part(Path(input_path), **caps)
+
+
+def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | None,
+             show_progress: bool = True) -> tuple[ModeForecast, str, dict]:
+    """Run the configured predictor: (forecast in the target frame, model name, metadata extras)."""
+    if predictor is not None:
         fc = predictor.predict(samples, cfg.batch_size, show_progress)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
                  "epoch": predictor.meta.get("epoch")}
         return fc, predictor.name, extra
-    if checkpoint is not None:
-        raise AmdInputError(checkpoint, f"--checkpoint only applies to --model amd, not {cfg.model}")
     return predict_baseline(cfg.model, samples), cfg.model, {"checkpoint": "", "baseline_scale_m": BASELINE_SCALE_M}
 
 
@@ -70,8 +83,9 @@ def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Pat
     if cfg.batch_size < 1:
         raise AmdInputError(None, f"batch_size must be >= 1, got {cfg.batch_size}")
     started = time.perf_counter()
-    samples = SampleSet.from_part(Path(input_path))
-    fc, name, extra = forecast(samples, cfg, checkpoint, show_progress=not quiet)
+    predictor = make_predictor(cfg, checkpoint)
+    samples = load_samples(input_path, predictor)
+    fc, name, extra = forecast(samples, cfg, predictor, show_progress=not quiet)
     origin = samples.arrays["origin"][:, None, None]                         # [S, 1, 1, 2]
     rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
     xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
