@@ -23,7 +23,7 @@ def demo(
 ) -> None:
     """Run preprocess -> label-tail -> train (short) -> cluster -> predict (AMD, CV, Kalman) -> evaluate.
 
-    On the built-in example it takes a few minutes at most on 2 cores, and ends with a table of where
+    On the built-in example it takes under three minutes on 2 cores, and ends with a table of where
     each output is.
 
     Example: amd demo --out demo-run

@@ -13,7 +13,7 @@ from amdcli.config import load_config
 
 @exits_on_input_error
 def evaluate(
-    predictions: Annotated[list[Path], typer.Argument(metavar="PRED.parquet...", help="Prediction files "
+    predictions: Annotated[list[Path], typer.Argument(metavar="PRED.parquet", help="Prediction files "
                                                       "(one per model and part; several give one row per model).")],
     data: Annotated[Path, typer.Option(help="The preprocessed part folder (or the root holding several parts).")],
     out: Annotated[Path, typer.Option("--out", "-o", help="Report folder to create.")] = Path("report"),
