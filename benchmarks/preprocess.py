@@ -203,15 +203,18 @@ def agentformer_reference_count(raw: Path, radius: float = 50.0, max_neighbors: 
     return samples, rows_out
 
 
+NUSCENES = "from amdcli.preprocess.nuscenes import NuScenesConfig, preprocess_nuscenes"
+
+
 def bench_nuscenes(args) -> list[str]:
+    """1/4, 1/2, all of the 613 scenes (with lanes) and all without lanes; then, serially in one process, where
+    the time goes, and the baseline: a per-row Python loop against our reader + sample building."""
     raw = Path(args.raw or SHARED / "nuscenes_pred_agentformer")
-    lines = [f"## nuscenes ({raw}, AgentFormer layout, workers={args.workers})", "",
-             "| input | scenes | samples | agent rows | lane rows | wall s | s per 100 scenes | peak MiB (main) | "
-             "peak MiB (worker) |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [f"nuscenes ({raw}, AgentFormer layout, workers={args.workers})", "",
+             "| input | scenes | samples | agent rows | lane rows | wall s | CPU s | CPU s per 100 scenes | "
+             "peak MiB (main) | peak MiB (worker) |", "|---|---|---|---|---|---|---|---|---|---|"]
     tmp = Path(tempfile.mkdtemp(prefix="bench-nus-"))
-    run = \
-        """
-from amdcli.preprocess.nuscenes import NuScenesConfig, preprocess_nuscenes
+    run = """
 c = preprocess_nuscenes(Path({src!r}), Path({out!r}), NuScenesConfig(workers={w}, lanes={lanes}), overwrite=True,
                         quiet=True)
 extra = dict(samples=sum(v['samples'] for v in c.values()), rows=sum(v['agent_rows'] for v in c.values()),
@@ -221,23 +224,52 @@ extra = dict(samples=sum(v['samples'] for v in c.values()), rows=sum(v['agent_ro
         for frac, lanes in ((0.25, True), (0.5, True), (1.0, True), (1.0, False)):
             src = tmp / f"raw{frac}"
             n = subset_nuscenes(raw, src, frac) if not src.exists() else len(list(src.glob("label/*/*.txt")))
-            r = measure(run.format(src=str(src), out=str(tmp / "out"), w=args.workers, lanes=lanes))
+            r = measure(run.format(src=str(src), out=str(tmp / "out"), w=args.workers, lanes=lanes), NUSCENES)
             what = f"{frac:g} of the scenes" + ("" if lanes else ", agents only (lanes=false)")
             lines.append(f"| {what} | {n} | {r['samples']} | {r['rows']} | {r['lanes']} | {r['wall_s']:.2f} | "
-                         f"{r['wall_s'] / n * 100:.2f} | {r['peak_mib']:.0f} | {r['worker_peak_mib']:.0f} |")
+                         f"{r['cpu_s']:.2f} | {r['cpu_s'] / n * 100:.2f} | {r['peak_mib']:.0f} | "
+                         f"{r['worker_peak_mib']:.0f} |")
             print(lines[-1], flush=True)
+        stages = measure(f"""
+files = sorted(Path({str(tmp / 'raw1.0')!r}).glob('label/*/scene-*.txt'))
+cfg, maps, t = NuScenesConfig(), Path({str(tmp / 'raw1.0')!r}) / 'map_0.1', {{}}
+def timed(name, fn):
+    t0 = time.process_time(); out = fn(); t[name] = t.get(name, 0.0) + time.process_time() - t0; return out
+chunks = [files[i:i + 16] for i in range(0, len(files), 16)]
+labels = [timed('parse', lambda c=c: read_label_files(c)) for c in chunks]
+rows = [timed('windows', lambda c=c, l=l: scene_samples(label_tracks(l, [p.stem for p in c]), cfg))
+        for c, l in zip(chunks, labels)]
+agents = concat_agents(rows)
+lanes = []
+for f in files:
+    pool = timed('raster', lambda: raster_lane_pool(read_raster_map(maps / f'{{f.stem}}.png', maps / f'meta_{{f.stem}}.txt'), cfg))
+    m = np.flatnonzero(agents.is_target & (agents.scene_id == f.stem))
+    lanes.append(timed('lanes', lambda: select_lanes(pool, agents.sample_id[m], agents.origin[m], 50.0, cfg.max_lanes)))
+lanes = concat_lanes(lanes)
+timed('write', lambda: (write_parquet(agents_table(agents, 0.5), Path({str(tmp)!r}) / 'a.parquet'),
+                        write_parquet(lanes_table(lanes), Path({str(tmp)!r}) / 'l.parquet')))
+extra = dict(t, samples=int(agents.is_target.sum()))
+""", "import numpy as np\nfrom amdcli.atomic import write_parquet\nfrom amdcli.data.schema import agents_table, lanes_table\n"
+     "from amdcli.preprocess.lane_segments import concat_lanes, select_lanes\n"
+     "from amdcli.preprocess.nuscenes import NuScenesConfig, concat_agents, scene_samples\n"
+     "from amdcli.preprocess.nuscenes_agentformer import label_tracks, read_label_files\n"
+     "from amdcli.preprocess.raster_lanes import raster_lane_pool, read_raster_map")
+        total = sum(stages[k] for k in ("parse", "windows", "raster", "lanes", "write"))
+        lines += ["", f"Serially, one process, all {n} scenes, CPU s ({total:.2f} s): " + ", ".join(
+            f"{label} {stages[k]:.2f} s ({stages[k] / total:.0%})" for k, label in
+            (("parse", "label parsing"), ("windows", "windows + neighbours"), ("raster", "raster -> lane segments"),
+             ("lanes", "lanes per sample"), ("write", "tables + Parquet")))]
         ref = measure(f"""
-import sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r})
-from preprocess import agentformer_reference_count
 samples, rows = agentformer_reference_count(Path({str(tmp / 'raw1.0')!r}))
 extra = dict(samples=samples, rows=rows)
-""")
+""", f"import sys; sys.path.insert(0, {str(ROOT / 'benchmarks')!r})\nfrom preprocess import agentformer_reference_count")
         assert (ref["samples"], ref["rows"]) == (r["samples"], r["rows"]), (ref, r)
-        lines += ["", f"- Per-row Python reference loop (AgentFormer style: dict lookups of the 17 steps of the target "
-                      f"and its neighbours; no checks, no lanes, no output) on all {n} scenes: {ref['wall_s']:.2f} s; "
-                      f"`amd preprocess nuscenes` agents only (checked reader, Parquet output): {r['wall_s']:.2f} s "
-                      f"(x{ref['wall_s'] / r['wall_s']:.2f} faster), same {r['samples']} samples and {r['rows']} rows"]
-        print(lines[-1])
+        ours = stages["parse"] + stages["windows"]
+        lines.append(f"- Baseline, a per-row Python loop in the style of AgentFormer's loader (dict lookups of the 17 "
+                     f"steps of the target and of its neighbours; no checks, no lanes, no output) on all {n} scenes: "
+                     f"{ref['cpu_s']:.2f} CPU s; our checked reader + windows + neighbours on the same files: {ours:.2f} CPU s "
+                     f"(x{ref['cpu_s'] / ours:.1f} faster); same {r['samples']} samples and {r['rows']} agent rows")
+        print("\n".join(lines[-2:]))
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     return lines

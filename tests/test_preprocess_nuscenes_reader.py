@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from amdcli.errors import AmdInputError
-from amdcli.preprocess.nuscenes_agentformer import TYPES, label_tracks, read_label_file
+from amdcli.preprocess.nuscenes_agentformer import TYPES, label_tracks, read_label_file, read_label_files
 
 ROW = ("{f} {a} {t} -1.0 -1.0 -1.0 -1.0 -1.0 -1.0 -1.0 {w} 1.5 {l} {x} 0.9 {y} {yaw} {flag} -1.0 -1.0")
 
@@ -142,3 +142,20 @@ def test_one_bad_cell_is_reported_at_its_line(tmp_path, data, where, junk, col):
     path = write(tmp_path, lines)
     with pytest.raises(AmdInputError, match=rf": line {i + 1}: "):
         read_label_file(path)
+
+
+def test_batched_read_equals_single_reads_and_names_the_file(tmp_path):
+    a = write(tmp_path, [row(0, 1), row(1, 1, x=3.0)], "scene-0001.txt")
+    b = write(tmp_path, [row(0, 2, width=18), "", row(0, 3, width=18, flag=1)], "scene-0002.txt")
+    both = read_label_files([a, b])
+    for got, path in zip(both, (a, b)):
+        one = read_label_file(path)
+        assert got.line.tolist() == one.line.tolist() and got.agent_type.tolist() == one.agent_type.tolist()
+        assert all(got.values[k].tolist() == one.values[k].tolist() for k in one.values)
+    assert both[1].line.tolist() == [1, 3]
+    c = write(tmp_path, [row(0, 1), row(0, 1)], "scene-0003.txt")            # a duplicate in the third file
+    with pytest.raises(AmdInputError, match=r"scene-0003.txt: line 2: duplicate row"):
+        read_label_files([a, b, c])
+    d = write(tmp_path, [""], "scene-0004.txt")
+    with pytest.raises(AmdInputError, match=r"scene-0004.txt: is empty"):
+        read_label_files([a, d])

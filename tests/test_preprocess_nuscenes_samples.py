@@ -15,7 +15,8 @@ from amdcli.errors import AmdInputError
 def tracks_of(xy, present, target, yaw=None) -> SceneTracks:
     xy, present = np.asarray(xy, float), np.asarray(present, bool)
     a, f = present.shape
-    return SceneTracks(scene_id="scene-0001", frame_ids=np.arange(f) + 10, agent_id=np.array([f"a{i}" for i in range(a)], object),
+    return SceneTracks(scene_id=np.full(a, "scene-0001", object), frame0=np.full(a, 10),
+                       agent_id=np.array([f"a{i}" for i in range(a)], object),
                        agent_type=np.array(["car"] * a, object), xy=xy,
                        yaw=np.zeros((a, f)) if yaw is None else np.asarray(yaw, float), present=present,
                        length=np.full((a, f), 4.0), width=np.full((a, f), 2.0), target=np.asarray(target, bool))
@@ -63,6 +64,19 @@ def test_neighbours_nearest_first_capped_and_radius():
     assert rows.agent_id.tolist() == ["a0", "a2", "a5", "a1"]  # 10, 20, 30 m; 49 m cut by the cap, 51 m by radius
     rows = scene_samples(tracks_of(xy, present, target), NuScenesConfig(neighbor_radius_m=50.0, max_neighbors=10))
     assert rows.agent_id.tolist() == ["a0", "a2", "a5", "a1", "a3"]
+
+
+def test_neighbours_never_cross_scenes():
+    xy = np.stack([line_track(3, 0, 0, 1, 0), line_track(3, 0, 1, 1, 0), line_track(3, 0, 2, 1, 0)])
+    target = np.zeros((3, 3), bool)
+    target[0, 1] = target[2, 1] = True
+    tr = tracks_of(xy, np.ones((3, 3), bool), target)
+    tr.scene_id = np.array(["scene-0001", "scene-0002", "scene-0001"], object)
+    tr.frame0 = np.array([0, 5, 0])
+    rows = scene_samples(tr, NuScenesConfig())
+    assert rows.agent_id.tolist() == ["a0", "a2", "a2", "a0"]                  # a1 is 1 m away but elsewhere
+    assert rows.sample_id.tolist() == ["scene-0001_001_a0"] * 2 + ["scene-0001_001_a2"] * 2
+    assert rows.scene_id.tolist() == ["scene-0001"] * 4
 
 
 def test_given_sample_tokens_are_used():

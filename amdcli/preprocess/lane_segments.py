@@ -162,9 +162,16 @@ def scene_lanes(pool: LanePool, rows: AgentRows, radius_m: float, max_lanes: int
     return select_lanes(pool, rows.sample_id[t], rows.origin[t], radius_m, max_lanes)
 
 
-def concat_lanes(parts: list[LaneRows]) -> LaneRows:
-    """Concatenate lane rows; adjacency offsets are shifted so each row keeps its own list."""
+def concat_lanes(parts: list[LaneRows], release: bool = False) -> LaneRows:
+    """Concatenate lane rows; adjacency offsets are shifted so each row keeps its own list.
+    `release` drops each input field once copied (a part is then held about once, not twice)."""
     shift = np.cumsum([0] + [len(r.adj_values) for r in parts[:-1]])
-    offsets = np.concatenate([np.zeros(1, np.int64)] + [r.adj_offsets[1:] + k for r, k in zip(parts, shift)])
-    names = [n for n in LaneRows.__dataclass_fields__ if n != "adj_offsets"]
-    return LaneRows(adj_offsets=offsets, **{n: np.concatenate([getattr(r, n) for r in parts]) for n in names})
+    out = {"adj_offsets": np.concatenate([np.zeros(1, np.int64)] + [r.adj_offsets[1:] + k
+                                                                   for r, k in zip(parts, shift)])}
+    for n in LaneRows.__dataclass_fields__:
+        if n != "adj_offsets":
+            out[n] = np.concatenate([getattr(r, n) for r in parts])
+            if release:
+                for r in parts:
+                    setattr(r, n, None)
+    return LaneRows(**out)

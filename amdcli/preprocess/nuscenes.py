@@ -14,6 +14,7 @@ make the rows of every prediction target the same way for both layouts:
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,10 +47,11 @@ class NuScenesConfig:
 
 @dataclass
 class SceneTracks:
-    """One scene as dense grids over A agents x F frames (frame f = the scene's f-th keyframe)."""
+    """One or more scenes as dense grids over A agents x F frames; column f of an agent is the f-th keyframe
+    of its scene. Neighbours are only ever taken from the target's own scene."""
 
-    scene_id: str
-    frame_ids: np.ndarray     # [F] int64, the source's frame number of each column
+    scene_id: np.ndarray      # [A] str, each agent's scene
+    frame0: np.ndarray        # [A] int64, the source frame number of column 0 in that agent's scene
     agent_id: np.ndarray      # [A] str
     agent_type: np.ndarray    # [A] str, one of AGENT_TYPES
     xy: np.ndarray            # [A, F, 2] float64 global
@@ -77,12 +79,14 @@ def detect_layout(root: Path) -> str:
 
 
 def scene_samples(tracks: SceneTracks, cfg: NuScenesConfig) -> AgentRows:
-    """The agents rows of every target of a scene: target row first, then neighbours nearest first."""
+    """The agents rows of every target: target row first, then neighbours nearest first; samples ordered
+    by (scene, frame, agent)."""
     t_h, t_f = cfg.history_steps, cfg.future_steps
+    _, scene = np.unique(tracks.scene_id.astype(str), return_inverse=True)   # [A] scene code
     ta, tf = np.nonzero(tracks.target)                                       # [S] agent, frame
-    order = np.lexsort((ta, tf))
+    order = np.lexsort((ta, tf, scene[ta]))
     ta, tf = ta[order], tf[order]
-    a_n, f_n = tracks.present.shape
+    a_n = len(scene)
     pad = ((0, 0), (t_h - 1, t_f))
     xy = np.pad(tracks.xy, pad + ((0, 0),))                                 # [A, F+T-1, 2]
     yaw, present = np.pad(tracks.yaw, pad), np.pad(tracks.present, pad)
@@ -90,8 +94,8 @@ def scene_samples(tracks: SceneTracks, cfg: NuScenesConfig) -> AgentRows:
 
     cur = tracks.xy[:, tf]                                                   # [A, S, 2]
     dist = np.hypot(*(cur - cur[ta, np.arange(len(ta))]).transpose(2, 0, 1)).T  # [S, A]
-    cand = tracks.present[:, tf].T & (np.arange(a_n) != ta[:, None]) & (dist <= cfg.neighbor_radius_m)
-    key = np.where(cand, dist, np.inf)
+    cand = tracks.present[:, tf].T & (np.arange(a_n) != ta[:, None]) & (scene[None, :] == scene[ta][:, None])
+    key = np.where(cand & (dist <= cfg.neighbor_radius_m), dist, np.inf)
     nbr = np.argsort(key, axis=1, kind="stable")[:, :cfg.max_neighbors]     # [S, N]
     nbr_ok = np.isfinite(np.take_along_axis(key, nbr, 1))
     sel = np.concatenate([ta[:, None], nbr], 1)                              # [S, 1+N]
@@ -101,26 +105,32 @@ def scene_samples(tracks: SceneTracks, cfg: NuScenesConfig) -> AgentRows:
 
     pos = xy[ra[:, None], rw]                                                # [R, T, 2]
     mask = present[ra[:, None], rw]                                          # [R, T]
-    origin = tracks.xy[ta, tf][rs]                                           # [R, 2]
-    rotation = tracks.yaw[ta, tf][rs]                                        # [R]
+    frame = tracks.frame0[ta] + tf                                           # [S] source frame number
     if tracks.sample_token is not None:
         sid = tracks.sample_token[ta, tf].astype(str)
     else:
-        sid = np.char.add(np.char.add(f"{tracks.scene_id}_", np.char.zfill(tracks.frame_ids[tf].astype(str), 3)),
+        sid = np.char.add(np.char.add(np.char.add(tracks.scene_id[ta].astype(str), "_"),
+                                      np.char.zfill(frame.astype(str), 3)),
                           np.char.add("_", tracks.agent_id[ta].astype(str)))
-    return AgentRows(sample_id=sid[rs].astype(object), scene_id=np.full(len(rs), tracks.scene_id, object),
-                     frame=tracks.frame_ids[tf][rs].astype(np.int64), agent_id=tracks.agent_id[ra].astype(object),
+    return AgentRows(sample_id=sid[rs].astype(object), scene_id=tracks.scene_id[ta][rs].astype(object),
+                     frame=frame[rs].astype(np.int64), agent_id=tracks.agent_id[ra].astype(object),
                      is_target=rc == 0, agent_type=tracks.agent_type[ra].astype(object),
                      hist_xy=pos[:, :t_h], hist_mask=mask[:, :t_h], fut_xy=pos[:, t_h:], fut_mask=mask[:, t_h:],
-                     origin=origin, rotation=rotation, hist_heading=yaw[ra[:, None], rw[:, :t_h]],
+                     origin=tracks.xy[ta, tf][rs], rotation=tracks.yaw[ta, tf][rs],
+                     hist_heading=yaw[ra[:, None], rw[:, :t_h]],
                      length=tracks.length[ra, tf[rs]], width=tracks.width[ra, tf[rs]])
 
 
-def concat_agents(parts: list[AgentRows]) -> AgentRows:
-    """Concatenate the rows of several scenes (in order)."""
-    names = AgentRows.__dataclass_fields__
-    return AgentRows(**{n: np.concatenate([getattr(r, n) for r in parts]) for n in names})
-
+def concat_agents(parts: list[AgentRows], release: bool = False) -> AgentRows:
+    """Concatenate the rows of several scenes (in order); `release` drops each input field once copied,
+    so a whole part is held about once rather than twice."""
+    out = {}
+    for n in AgentRows.__dataclass_fields__:
+        out[n] = np.concatenate([getattr(r, n) for r in parts])
+        if release:
+            for r in parts:
+                setattr(r, n, None)
+    return AgentRows(**out)
 
 
 
@@ -133,30 +143,38 @@ def _guarded(args):
         return False, (exc.path, exc.message)
 
 
-def map_scenes(fn, tasks: list, workers: int, description: str) -> list:
-    """[fn(task) for task in tasks], over `workers` processes, with a progress bar; order kept."""
+@contextlib.contextmanager
+def scene_pool(workers: int):
+    """A process pool (fork where the platform has it: no re-import), or None for workers <= 1."""
+    if workers <= 1:
+        yield None
+        return
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
+    pool = ctx.Pool(workers)
+    try:
+        yield pool
+    finally:
+        pool.terminate()
+
+
+def map_scenes(fn, tasks: list, pool, description: str, sizes: list[int] | None = None) -> list:
+    """[fn(task) for task in tasks] on `pool` (or in-process), order kept, with a progress bar over
+    sum(sizes) (scenes) advancing by each task's size."""
     from amdcli.console import progress
 
-    pool = None
-    if workers > 1 and len(tasks) > 1:
-        import multiprocessing as mp
-
-        ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-        pool = ctx.Pool(min(workers, len(tasks)))  # before the progress bar's thread starts
+    sizes = sizes or [1] * len(tasks)
+    calls = ((fn, t) for t in tasks)
+    stream = pool.imap(_guarded, calls) if pool is not None else map(_guarded, calls)
     results = []
-    try:
-        calls = ((fn, t) for t in tasks)
-        stream = pool.imap(_guarded, calls, chunksize=4) if pool else map(_guarded, calls)
-        with progress(transient=True) as bar:
-            job = bar.add_task(description, total=len(tasks), info="")
-            for ok, value in stream:
-                if not ok:
-                    raise AmdInputError(*value)
-                results.append(value)
-                bar.advance(job)
-    finally:
-        if pool:
-            pool.terminate()
+    with progress(transient=True) as bar:
+        job = bar.add_task(description, total=sum(sizes), info="")
+        for (ok, value), size in zip(stream, sizes):
+            if not ok:
+                raise AmdInputError(*value)
+            results.append(value)
+            bar.advance(job, size)
     return results
 
 

@@ -18,10 +18,11 @@ import pyarrow.compute as pc
 
 from amdcli.data.schema import AgentRows, LaneRows
 from amdcli.errors import AmdInputError
-from amdcli.preprocess.lane_segments import scene_lanes
-from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, scene_samples
+from amdcli.preprocess.lane_segments import concat_lanes, select_lanes
+from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, concat_agents, scene_samples
 
 EGO_ID = 99
+MAX_FRAMES = 10_000  # guard for the dense grids: nuScenes scenes have ~40 keyframes
 TYPES = {"Car": "car", "Bus": "bus", "Truck": "truck", "Emergency": "emergency", "Construction": "construction",
          "Pedestrian": "pedestrian"}
 COLUMNS = {"frame": 0, "agent": 1, "width": 10, "length": 12, "x": 13, "y": 15, "yaw": 16, "target": 17}
@@ -41,26 +42,40 @@ class LabelRows:
 
 def read_label_file(path: Path) -> LabelRows:
     """Parse and check one label file; any problem is an AmdInputError naming the line."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except UnicodeDecodeError:
-        raise AmdInputError(path, "not a text file") from None
-    lines = pa.array(text.split("\n"))
-    tokens = pc.utf8_split_whitespace(pc.utf8_trim_whitespace(lines))
-    width = pc.list_value_length(tokens).to_numpy()
-    blank = pc.equal(pc.utf8_trim_whitespace(lines), "").to_numpy(zero_copy_only=False)
-    kept = np.flatnonzero(~blank)
-    if len(kept) == 0:
-        raise AmdInputError(path, "is empty (expected one row per frame and agent)")
-    w, line = width[kept], kept + 1
-    bad = np.flatnonzero(~np.isin(w, WIDTHS) | (w != w[0]))
+    return read_label_files([path])[0]
+
+
+def read_label_files(paths: list[Path]) -> list[LabelRows]:
+    """Parse and check several label files in one vectorised pass (per-call overhead, not rows, dominates
+    on files of ~200 rows); any problem is an AmdInputError naming the file and line."""
+    paths = [Path(p) for p in paths]
+    texts = []
+    for p in paths:
+        try:
+            texts.append(p.read_text())
+        except UnicodeDecodeError:
+            raise AmdInputError(p, "not a text file") from None
+    n_lines = np.array([t.count("\n") + 1 for t in texts])
+    lines = pc.utf8_trim_whitespace(pa.array("\n".join(texts).split("\n")))
+    file_of = np.repeat(np.arange(len(paths)), n_lines)                      # [N] per physical line
+    line_no = np.arange(len(file_of)) - np.repeat(np.cumsum(n_lines) - n_lines, n_lines) + 1
+    kept = np.flatnonzero(pc.not_equal(lines, "").to_numpy(zero_copy_only=False))
+    f, line = file_of[kept], line_no[kept]                                   # [R]
+    empty = np.setdiff1d(np.arange(len(paths)), f)
+    if len(empty):
+        raise AmdInputError(paths[empty[0]], "is empty (expected one row per frame and agent)")
+    err = lambda i, msg: AmdInputError(paths[f[i]], f"line {line[i]}: {msg}")  # noqa: E731
+    tokens = pc.utf8_split_whitespace(lines.take(pa.array(kept)))
+    w = pc.list_value_length(tokens).to_numpy()
+    start = np.flatnonzero(np.r_[True, f[1:] != f[:-1]])                    # first row of each file
+    w0 = w[start][np.cumsum(np.r_[0, f[1:] != f[:-1]])]                      # [R] width of the file's first row
+    bad = np.flatnonzero(~np.isin(w, WIDTHS) | (w != w0))
     if len(bad):
         i = bad[0]
-        why = f"{w[i]} columns, expected 18 or 20" if w[i] not in WIDTHS else f"{w[i]} columns where line {line[0]} has {w[0]}"
-        raise AmdInputError(path, f"line {line[i]}: {why}")
-    flat = pc.list_flatten(tokens.take(pa.array(kept)))
-    cell = lambda col: flat.take(pa.array(np.arange(len(kept)) * w[0] + col))  # noqa: E731
+        raise err(i, f"{w[i]} columns, expected 18 or 20" if w[i] not in WIDTHS
+                  else f"{w[i]} columns where line {line[start][f[i] == f[start]][0]} has {w0[i]}")
+    flat, offsets = pc.list_flatten(tokens), tokens.offsets.to_numpy()[:-1]
+    cell = lambda col: flat.take(pa.array(offsets + col))  # noqa: E731
     values = {}
     for name, col in COLUMNS.items():
         raw = cell(col)
@@ -69,46 +84,54 @@ def read_label_file(path: Path) -> LabelRows:
             i = int(np.argmin(ok))
             token = raw[i].as_py()
             nonfinite = pc.match_substring_regex(pa.array([token]), _NONFINITE, ignore_case=True)[0].as_py()
-            what = "NaN/inf" if nonfinite else f"non-numeric value {token!r}"
-            raise AmdInputError(path, f"line {line[i]}: {what} in column {col} ({name})")
+            raise err(i, f"{'NaN/inf' if nonfinite else f'non-numeric value {token!r}'} in column {col} ({name})")
         values[name] = pc.cast(raw, pa.float64()).to_numpy()
         if not np.isfinite(values[name]).all():
-            i = int(np.argmin(np.isfinite(values[name])))
-            raise AmdInputError(path, f"line {line[i]}: value out of range in column {col} ({name})")
+            raise err(int(np.argmin(np.isfinite(values[name]))), f"value out of range in column {col} ({name})")
     for name, rule in (("frame", "a whole number >= 0"), ("agent", "a whole number >= 0"), ("target", "0 or 1")):
         v = values[name]
         good = (v == np.round(v)) & (v >= 0) & ((v <= 1) if name == "target" else True)
         if not good.all():
             i = int(np.argmin(good))
-            raise AmdInputError(path, f"line {line[i]}: column {COLUMNS[name]} ({name}) must be {rule}, got {v[i]:g}")
+            raise err(i, f"column {COLUMNS[name]} ({name}) must be {rule}, got {v[i]:g}")
     types = cell(2).to_numpy(zero_copy_only=False).astype(str)
     known = np.isin(types, list(TYPES))
     if not known.all():
         i = int(np.argmin(known))
-        raise AmdInputError(path, f"line {line[i]}: unknown agent type {types[i]!r} (known: {', '.join(TYPES)})")
-    key = values["frame"].astype(np.int64) * (int(values["agent"].max()) + 1) + values["agent"].astype(np.int64)
-    order = np.argsort(key, kind="stable")
-    dup = np.flatnonzero(key[order][1:] == key[order][:-1])
-    if len(dup):
-        first, again = line[order[dup[0]]], line[order[dup[0] + 1]]
-        i = order[dup[0]]
-        raise AmdInputError(path, f"line {again}: duplicate row for frame {values['frame'][i]:g}, agent "
-                                  f"{values['agent'][i]:g} (first at line {first})")
-    return LabelRows(line, values, np.vectorize(TYPES.get, otypes=[object])(types))
+        raise err(i, f"unknown agent type {types[i]!r} (known: {', '.join(TYPES)})")
+    order = np.lexsort((line, values["agent"], values["frame"], f))
+    same = (np.diff(f[order]) == 0) & (np.diff(values["frame"][order]) == 0) & (np.diff(values["agent"][order]) == 0)
+    if same.any():
+        k = int(np.argmax(same))
+        i, again = order[k], order[k + 1]
+        raise err(again, f"duplicate row for frame {values['frame'][i]:g}, agent {values['agent'][i]:g} "
+                         f"(first at line {line[i]})")
+    agent_type = np.vectorize(TYPES.get, otypes=[object])(types)
+    cuts = start[1:]
+    split = lambda a: np.split(a, cuts)  # noqa: E731
+    columns = {k: split(v) for k, v in values.items()}
+    return [LabelRows(ln, {k: columns[k][n] for k in values}, t)
+            for n, (ln, t) in enumerate(zip(split(line), split(agent_type)))]
 
 
-def label_tracks(rows: LabelRows, scene_id: str) -> SceneTracks:
-    """Dense agent x frame grids of one scene; targets = flagged rows of non-ego agents."""
-    v = rows.values
+def label_tracks(labels: LabelRows | list[LabelRows], scenes: str | list[str]) -> SceneTracks:
+    """Dense agent x frame grids of one or more scenes (one LabelRows per scene); targets = flagged rows of
+    non-ego agents. Column 0 of each scene is its first frame."""
+    labels = [labels] if isinstance(labels, LabelRows) else labels
+    scenes = [scenes] if isinstance(scenes, str) else scenes
+    file = np.repeat(np.arange(len(labels)), [len(r.line) for r in labels])
+    v = {k: np.concatenate([r.values[k] for r in labels]) for k in COLUMNS}
     frame, agent = v["frame"].astype(np.int64), v["agent"].astype(np.int64)
-    ids, ai = np.unique(agent, return_inverse=True)
-    f0 = frame.min()
-    fi = frame - f0
-    shape = (len(ids), int(fi.max()) + 1)
+    f0 = np.array([r.values["frame"].min() for r in labels], np.int64)       # [n_files]
+    fi = frame - f0[file]
+    keys, ai = np.unique(np.stack([file, agent], 1), axis=0, return_inverse=True)
+    ai = ai.reshape(-1)
+    shape = (len(keys), int(fi.max()) + 1)
     grid = lambda val, fill: _scatter(shape, ai, fi, val, fill)  # noqa: E731
     first = np.unique(ai, return_index=True)[1]
-    return SceneTracks(scene_id=scene_id, frame_ids=np.arange(shape[1], dtype=np.int64) + f0,
-                       agent_id=ids.astype(str).astype(object), agent_type=rows.agent_type[first],
+    return SceneTracks(scene_id=np.asarray(scenes, object)[keys[:, 0]], frame0=f0[keys[:, 0]],
+                       agent_id=keys[:, 1].astype(str).astype(object),
+                       agent_type=np.concatenate([r.agent_type for r in labels])[first],
                        xy=np.stack([grid(v["x"], 0.0), grid(v["y"], 0.0)], -1), yaw=grid(v["yaw"], 0.0),
                        present=grid(np.ones(len(ai), bool), False), length=grid(v["length"], np.nan),
                        width=grid(v["width"], np.nan), target=grid((v["target"] == 1) & (agent != EGO_ID), False))
@@ -121,27 +144,38 @@ def _scatter(shape, ai, fi, values, fill):
 
 
 @dataclass
-class SceneTask:
-    """What a worker needs to turn one scene file into rows (picklable)."""
+class ChunkTask:
+    """A few scene files for one worker call (picklable); batching amortises the per-call overhead."""
 
-    label: Path
+    labels: list[Path]
     map_dir: Path
     cfg: NuScenesConfig
 
 
-def agentformer_scene(task: SceneTask) -> tuple[AgentRows, LaneRows | None]:
-    """Rows (and lane rows) of every sample of one scene file."""
+def agentformer_chunk(task: ChunkTask) -> tuple[AgentRows, LaneRows | None]:
+    """Rows (and lane rows) of every sample of a few scene files."""
+    cfg = task.cfg
+    labels = read_label_files(task.labels)
+    scenes = [p.stem for p in task.labels]
+    for path, label in zip(task.labels, labels):
+        if not ((label.values["target"] == 1) & (label.values["agent"] != EGO_ID)).any():
+            raise AmdInputError(path, "no usable prediction target (no non-ego row has column 17 = 1)")
+        span = label.values["frame"].max() - label.values["frame"].min()
+        if span > MAX_FRAMES:
+            raise AmdInputError(path, f"frame numbers span {span:g} frames (a scene has at most {MAX_FRAMES})")
+    rows = scene_samples(label_tracks(labels, scenes), cfg)                  # all scenes of the chunk at once
+    if not cfg.lanes:
+        return rows, None
     from amdcli.preprocess.raster_lanes import raster_lane_pool, read_raster_map
 
-    scene = task.label.stem
-    tracks = label_tracks(read_label_file(task.label), scene)
-    if not tracks.target.any():
-        raise AmdInputError(task.label, "no usable prediction target (no non-ego row has column 17 = 1)")
-    rows = scene_samples(tracks, task.cfg)
-    if not task.cfg.lanes:
-        return rows, None
-    raster = read_raster_map(task.map_dir / f"{scene}.png", task.map_dir / f"meta_{scene}.txt")
-    return rows, scene_lanes(raster_lane_pool(raster, task.cfg), rows, task.cfg.lane_radius_m, task.cfg.max_lanes)
+    lanes = []
+    t = np.flatnonzero(rows.is_target)
+    for scene in scenes:                                                     # rasters are per scene
+        mine = t[rows.scene_id[t] == scene]
+        raster = read_raster_map(task.map_dir / f"{scene}.png", task.map_dir / f"meta_{scene}.txt")
+        lanes.append(select_lanes(raster_lane_pool(raster, cfg), rows.sample_id[mine], rows.origin[mine],
+                                  cfg.lane_radius_m, cfg.max_lanes))
+    return rows, concat_lanes(lanes)
 
 
 def agentformer_parts(root: Path) -> dict[str, tuple[list[Path], Path]]:
@@ -161,10 +195,9 @@ def agentformer_parts(root: Path) -> dict[str, tuple[list[Path], Path]]:
     return found
 
 
-def agentformer_part_rows(root: Path, cfg: NuScenesConfig):
-    """Yield one writer Part per subset (scenes read in parallel)."""
-    from amdcli.preprocess.lane_segments import concat_lanes
-    from amdcli.preprocess.nuscenes import concat_agents, map_scenes
+def agentformer_part_rows(root: Path, cfg: NuScenesConfig, chunk: int = 16):
+    """Yield one writer Part per subset; scenes go to the workers `chunk` files at a time."""
+    from amdcli.preprocess.nuscenes import map_scenes, scene_pool
     from amdcli.preprocess.writer import Part
 
     parts = agentformer_parts(root)
@@ -172,10 +205,11 @@ def agentformer_part_rows(root: Path, cfg: NuScenesConfig):
         for files, map_dir in parts.values():
             if not map_dir.is_dir():
                 raise AmdInputError(map_dir, "map folder not found (pass --set lanes=false to preprocess without lanes)")
-    for name, (files, map_dir) in parts.items():
-        done = map_scenes(agentformer_scene, [SceneTask(f, map_dir, cfg) for f in files], cfg.workers,
-                          f"nuscenes {name}")
-        agents = concat_agents([a for a, _ in done])
-        lanes = concat_lanes([lr for _, lr in done]) if cfg.lanes else None
-        del done  # only the concatenated copy stays alive while the part is written
-        yield Part(name, agents, lanes)
+    with scene_pool(cfg.workers) as pool:                 # forked once, before any part is held in memory
+        for name, (files, map_dir) in parts.items():
+            tasks = [ChunkTask(files[i:i + chunk], map_dir, cfg) for i in range(0, len(files), chunk)]
+            done = map_scenes(agentformer_chunk, tasks, pool, f"nuscenes {name}", [len(t.labels) for t in tasks])
+            agents = concat_agents([a for a, _ in done], release=True)
+            lanes = concat_lanes([lr for _, lr in done], release=True) if cfg.lanes else None
+            del done
+            yield Part(name, agents, lanes)

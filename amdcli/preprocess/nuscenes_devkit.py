@@ -110,7 +110,8 @@ def _tracks(scene: str, a: dict, frame: np.ndarray, targets: np.ndarray) -> Scen
 
     token = np.char.add(np.char.add(a["agent"].astype(str), "_"), a["sample"].astype(str))
     first = np.unique(ai, return_index=True)[1]
-    return SceneTracks(scene_id=scene, frame_ids=np.arange(shape[1], dtype=np.int64), agent_id=ids.astype(object),
+    return SceneTracks(scene_id=np.full(len(ids), scene, object), frame0=np.zeros(len(ids), np.int64),
+                       agent_id=ids.astype(object),
                        agent_type=a["type"][first], xy=grid(a["xy"], 0.0), yaw=grid(a["yaw"], 0.0),
                        present=grid(np.ones(len(ai), bool), False), length=grid(a["length"], np.nan),
                        width=grid(a["width"], np.nan), target=grid(_member(token, targets), False),
