@@ -153,3 +153,14 @@ def test_missing_files_and_devkit(mini, tmp_path, monkeypatch):
     monkeypatch.setattr(builtins, "__import__", no_devkit)
     res = invoke(mini)
     assert res.exit_code == 2 and "pip install 'amdcli[nuscenes]'" in res.output
+
+
+def test_yaw_of_quaternions():
+    from amdcli.preprocess.nuscenes_devkit import _yaw
+    from nuscenes_official_fixture import quaternion
+
+    yaws = np.array([0.0, 1.2, -2.5, np.pi / 2])
+    assert np.allclose(_yaw(np.array([quaternion(y) for y in yaws])), yaws)
+    # the devkit's own convention (pyquaternion yaw_pitch_roll) agrees
+    from pyquaternion import Quaternion
+    assert np.isclose(Quaternion(quaternion(-2.5)).yaw_pitch_roll[0], -2.5)
