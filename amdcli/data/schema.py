@@ -72,6 +72,11 @@ def _fixed(values: np.ndarray, width: int, dtype: pa.DataType) -> pa.FixedSizeLi
     return pa.FixedSizeListArray.from_arrays(pa.array(np.ascontiguousarray(values).reshape(-1), dtype), width)
 
 
+def _strings(values: np.ndarray) -> pa.Array:
+    """A string column from an object or unicode array, without an intermediate numpy copy."""
+    return pa.array(values if values.dtype == object else values.astype(object), pa.string())
+
+
 def _metadata(kind: str, stage: str, extra: dict) -> dict[bytes, bytes]:
     meta = {"kind": kind, "stage": stage, "schema_version": SCHEMA_VERSION, **extra}
     return {METADATA_KEY: json.dumps(meta).encode()}
@@ -94,12 +99,12 @@ def agents_table(rows: AgentRows, dt_s: float) -> pa.Table:
     hist = np.where(rows.hist_mask[..., None], rows.hist_xy, 0.0)
     fut = np.where(rows.fut_mask[..., None], rows.fut_xy, 0.0)
     cols = {
-        "sample_id": pa.array(rows.sample_id.astype(str), pa.string()),
-        "scene_id": pa.array(rows.scene_id.astype(str), pa.string()).dictionary_encode(),
+        "sample_id": _strings(rows.sample_id),
+        "scene_id": _strings(rows.scene_id).dictionary_encode(),
         "frame": pa.array(rows.frame, pa.int64()),
-        "agent_id": pa.array(rows.agent_id.astype(str), pa.string()),
+        "agent_id": _strings(rows.agent_id),
         "is_target": pa.array(rows.is_target, pa.bool_()),
-        "agent_type": pa.array(rows.agent_type.astype(str), pa.string()).dictionary_encode(),
+        "agent_type": _strings(rows.agent_type).dictionary_encode(),
         "hist_x": _fixed(hist[..., 0], t_h, pa.float64()),
         "hist_y": _fixed(hist[..., 1], t_h, pa.float64()),
         "hist_mask": _fixed(rows.hist_mask, t_h, pa.bool_()),
@@ -125,9 +130,9 @@ def lanes_table(rows: LaneRows) -> pa.Table:
     adjacent = pa.ListArray.from_arrays(pa.array(rows.adj_offsets, pa.int32()),
                                         pa.array(rows.adj_values, pa.int32()))
     cols = {
-        "sample_id": pa.array(rows.sample_id.astype(str), pa.string()),
+        "sample_id": _strings(rows.sample_id),
         "lane_index": pa.array(rows.lane_index, pa.int32()),
-        "lane_type": pa.array(rows.lane_type.astype(str), pa.string()).dictionary_encode(),
+        "lane_type": _strings(rows.lane_type).dictionary_encode(),
         "node_x": _fixed(xy[..., 0], p, pa.float64()),
         "node_y": _fixed(xy[..., 1], p, pa.float64()),
         "node_mask": _fixed(rows.node_mask, p, pa.bool_()),
