@@ -7,6 +7,11 @@ Without them every helper here degrades to the single-process case, so the loop 
 Sharding (`shard_indices`): every rank draws the same permutation of the S training samples from the
 (seed, epoch) pair and keeps every world-th element, after trimming the permutation to a multiple of the
 world size, so all ranks run the same number of steps (DDP needs matching collective calls).
+
+State shared across ranks: gradients (DDP all-reduce); the MoCo queue (MoCoDT.enqueue all-gathers every
+rank's keys, so every rank holds the same queue); the feature bank (the loop all-gathers each step's
+indices and embeddings); pseudo-labels (k-means on rank 0, broadcast). Per rank: the RNG streams of
+dropout and augmentation (seeded with the rank; all saved in the checkpoint, `rank_rng`).
 """
 
 from __future__ import annotations

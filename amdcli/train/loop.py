@@ -153,9 +153,10 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
                        samples_per_s=samples_seen / max(epoch_s, 1e-9), epoch_s=epoch_s,
                        wall_s=time.perf_counter() - t_run)
             state.metrics.append(row)
-            score = row["val_min_ade"] if not math.isnan(row.get("val_min_ade", math.nan)) else row["total"]
-            improved = score < state.best_score
-            state.best_score = min(score, state.best_score)
+            # best.pt: lowest val minADE over the epochs that validated (lowest loss without a val part)
+            score = row["total"] if val is None else row.get("val_min_ade", math.nan)
+            improved = not math.isnan(score) and score < state.best_score
+            state.best_score = score if improved else state.best_score
             state.epoch += 1
             state.reset_epoch()
             ckpt = _checkpoint(state, cfg, model, moco, optimizer, scheduler, generator, info, train, parts,

@@ -1,0 +1,164 @@
+"""Training speed of `amd train` at the ETH/UCY configuration: samples/s of the full model and of `base`
+(the baseline measured in the same run), and where a full step's time goes.
+
+    .venv/bin/python benchmarks/train.py [--data PREPROCESSED_ROOT] [--steps 40] [--threads 2]
+
+Without --data, the 'eth' leave-one-out split of ../shared/data/eth_ucy is preprocessed into a temporary
+folder first. Each ablation trains one epoch of `steps` batches of 64 (default model: D=64, K=20) through
+fit() itself. Shares are exclusive wall times of the named functions (patched with timers here only):
+encoder = query AMDModel.scene_context (agent/lane encoders + interaction), decoder = the rest of the query
+forward, MoCo = key encoder (its whole encoding pass) + momentum update + enqueue + Top-K + L_moco, TA = augmentation, DCL = L_dcl,
+backward + AdamW, clustering = k-means (initial + end of epoch). The clustering share of a real epoch is
+measured separately: k-means on the full training bank vs the time one epoch of it takes at the measured speed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import os
+import sys
+import tempfile
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("AMD_SHARED_DATA", ROOT.parent / "shared" / "data"))
+
+
+class ExclusiveTimer:
+    """Wall time per label, exclusive of nested timed calls (a stack of open timers)."""
+
+    def __init__(self):
+        self.total = defaultdict(float)
+        self.stack: list[list] = []
+
+    def wrap(self, label: str, fn, inherit: tuple[str, ...] = ()):
+        """Time `fn` under `label`; inside an open timer whose label is in `inherit`, under that label."""
+        @functools.wraps(fn)
+        def timed(*args, **kwargs):
+            own = self.stack[-1][0] if self.stack and self.stack[-1][0] in inherit else label
+            frame = [own, 0.0]                   # [label, time spent in nested timed calls]
+            self.stack.append(frame)
+            t0 = time.perf_counter()
+            try:
+                return fn(*args, **kwargs)
+            finally:
+                dt = time.perf_counter() - t0
+                self.stack.pop()
+                self.total[own] += dt - frame[1]
+                if self.stack:
+                    self.stack[-1][1] += dt
+        return timed
+
+
+def instrument(timer: ExclusiveTimer) -> None:
+    import amdcli.train.labels as labels
+    import amdcli.train.objective as objective
+    from amdcli.contrastive.moco_dt import MoCoDT
+    from amdcli.model.amd import AMDModel
+
+    # the key encoder's encoding (MoCoDT.keys -> encode -> scene_context) counts as MoCo, not as encoder
+    AMDModel.scene_context = timer.wrap("encoder", AMDModel.scene_context, inherit=("moco",))
+    AMDModel.forward = timer.wrap("decoder", AMDModel.forward)
+    for name in ("keys", "update_key_encoder", "enqueue"):
+        setattr(MoCoDT, name, timer.wrap("moco", getattr(MoCoDT, name)))
+    objective.top_k_hard_negatives = timer.wrap("moco", objective.top_k_hard_negatives)
+    objective.moco_loss = timer.wrap("moco", objective.moco_loss)
+    objective.augment_trajectories = timer.wrap("ta", objective.augment_trajectories)
+    objective.dcl_loss = timer.wrap("dcl", objective.dcl_loss)
+    torch.Tensor.backward = timer.wrap("backward+adamw", torch.Tensor.backward)
+    torch.optim.AdamW.step = timer.wrap("backward+adamw", torch.optim.AdamW.step)
+    labels.kmeans_labels = timer.wrap("clustering", labels.kmeans_labels)
+
+
+def eth_root(tmp: Path) -> Path:
+    from amdcli.preprocess.eth_ucy import EthUcyConfig, preprocess_eth_ucy
+
+    raw = tmp / "raw"
+    raw.mkdir()
+    (raw / "eth").symlink_to(SHARED / "eth_ucy" / "eth")
+    preprocess_eth_ucy(raw, tmp / "data", EthUcyConfig(workers=2), quiet=True)
+    return tmp / "data"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data", type=Path, default=None)
+    ap.add_argument("--steps", type=int, default=40)
+    ap.add_argument("--threads", type=int, default=2)
+    args = ap.parse_args()
+    torch.set_num_threads(args.threads)
+
+    from amdcli.cluster.encode import encode_all
+    from amdcli.contrastive.iterative_clustering import kmeans_labels
+    from amdcli.data.samples import SampleSet
+    from amdcli.train.config import resolve_train_config
+    from amdcli.train.loop import fit
+
+    tmp = Path(tempfile.mkdtemp(prefix="amd-bench-train-"))
+    root = args.data or eth_root(tmp)
+    timer = ExclusiveTimer()
+    instrument(timer)
+    results = {}
+    for ablation in ("base", "full"):
+        stamps: list[float] = []
+
+        def on_step(step: int) -> None:
+            stamps.append(time.perf_counter())
+            if step == 1:                        # the first step warms up; measure from the second on
+                kept = timer.total.get("clustering", 0.0)
+                timer.total.clear()
+                timer.total["clustering"] = kept
+
+        cfg = resolve_train_config(None, [f'ablation="{ablation}"', "epochs=1", "batch_size=64",
+                                          'data.train_part="eth/train"', 'data.val_part="none"',
+                                          f"data.limit_train={args.steps * 64}", "checkpoint_every=100000",
+                                          "contrastive.queue_size=1024"])
+        timer.total.clear()
+        fit(root, tmp / f"run-{ablation}", cfg, quiet=True, on_step=on_step)
+        steps = np.diff(stamps)                                                  # [steps - 1] seconds
+        shares = dict(timer.total)
+        results[ablation] = dict(median=64 / float(np.median(steps)), mean=64 / float(steps.mean()),
+                                 step_s=float(steps.sum()), shares=shares)
+
+    print(f"amd train speed, ETH/UCY 'eth' split, batch 64, D=64, K=20, {args.steps} steps, "
+          f"{torch.get_num_threads()} threads, load average {os.getloadavg()[0]:.1f} (machine shared)")
+    for name in ("base", "full"):
+        r = results[name]
+        print(f"  {name}: {r['median']:8.1f} samples/s at the median step, {r['mean']:8.1f} over all steps")
+    full = results["full"]["median"]
+    print(f"  full / base = {full / results['base']['median']:.2f} (median steps)")
+    f = results["full"]
+    step_time = f["step_s"]
+    named = {k: v for k, v in f["shares"].items() if k != "clustering"}
+    print("  share of the full model's step time (exclusive wall time, steps 2..):")
+    for k in ("encoder", "decoder", "moco", "ta", "dcl", "backward+adamw"):
+        print(f"    {k:16s} {100 * named.get(k, 0.0) / step_time:5.1f}%")
+    print(f"    {'other':16s} {100 * (step_time - sum(named.values())) / step_time:5.1f}%")
+    print(f"  k-means in this run (initial + end of epoch, {args.steps * 64} samples): {f['shares'].get('clustering', 0):.2f} s")
+
+    # clustering share of a real epoch: the whole training part in the bank
+    from amdcli.model.amd import AMDModel
+    from amdcli.model.config import ModelConfig
+
+    train = SampleSet.from_part(root / "eth" / "train")
+    model = AMDModel(ModelConfig(), train.history_steps, train.future_steps)
+    t0 = time.perf_counter()
+    feats = encode_all(model, train, 1024)
+    t_enc = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    kmeans_labels(feats, 20, 0)
+    t_km = time.perf_counter() - t0
+    epoch_s = len(train) / full
+    print(f"  full epoch of eth/train ({len(train)} samples) at {full:.0f} samples/s: {epoch_s:.1f} s; "
+          f"k-means of its bank (k=20): {t_km:.2f} s = {100 * t_km / (epoch_s + t_km):.1f}% of the epoch "
+          f"(encoding the bank separately, e.g. for amd cluster: {t_enc:.1f} s)")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
