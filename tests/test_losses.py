@@ -12,7 +12,7 @@ from amdcli.losses.laplace_nll import laplace_nll
 from amdcli.losses.mode_classification import mode_classification
 from amdcli.losses.moco_loss import moco_loss
 from amdcli.losses.target_loss import target_loss
-from amdcli.losses.winner import winner_mode
+from amdcli.losses.winner import mode_errors, soft_mode_targets, winner_mode
 
 
 def test_winner_by_ade_and_fde_differ():
@@ -61,6 +61,29 @@ def test_mode_classification_hand_case():
     logits = torch.tensor([[0.0, math.log(3.0)], [5.0, 0.0]])
     mask = torch.tensor([[True], [False]])            # second sample has no future: ignored
     assert mode_classification(logits, torch.tensor([1, 1]), mask).item() == pytest.approx(math.log(4 / 3), rel=1e-6)
+
+
+def test_mode_classification_soft_targets():
+    logits = torch.tensor([[0.0, math.log(3.0)]])
+    target = torch.tensor([[0.5, 0.5]])
+    mask = torch.tensor([[True]])
+    # -(0.5 log 1/4 + 0.5 log 3/4)
+    expected = -(0.5 * math.log(0.25) + 0.5 * math.log(0.75))
+    assert mode_classification(logits, target, mask).item() == pytest.approx(expected, rel=1e-6)
+    # a one-hot soft target is the hard loss
+    assert mode_classification(logits, torch.tensor([[0.0, 1.0]]), mask).item() == pytest.approx(
+        mode_classification(logits, torch.tensor([1]), mask).item(), rel=1e-6)
+
+
+def test_mode_errors_and_soft_targets():
+    gt = torch.zeros(1, 2, 2)
+    loc = torch.zeros(1, 2, 2, 2)
+    loc[0, 1, :, 0] = torch.tensor([1.0, 3.0])
+    mask = torch.ones(1, 2, dtype=torch.bool)
+    assert mode_errors(loc, gt, mask, "ade")[0].tolist() == pytest.approx([0.0, 2.0])
+    assert mode_errors(loc, gt, mask, "fde")[0].tolist() == pytest.approx([0.0, 3.0])
+    p = soft_mode_targets(torch.tensor([[0.0, 2.0]]), temperature_m=1.0)
+    assert p[0].tolist() == pytest.approx([1 / (1 + math.exp(-2)), math.exp(-2) / (1 + math.exp(-2))])
 
 
 def test_target_loss_is_winner_ade():

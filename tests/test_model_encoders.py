@@ -20,8 +20,11 @@ def test_track_features_ignore_masked_values():
     f = track_features(xy, mask)
     assert f.shape == (1, 4, 5)
     assert torch.all(f[0, 1] == 0)                                   # masked step: all zero
-    assert f[0, 2, 2:4].tolist() == [0.0, 0.0]                        # no displacement across a gap
+    assert f[0, 0].tolist() == [1.0, 2.0, 0.0, 0.0, 1.0]              # first valid step: no displacement
+    assert f[0, 2].tolist() == [2.0, 2.0, 0.5, 0.0, 1.0]              # across the gap: per-step displacement
     assert f[0, 3].tolist() == [3.0, 2.5, 1.0, 0.5, 1.0]
+    leading = track_features(xy, torch.tensor([[False, False, True, True]]))
+    assert leading[0, 2].tolist() == [2.0, 2.0, 0.0, 0.0, 1.0]
 
 
 def test_agent_encoder_shape_and_masked_steps_ignored():

@@ -129,6 +129,18 @@ def test_dcl_needs_labels(samples):
     assert labelled.dcl > 0
 
 
+def test_hard_and_soft_mode_targets_and_bad_settings(samples):
+    model, moco = _setup(samples)
+    batch = samples.batch(np.arange(8))
+    g = torch.Generator().manual_seed(0)
+    soft = compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(), CONTRAST, 0.0, g)
+    hard = compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(cls_target="hard"), CONTRAST, 0.0, g)
+    assert soft.target == pytest.approx(hard.target) and soft.cls != pytest.approx(hard.cls)
+    for bad in (LossConfig(cls_target="x"), LossConfig(winner="x")):
+        with pytest.raises(AmdInputError):
+            compute_losses(model, moco, batch, None, ABLATIONS["base"], bad, CONTRAST, 0.0, g)
+
+
 def test_random_rotation_flag(samples):
     model, moco = _setup(samples)
     rot = dataclasses.replace(CONTRAST, augment=AugmentConfig(random_rotation=True))

@@ -1,4 +1,4 @@
-"""L_cls: cross-entropy of the mode logits towards the winning mode."""
+"""L_cls: cross-entropy of the mode logits towards the winning mode (hard) or soft mode targets."""
 
 from __future__ import annotations
 
@@ -6,9 +6,12 @@ import torch
 from torch.nn import functional as F
 
 
-def mode_classification(logits: torch.Tensor, winner: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """logits [B, K], winner [B] long, mask [B, T_f] bool (samples without a valid future step are
-    left out) -> scalar mean cross-entropy."""
-    ce = F.cross_entropy(logits, winner, reduction="none")                  # [B]
+def mode_classification(logits: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """logits [B, K]; target [B] long (the winning mode) or [B, K] probabilities (soft targets);
+    mask [B, T_f] bool (samples without a valid future step are left out) -> scalar mean cross-entropy."""
+    if target.dim() == 1:
+        ce = F.cross_entropy(logits, target, reduction="none")              # [B]
+    else:
+        ce = -(target * F.log_softmax(logits, dim=1)).sum(1)                # [B]
     has = mask.any(-1).to(ce.dtype)
     return (ce * has).sum() / has.sum().clamp(min=1.0)

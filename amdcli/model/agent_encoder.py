@@ -13,7 +13,7 @@ import torch
 from torch import nn
 
 from amdcli.data.schema import AGENT_TYPES
-from amdcli.model.layers import MLP, TRACK_FEATURES, attention_padding, track_features
+from amdcli.model.layers import MLP, TRACK_FEATURES, attention_padding, small_embedding, track_features
 
 
 class AgentEncoder(nn.Module):
@@ -21,7 +21,7 @@ class AgentEncoder(nn.Module):
         super().__init__()
         d = hidden_dim
         self.phi_m = MLP(TRACK_FEATURES, d, d)
-        self.type_embed = nn.Embedding(len(AGENT_TYPES), d)
+        self.type_embed = small_embedding(len(AGENT_TYPES), d)
         self.step_embed = nn.Parameter(torch.randn(history_steps, d) * 0.02)   # [T_h, D] positional encoding
         layer = nn.TransformerEncoderLayer(d, num_heads, 2 * d, dropout, batch_first=True, norm_first=True)
         self.phi_t = nn.TransformerEncoder(layer, num_layers, enable_nested_tensor=False)

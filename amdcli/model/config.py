@@ -34,6 +34,8 @@ class LossConfig:
     lambda1: float = 1.0            # L_moco (paper)
     lambda2: float = 0.1            # L_dcl (paper)
     winner: str = "ade"             # how the winning mode is chosen: "ade" or "fde" to the ground truth
+    cls_target: str = "soft"        # L_cls towards "soft" targets softmax(-error / T) (HiVT) or the "hard" winner
+    cls_temperature_m: float = 0.2  # T of the soft targets, metres (HiVT uses 1 for vehicles)
 
 
 @dataclass

@@ -14,7 +14,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from amdcli.data.schema import LANE_TYPES
-from amdcli.model.layers import MLP, TRACK_FEATURES, track_features
+from amdcli.model.layers import MLP, TRACK_FEATURES, small_embedding, track_features
 
 
 class GraphAttention(nn.Module):
@@ -49,7 +49,7 @@ class LaneEncoder(nn.Module):
         d = hidden_dim
         self.phi_m = MLP(TRACK_FEATURES, d, d)
         self.phi_g = nn.GRU(d, d, batch_first=True)
-        self.type_embed = nn.Embedding(len(LANE_TYPES), d)
+        self.type_embed = small_embedding(len(LANE_TYPES), d)
         self.phi_a = GraphAttention(d, num_heads)
 
     def forward(self, nodes: torch.Tensor, node_mask: torch.Tensor, lane_mask: torch.Tensor,

@@ -21,17 +21,24 @@ class MLP(nn.Module):
 
 
 def track_features(xy: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
-    """Per-step input features of a polyline: position, step displacement, validity.
+    """Per-step input features of a polyline: position, displacement per step, validity.
 
-    xy [..., T, 2], mask [..., T] bool -> [..., T, 5]. Masked steps give all-zero features, and the
-    displacement into a step is zero unless both it and the step before are valid, so the values held
-    at masked steps can never reach the network.
+    xy [..., T, 2], mask [..., T] bool -> [..., T, 5]. The displacement at a valid step is taken from
+    the previous *valid* step and divided by the number of steps between them (a velocity in metres
+    per step), so a track with dropped points (sensor gaps, TA's Mask/Simplify) keeps its motion
+    information; it is zero at a track's first valid step. Masked steps give all-zero features: the
+    values held at masked steps can never reach the network.
     """
+    t = mask.shape[-1]
     m = mask.unsqueeze(-1)                                              # [..., T, 1]
     xy = torch.where(m, xy, torch.zeros_like(xy))                       # [..., T, 2]
-    both = m[..., 1:, :] & m[..., :-1, :]                               # [..., T-1, 1]
-    step = torch.where(both, xy[..., 1:, :] - xy[..., :-1, :], torch.zeros_like(xy[..., 1:, :]))
-    disp = torch.cat([torch.zeros_like(xy[..., :1, :]), step], dim=-2)  # [..., T, 2]
+    steps = torch.arange(t, device=mask.device).expand(mask.shape)      # [..., T]
+    last_valid = torch.cummax(torch.where(mask, steps, -1), dim=-1).values          # [..., T] at or before t
+    prev = torch.cat([torch.full_like(last_valid[..., :1], -1), last_valid[..., :-1]], dim=-1)  # before t
+    has_prev = mask & (prev >= 0)                                       # [..., T]
+    prev_xy = xy.gather(-2, prev.clamp(min=0).unsqueeze(-1).expand(xy.shape))        # [..., T, 2]
+    gap = (steps - prev).clamp(min=1).unsqueeze(-1).to(xy.dtype)        # [..., T, 1]
+    disp = torch.where(has_prev.unsqueeze(-1), (xy - prev_xy) / gap, torch.zeros_like(xy))  # [..., T, 2]
     return torch.cat([xy, disp, m.to(xy.dtype)], dim=-1)               # [..., T, 5]
 
 
@@ -43,3 +50,11 @@ def attention_padding(valid: torch.Tensor) -> torch.Tensor:
     """
     empty = ~valid.any(dim=-1, keepdim=True)                            # [M, 1]
     return ~valid & ~empty
+
+
+def small_embedding(num: int, dim: int) -> nn.Embedding:
+    """A lookup embedding initialised at std 0.02 (BERT practice): PyTorch's N(0, 1) default would give
+    every pedestrian the same feature of norm ~sqrt(D), drowning the input-dependent part at start."""
+    emb = nn.Embedding(num, dim)
+    nn.init.normal_(emb.weight, std=0.02)
+    return emb

@@ -14,6 +14,8 @@ import math
 import torch
 from torch import nn
 
+from amdcli.model.layers import small_embedding
+
 TARGET, NEIGHBOUR, LANE = 0, 1, 2
 
 
@@ -31,7 +33,7 @@ class SceneInteraction(nn.Module):
     def __init__(self, hidden_dim: int, num_heads: int, num_modes: int, num_layers: int, dropout: float):
         super().__init__()
         d = hidden_dim
-        self.kind_embed = nn.Embedding(3, d)
+        self.kind_embed = small_embedding(3, d)
         layer = nn.TransformerEncoderLayer(d, num_heads, 2 * d, dropout, batch_first=True, norm_first=True)
         self.self_attention = nn.TransformerEncoder(layer, num_layers, enable_nested_tensor=False)
         self.h_mode = nn.Parameter(torch.randn(num_modes, d) * 0.1)            # [K, D] latent mode features

@@ -28,12 +28,13 @@ from torch import nn
 from amdcli.augment.trajectory_augmentation import augment_trajectories, random_rotation
 from amdcli.contrastive.moco_dt import MoCoDT, top_k_hard_negatives, unwrap
 from amdcli.data.samples import AgentBatch
+from amdcli.errors import AmdInputError
 from amdcli.losses.dcl_loss import dcl_loss
 from amdcli.losses.laplace_nll import laplace_nll
 from amdcli.losses.mode_classification import mode_classification
 from amdcli.losses.moco_loss import moco_loss
 from amdcli.losses.target_loss import target_loss
-from amdcli.losses.winner import winner_mode
+from amdcli.losses.winner import mode_errors, soft_mode_targets
 from amdcli.model.config import ContrastiveConfig, LossConfig
 from amdcli.train.ablations import AblationFlags
 
@@ -50,20 +51,31 @@ class LossTerms:
     momentum: float = float("nan")  # m used this step (NaN: no key-encoder update)
 
 
+def _check(loss_cfg: LossConfig) -> None:
+    """Settings that select code paths must name one that exists."""
+    if loss_cfg.winner not in ("ade", "fde"):
+        raise AmdInputError(None, f"config key 'loss.winner' must be 'ade' or 'fde', got {loss_cfg.winner!r}")
+    if loss_cfg.cls_target not in ("soft", "hard"):
+        raise AmdInputError(None, f"config key 'loss.cls_target' must be 'soft' or 'hard', got {loss_cfg.cls_target!r}")
+
+
 def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pseudo_labels: torch.Tensor | None,
                    flags: AblationFlags, loss_cfg: LossConfig, contrast_cfg: ContrastiveConfig, progress: float,
                    generator: torch.Generator) -> LossTerms:
     """All loss terms of one batch; `model` may be wrapped in DistributedDataParallel."""
+    _check(loss_cfg)
     training = unwrap(model).training                                        # DDP wrapper or not
     aug = contrast_cfg.augment
     if training and aug.random_rotation:
         batch = random_rotation(batch, generator, aug.rotation_max_deg)
     out = model(batch)                                                       # query view
     gt, gt_mask = batch.target_fut, batch.target_fut_mask                    # [B, T_f, 2], [B, T_f]
-    winner = winner_mode(out.loc.detach(), gt, gt_mask, loss_cfg.winner)     # [B]
+    errors = mode_errors(out.loc.detach(), gt, gt_mask, loss_cfg.winner)     # [B, K] metres
+    winner = errors.argmin(dim=1)                                            # [B]
     l_target = target_loss(out.loc, gt, gt_mask, winner)
     l_reg = laplace_nll(out.loc, out.scale, gt, gt_mask, winner)
-    l_cls = mode_classification(out.logits, winner, gt_mask)
+    cls_target = winner if loss_cfg.cls_target == "hard" else soft_mode_targets(errors, loss_cfg.cls_temperature_m)
+    l_cls = mode_classification(out.logits, cls_target, gt_mask)
     total = loss_cfg.target_weight * l_target + loss_cfg.gamma1 * l_reg + loss_cfg.gamma2 * l_cls
     # Keeps the projection head in the graph when no contrastive term uses it (DDP wants every
     # parameter to get a gradient each step); adds exactly 0.
