@@ -1,6 +1,6 @@
 """predictions.parquet: one row per (sample, mode), the hand-off from `amd predict` to `amd evaluate`.
 
-Columns (docs/data-format.md): `sample_id` str, `mode` int32 (0 = most probable), `prob` float64 (sums to
+Columns (docs/evaluate.md): `sample_id` str, `mode` int32 (0 = most probable), `prob` float64 (sums to
 1 per sample), `pred_x`/`pred_y` [T_f] global frame, `local_x`/`local_y` [T_f] target frame, `scale_x`/
 `scale_y` [T_f] Laplace scales (metres). Metadata kind="predictions", stage="predict", extras `model`,
 `future_steps`, `dt_s`, `checkpoint`. Plain Parquet: pandas reads it without amdcli.
