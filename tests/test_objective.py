@@ -153,3 +153,28 @@ def test_random_rotation_flag(samples):
     state = g.get_state()
     compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(), rot, 0.0, g)
     assert torch.equal(g.get_state(), state)
+
+
+def test_moco_alone_learns_without_collapse(tmp_path):
+    """Regression guard: L_moco on TA views must be learnable (it once collapsed every embedding to one
+    point, L_moco = log(K + 1), when gaps in a masked track erased the displacement features)."""
+    root = write_synthetic_root(tmp_path, {"train": 256}, lanes=False)
+    samples = SampleSet.from_part(root / "train")
+    contrast = ContrastiveConfig(queue_size=128, top_k=32)
+    model, moco = _setup(samples, contrast)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    only_moco = LossConfig(target_weight=0.0, gamma1=0.0, gamma2=0.0, lambda1=1.0, lambda2=0.0)
+    g = torch.Generator().manual_seed(0)
+    flags = dataclasses.replace(ABLATIONS["full"], dcl=False)
+    losses = []
+    for step in range(40):
+        batch = samples.batch(torch.randint(0, len(samples), (32,), generator=torch.Generator().manual_seed(step)))
+        terms = compute_losses(model, moco, batch, None, flags, only_moco, contrast, 0.5 * step / 40, g)
+        opt.zero_grad()
+        terms.total.backward()
+        opt.step()
+        losses.append(terms.moco)
+    emb = terms.embedding
+    mean_cos = ((emb @ emb.T).sum() - len(emb)) / (len(emb) * (len(emb) - 1))
+    assert np.mean(losses[-10:]) < 0.85 * math.log(32 + 1)
+    assert mean_cos < 0.9                                         # the collapsed version had 0.9999
