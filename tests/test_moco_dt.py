@@ -86,3 +86,22 @@ def test_top_k_picks_the_most_similar_negatives():
     qq = q.clone().requires_grad_(True)
     top_k_hard_negatives(qq, queue, 1).sum().backward()
     assert qq.grad.abs().sum() > 0
+
+
+def test_negative_exclusion_by_index_and_track(tmp_path):
+    from amdcli.contrastive.moco_dt import target_track_groups
+    from amdcli.data.samples import SampleSet
+    from amdcli.data.synthetic import write_synthetic_root
+
+    moco = MoCoDT(_small_model(), ContrastiveConfig(queue_size=4))
+    moco.enqueue(torch.nn.functional.normalize(torch.randn(3, 8), dim=1), torch.tensor([0, 1, 2]))
+    index = torch.tensor([1, 5])
+    assert moco.negative_exclusion(index).tolist() == [[False, True, False, False], [False] * 4]
+    moco.sample_groups = torch.tensor([7, 8, 8, 9, 9, 8])        # samples 1, 2 and 5: one track
+    assert moco.negative_exclusion(index).tolist() == [[False, True, True, False], [False, True, True, False]]
+    # groups from a real agents.parquet: synthetic targets are all agent "0" of one scene -> one track
+    root = write_synthetic_root(tmp_path, {"train": 6})
+    samples = SampleSet.from_part(root / "train")
+    groups = target_track_groups(samples)
+    assert groups.shape == (6,) and groups.unique().numel() == 1
+    assert target_track_groups(samples.subset([4, 1])).tolist() == [groups[4].item(), groups[1].item()]

@@ -6,17 +6,24 @@ the momentum update and the enqueue are separate `@torch.no_grad()` methods. Wha
 - the momentum m follows training progress t/T in three stages, m_e / m_m / m_l (`momentum_at`);
 - only the Top-K negatives of the queue most similar to the query enter L_moco (`top_k_hard_negatives`).
 The queue also keeps the training-set index of every key, so DCL can look up each queued key's
-*current* pseudo-label (`queue_labels`) and stays right after every re-clustering.
+*current* pseudo-label (`queue_labels`) and stays right after every re-clustering, and so the negatives
+can leave out keys of the query's own track: Social-GAN windows overlap (stride one frame), so the
+queue holds near-copies of a query from the same agent, which Top-K mining would pick first as its
+"hardest negatives". Set `moco.sample_groups = target_track_groups(train_set)` to exclude them;
+without it only the query's own older key is excluded.
 """
 
 from __future__ import annotations
 
 import copy
 
+import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
+from amdcli.data.schema import read_checked, string_column
+from amdcli.errors import AmdInputError
 from amdcli.model.config import ContrastiveConfig
 
 
@@ -59,6 +66,23 @@ def top_k_hard_negatives(q: torch.Tensor, queue: torch.Tensor, k: int,
     return sim.topk(k, dim=1, sorted=False).values                           # [B, K]
 
 
+def target_track_groups(samples) -> torch.Tensor:
+    """[S] long for a SampleSet: one id per target track (scene, target agent id), shared by all the
+    overlapping windows of one agent. Read once from the set's agents.parquet."""
+    table = read_checked(samples.source, "agents", ("sample_id", "scene_id", "agent_id", "is_target"))
+    t = table.column("is_target").to_numpy(zero_copy_only=False).astype(bool)
+    sid = string_column(table, "sample_id")[t].astype(str)                   # [S_file]
+    track = np.char.add(np.char.add(string_column(table, "scene_id")[t].astype(str), "\x00"),
+                        string_column(table, "agent_id")[t].astype(str))
+    _, group = np.unique(track, return_inverse=True)                         # [S_file]
+    order = np.argsort(sid)
+    want = np.asarray(samples.sample_id).astype(str)                         # [S] (a subset keeps its ids)
+    at = np.clip(np.searchsorted(sid[order], want), 0, len(sid) - 1)
+    if not np.array_equal(sid[order][at], want):
+        raise AmdInputError(samples.source, "sample ids of the set are missing from its agents.parquet")
+    return torch.from_numpy(group[order][at].astype(np.int64))
+
+
 class MoCoDT(nn.Module):
     """Key encoder (momentum copy of the query AMDModel) and the queue of keys [Q, D]."""
 
@@ -74,6 +98,7 @@ class MoCoDT(nn.Module):
         self.register_buffer("queue", F.normalize(torch.randn(cfg.queue_size, dim), dim=1))   # [Q, D]
         self.register_buffer("queue_index", torch.full((cfg.queue_size,), -1, dtype=torch.long))  # [Q], -1 = empty
         self.register_buffer("queue_ptr", torch.zeros(1, dtype=torch.long))
+        self.sample_groups: torch.Tensor | None = None   # [S] long track id per training sample (not saved)
 
     def train(self, mode: bool = True) -> "MoCoDT":
         """The key encoder always runs in eval mode (no dropout: keys are targets, not samples)."""
@@ -113,6 +138,18 @@ class MoCoDT(nn.Module):
         self.queue[pos] = keys.to(self.queue.dtype)
         self.queue_index[pos] = index
         self.queue_ptr[0] = (int(self.queue_ptr) + keys.shape[0]) % q
+
+    def negative_exclusion(self, index: torch.Tensor) -> torch.Tensor:
+        """[B, Q] bool: queue keys that are no negatives for the queries at training-set `index` [B]:
+        their own older keys, and (with `sample_groups` set) every key of the same target track."""
+        same = self.queue_index[None] == index[:, None]                          # [B, Q]
+        if self.sample_groups is None:
+            return same
+        groups = self.sample_groups.to(index.device)
+        filled = self.queue_index >= 0
+        q_group = torch.where(filled, groups[self.queue_index.clamp(min=0, max=len(groups) - 1)],
+                              torch.full_like(self.queue_index, -1))             # [Q]
+        return same | ((q_group[None] == groups[index][:, None]) & filled[None])
 
     def queue_labels(self, pseudo_labels: torch.Tensor) -> torch.Tensor:
         """The current pseudo-label [Q] of every queued key (-1 for empty slots), from labels [S]."""

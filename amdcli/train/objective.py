@@ -95,8 +95,8 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
         k = moco.keys(batch, key_hist, key_mask)                             # [B, D] q_i+
         queue = moco.queue.clone()                                           # [Q, D] before this batch's keys
         if flags.moco:
-            own_old_key = moco.queue_index[None] == batch.index[:, None]     # [B, Q] not a negative
-            negatives = top_k_hard_negatives(q, queue, contrast_cfg.top_k, own_old_key)  # [B, K]
+            not_negative = moco.negative_exclusion(batch.index)              # [B, Q] own track's keys
+            negatives = top_k_hard_negatives(q, queue, contrast_cfg.top_k, not_negative)  # [B, K]
             l_moco = moco_loss(q, k, negatives, contrast_cfg.moco_temperature)
             total = total + loss_cfg.lambda1 * l_moco
         if flags.dcl and pseudo_labels is not None:
