@@ -1,9 +1,10 @@
-"""A tiny nuScenes data set in the official layout: v1.0-*/ JSON tables, maps/expansion/*.json (map version 1.3), maps/<token>.png (a blank 8x8 semantic prior),
-maps/prediction/prediction_scenes.json. Minimal but real in schema: nuscenes-devkit itself loads it.
+"""A tiny nuScenes data set in the official layout: v1.0-*/ JSON tables, maps/expansion/*.json (map version
+1.3), maps/<token>.png (a blank 8x8 semantic prior), maps/prediction/prediction_scenes.json. Minimal but real
+in schema: nuscenes-devkit itself loads it.
 
 Each scene has 20 keyframes at 2 Hz on a straight two-lane road along +x (lanes at y = 0 and y = 3.5, both
-eastbound, 80 m long, each followed by a left-turn lane connector) and five agents: car "lead" (y = 0, 10 m/s), truck "side"
-(y = 3.5, 8 m/s, missing at keyframes 0-2 and 9), pedestrian "walker" (y = -6, 1.2 m/s), car "far" (200 m away),
+eastbound, 80 m long, each followed by a left-turn lane connector) and five agents: car "lead" (y = 0, 10 m/s),
+truck "side" (y = 3.5, 8 m/s, missing at keyframes 0-2 and 9), pedestrian "walker" (y = -6, 1.2 m/s), car "far" (200 m away),
 a traffic cone (not an agent: refused by category), plus the ego (LIDAR_TOP ego poses, y = -3.5). The
 prediction-challenge targets are "lead" at keyframes 4, 5, 6 and "side" at keyframe 7.
 """

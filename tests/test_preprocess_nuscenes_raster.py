@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from PIL import Image
+from scipy import ndimage
 
 from amdcli.errors import AmdInputError
 from amdcli.preprocess.nuscenes import NuScenesConfig
@@ -25,6 +26,10 @@ def test_boundary_ignores_the_image_border():
     img[:, :5] = True                                         # touches three image edges
     b = boundary(img)
     assert b[:, 4].all() and b.sum() == 10
+    rng = np.random.default_rng(0)                            # = scipy's erosion with a border of ones
+    for _ in range(10):
+        m = rng.random((30, 20)) < 0.6
+        assert (boundary(m) == (m & ~ndimage.binary_erosion(m, border_value=1))).all()
 
 
 def test_pixel_chains_order_a_line_and_split_a_tee():

@@ -18,14 +18,16 @@ def nuscenes(
                                       "<part>/lanes.parquet, config.toml).")] = Path("data/nuscenes"),
     overwrite: Annotated[bool, typer.Option(help="Replace OUT if it exists.")] = False,
     workers: Annotated[Optional[int], typer.Option(help="Processes over scenes (default 2).")] = None,
-    config: Annotated[Optional[Path], typer.Option(help="TOML file with NuScenesConfig keys (see docs/data-format.md).")] = None,
+    config: Annotated[Optional[Path], typer.Option(help="TOML file with NuScenesConfig keys "
+                                                   "(see docs/data-format.md).")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value, "
                                                       "e.g. --set max_lanes=32 or --set lanes=false.")] = None,
 ) -> None:
     """Turn nuScenes into agents/lanes tables: one sample per prediction-challenge target, 2 s history, 6 s future.
 
     Example: amd preprocess nuscenes ../shared/data/nuscenes_pred_agentformer --out data/nuscenes
-    Official layout (needs the extra: pip install "amdcli\\[nuscenes]"): amd preprocess nuscenes /data/sets/nuscenes --out data/nus
+    Official layout (needs the extra: pip install "amdcli\\[nuscenes]"):
+    amd preprocess nuscenes /data/sets/nuscenes --out data/nus
     """
     from amdcli.config import load_config, save_config
     from amdcli.preprocess.nuscenes import NuScenesConfig, preprocess_nuscenes

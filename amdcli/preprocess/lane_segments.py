@@ -131,8 +131,9 @@ def select_lanes(pool: LanePool, sample_id: np.ndarray, target_xy: np.ndarray, r
     s = len(sample_id)
     if g == 0:
         return empty_lanes(p)
-    d = np.linalg.norm(pool.node_xy[None] - target_xy[:, None, None], axis=-1)  # [S, G, P]
-    dist = np.where(pool.node_mask[None], d, np.inf).min(-1)                     # [S, G]
+    nx = np.where(pool.node_mask, pool.node_xy[..., 0], np.inf)                 # [G, P], masked nodes far away
+    d2 = (nx[None] - target_xy[:, 0, None, None]) ** 2 + (pool.node_xy[None, ..., 1] - target_xy[:, 1, None, None]) ** 2
+    dist = np.sqrt(d2.min(-1))                                                   # [S, G] closest node
     key = np.where(dist <= radius_m, dist, np.inf)
     sel = np.argsort(key, axis=1, kind="stable")[:, :max_lanes]            # [S, L]
     valid = np.isfinite(np.take_along_axis(key, sel, 1))                        # [S, L], a prefix per row

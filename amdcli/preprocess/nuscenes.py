@@ -19,6 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 
 from amdcli.data.schema import AgentRows
 from amdcli.errors import AmdInputError
@@ -92,8 +94,8 @@ def scene_samples(tracks: SceneTracks, cfg: NuScenesConfig) -> AgentRows:
     yaw, present = np.pad(tracks.yaw, pad), np.pad(tracks.present, pad)
     win = tf[:, None] + np.arange(t_h + t_f)                                 # [S, T] padded frame index
 
-    cur = tracks.xy[:, tf]                                                   # [A, S, 2]
-    dist = np.hypot(*(cur - cur[ta, np.arange(len(ta))]).transpose(2, 0, 1)).T  # [S, A]
+    here = tracks.xy[ta, tf]                                                 # [S, 2] target positions
+    dist = np.hypot(tracks.xy[:, tf, 0].T - here[:, :1], tracks.xy[:, tf, 1].T - here[:, 1:])  # [S, A]
     cand = tracks.present[:, tf].T & (np.arange(a_n) != ta[:, None]) & (scene[None, :] == scene[ta][:, None])
     key = np.where(cand & (dist <= cfg.neighbor_radius_m), dist, np.inf)
     nbr = np.argsort(key, axis=1, kind="stable")[:, :cfg.max_neighbors]     # [S, N]
@@ -107,12 +109,13 @@ def scene_samples(tracks: SceneTracks, cfg: NuScenesConfig) -> AgentRows:
     mask = present[ra[:, None], rw]                                          # [R, T]
     frame = tracks.frame0[ta] + tf                                           # [S] source frame number
     if tracks.sample_token is not None:
-        sid = tracks.sample_token[ta, tf].astype(str)
-    else:
-        sid = np.char.add(np.char.add(np.char.add(tracks.scene_id[ta].astype(str), "_"),
-                                      np.char.zfill(frame.astype(str), 3)),
-                          np.char.add("_", tracks.agent_id[ta].astype(str)))
-    return AgentRows(sample_id=sid[rs].astype(object), scene_id=tracks.scene_id[ta][rs].astype(object),
+        sid = tracks.sample_token[ta, tf].astype(object)
+    else:                                                                    # scene_frame_agent, frame 3 digits
+        sid = pc.binary_join_element_wise(pa.array(tracks.scene_id[ta].astype(str)),
+                                          pc.utf8_lpad(pa.array(frame).cast(pa.string()), 3, "0"),
+                                          pa.array(tracks.agent_id[ta].astype(str)), "_")
+        sid = sid.to_numpy(zero_copy_only=False)
+    return AgentRows(sample_id=sid[rs], scene_id=tracks.scene_id[ta][rs].astype(object),
                      frame=frame[rs].astype(np.int64), agent_id=tracks.agent_id[ra].astype(object),
                      is_target=rc == 0, agent_type=tracks.agent_type[ra].astype(object),
                      hist_xy=pos[:, :t_h], hist_mask=mask[:, :t_h], fut_xy=pos[:, t_h:], fut_mask=mask[:, t_h:],

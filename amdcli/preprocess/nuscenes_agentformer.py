@@ -76,18 +76,22 @@ def read_label_files(paths: list[Path]) -> list[LabelRows]:
                   else f"{w[i]} columns where line {line[start][f[i] == f[start]][0]} has {w0[i]}")
     flat, offsets = pc.list_flatten(tokens), tokens.offsets.to_numpy()[:-1]
     cell = lambda col: flat.take(pa.array(offsets + col))  # noqa: E731
-    values = {}
-    for name, col in COLUMNS.items():
-        raw = cell(col)
+    cols = np.array(list(COLUMNS.values()))
+    raw = flat.take(pa.array((offsets[None, :] + cols[:, None]).reshape(-1)))   # [C*R] numeric cells, column-major
+    try:                                                                     # the fast path: all parse
+        num = pc.cast(raw, pa.float64()).to_numpy().reshape(len(cols), -1)   # [C, R]
+    except pa.ArrowInvalid:                                                  # find the first bad cell
         ok = pc.match_substring_regex(raw, _NUMBER).to_numpy(zero_copy_only=False)
-        if not ok.all():
-            i = int(np.argmin(ok))
-            token = raw[i].as_py()
-            nonfinite = pc.match_substring_regex(pa.array([token]), _NONFINITE, ignore_case=True)[0].as_py()
-            raise err(i, f"{'NaN/inf' if nonfinite else f'non-numeric value {token!r}'} in column {col} ({name})")
-        values[name] = pc.cast(raw, pa.float64()).to_numpy()
-        if not np.isfinite(values[name]).all():
-            raise err(int(np.argmin(np.isfinite(values[name]))), f"value out of range in column {col} ({name})")
+        ok |= pc.match_substring_regex(raw, _NONFINITE, ignore_case=True).to_numpy(zero_copy_only=False)
+        c, i = divmod(int(np.argmin(ok)), len(kept))
+        raise err(i, f"non-numeric value {raw[c * len(kept) + i].as_py()!r} in column {cols[c]} "
+                     f"({list(COLUMNS)[c]})") from None
+    if not np.isfinite(num).all():
+        c, i = divmod(int(np.argmin(np.isfinite(num))), len(kept))
+        token = raw[c * len(kept) + i].as_py()
+        nonfinite = pc.match_substring_regex(pa.array([token]), _NONFINITE, ignore_case=True)[0].as_py()
+        raise err(i, f"{'NaN/inf' if nonfinite else 'value out of range'} in column {cols[c]} ({list(COLUMNS)[c]})")
+    values = dict(zip(COLUMNS, num))
     for name, rule in (("frame", "a whole number >= 0"), ("agent", "a whole number >= 0"), ("target", "0 or 1")):
         v = values[name]
         good = (v == np.round(v)) & (v >= 0) & ((v <= 1) if name == "target" else True)

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage, sparse
+from scipy import sparse
 from scipy.sparse import csgraph
 
 from amdcli.errors import AmdInputError
@@ -57,10 +57,11 @@ def read_raster_map(png: Path, meta: Path) -> RasterMap:
         raise AmdInputError(meta, "expected three finite numbers: x_min, y_min, scale (> 0)")
     try:
         with Image.open(png) as im:
-            rgb = np.asarray(im.convert("RGB"))
+            bands = (im if im.mode == "RGB" else im.convert("RGB")).split()     # R, G, B
+            layers = np.stack([np.asarray(b) > 127 for b in bands[::-1]])      # cv2 order: B, G, R
     except (UnidentifiedImageError, OSError) as exc:
         raise AmdInputError(png, f"not a readable PNG image ({type(exc).__name__})") from None
-    return RasterMap(np.moveaxis(rgb[..., ::-1] > 127, -1, 0), values[0], values[1], values[2])
+    return RasterMap(layers, values[0], values[1], values[2])
 
 
 def thin(mask: np.ndarray) -> np.ndarray:
@@ -91,7 +92,9 @@ def thin(mask: np.ndarray) -> np.ndarray:
 
 def boundary(mask: np.ndarray) -> np.ndarray:
     """Pixels of `mask` with a 4-neighbour outside it (the image border counts as inside)."""
-    return mask & ~ndimage.binary_erosion(mask, border_value=1)
+    m = np.pad(mask, 1, mode="edge")
+    inner = m[:-2, 1:-1] & m[2:, 1:-1] & m[1:-1, :-2] & m[1:-1, 2:]
+    return mask & ~inner
 
 
 def pixel_chains(line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -100,11 +103,13 @@ def pixel_chains(line: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = len(rc)
     if n == 0:
         return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
-    index = np.full((line.shape[0] + 2, line.shape[1] + 2), -1, np.int64)
-    index[rc[:, 0] + 1, rc[:, 1] + 1] = np.arange(n)
+    lo = rc.min(0) - 1                                                       # work in the bounding box
+    local = rc - lo
+    index = np.full(tuple(local.max(0) + 2), -1, np.int64)
+    index[local[:, 0], local[:, 1]] = np.arange(n)
     src, dst, wt = [], [], []
     for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):                       # each undirected edge once
-        j = index[rc[:, 0] + 1 + dr, rc[:, 1] + 1 + dc]
+        j = index[local[:, 0] + dr, local[:, 1] + dc]
         ok = j >= 0
         src.append(np.flatnonzero(ok)), dst.append(j[ok]), wt.append(np.full(ok.sum(), np.hypot(dr, dc)))
     graph = sparse.coo_matrix((np.concatenate(wt), (np.concatenate(src), np.concatenate(dst))), (n, n)).tocsr()
