@@ -1,0 +1,70 @@
+#!/usr/bin/env bash
+# Table 6: the ablations A-F (base, noTA, noMoCo, noIC, noDCL, full) on one ETH/UCY split, each trained with
+# the same schedule as examples/reproduce.sh, predicted on <split>/test and evaluated in one report together
+# with the CV and Kalman baselines.
+#
+#   examples/ablations.sh ../shared/data/eth_ucy /tmp/amd-results/eth-ucy --split zara1
+#   examples/ablations.sh ../shared/data/eth_ucy /tmp/smoke --smoke           # tiny schedule on a slice
+#
+# OUT is best the folder of `examples/reproduce.sh eth-ucy`: its preprocessed data/ is reused, and so is its
+# full-model run of the split (F) when it was trained with exactly the same options (runs/<split>.args).
+# Runs go to OUT/ablations/<split>/<ablation>, the report to OUT/ablations/<split>/report.
+#
+# Options: --split S (default zara1), --epochs N, --limit-train N, --limit-val N, --seed S, --smoke,
+#          --variants "base noTA ..." (default: all six).
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+
+usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+[[ $# -ge 2 ]] || usage
+RAW="$1" OUT="$2"; shift 2
+EPOCHS="" LIMIT_TRAIN="" LIMIT_VAL=1000 SPLIT=zara1 SEED=0 SMOKE=0 VARIANTS="base noTA noMoCo noIC noDCL full"
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --split) SPLIT="$2"; shift 2 ;;
+        --epochs) EPOCHS="$2"; shift 2 ;;
+        --limit-train) LIMIT_TRAIN="$2"; shift 2 ;;
+        --limit-val) LIMIT_VAL="$2"; shift 2 ;;
+        --seed) SEED="$2"; shift 2 ;;
+        --variants) VARIANTS="$2"; shift 2 ;;
+        --smoke) SMOKE=1; shift ;;
+        *) echo "unknown option: $1" >&2; usage ;;
+    esac
+done
+[[ -e "$RAW" ]] || { echo "error: $RAW: no such file or folder" >&2; exit 2; }
+mkdir -p "$OUT"
+OUT="$(cd "$OUT" && pwd)"
+set_schedule eth-ucy
+DIR="$OUT/ablations/$SPLIT"
+mkdir -p "$DIR"
+printf '{"dataset": "eth-ucy", "split": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "variants": "%s"}\n' \
+    "$SPLIT" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$VARIANTS" > "$DIR/schedule.json"
+log "ablations on $SPLIT: $EPOCHS epochs x $LIMIT_TRAIN samples, seed $SEED -> $DIR"
+
+SRC="$RAW"
+if [[ "$SMOKE" == 1 ]]; then
+    SRC="$OUT/raw-slice"
+    [[ -d "$SRC/$SPLIT" ]] || slice_eth_ucy "$RAW" "$SPLIT" 1500 "$SRC"
+fi
+[[ -f "$OUT/data/manifest.json" ]] || timed "preprocess" "$AMD" preprocess eth-ucy "$SRC" --out "$OUT/data"
+[[ -f "$OUT/data/$SPLIT/test/tails.parquet" ]] || \
+    timed "label-tail" "$AMD" label-tail "$OUT/data/$SPLIT/test" $([[ "$SMOKE" == 1 ]] && echo --no-figures)
+
+preds=()
+for variant in $VARIANTS; do
+    args=("$OUT/data" --train-part "$SPLIT/train" --val-part "$SPLIT/val" "${TRAIN_SET[@]}" --ablation "$variant")
+    run="$DIR/$variant"
+    full="$OUT/runs/$SPLIT"
+    if [[ "$variant" == full && ! -e "$run" && -f "$full/best.pt" && -f "$full.args" \
+          && "$(cat "$full.args")" == "${args[*]} --epochs $EPOCHS" ]]; then
+        log "full: reusing $full (same schedule)"
+        ln -s "$full" "$run"
+    fi
+    train_run "ablation $variant" "$run" "$EPOCHS" "${args[@]}"
+    predict_models "$OUT/data/$SPLIT/test" "$DIR/predictions" "$run/best.pt" "$variant"
+    preds+=("$DIR/predictions/$variant.parquet")
+done
+timed "evaluate ablations" "$AMD" evaluate "${preds[@]}" "$DIR/predictions/cv.parquet" \
+    "$DIR/predictions/kalman.parquet" --data "$OUT/data/$SPLIT/test" --out "$DIR/report" --overwrite \
+    "${EVAL_SET[@]}" > "$DIR/evaluate.log"
+log "done: report at $DIR/report/report.md"
+echo "report: $DIR/report/report.md"

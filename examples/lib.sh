@@ -1,0 +1,100 @@
+# Shared helpers of examples/reproduce.sh and examples/ablations.sh (sourced, not run).
+#
+# Every stage is an `amd` command; each one is logged with its wall time to $OUT/timings.tsv
+# (step, seconds, command), which examples/make_results.py turns into the schedule section of docs/results.md.
+# A stage whose output already exists is skipped, so an interrupted script can simply be started again;
+# a training run that has a last.pt but did not finish its schedule is continued with `amd train --resume`.
+
+set -euo pipefail
+
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+if [[ -z "${AMD:-}" ]]; then
+    if command -v amd >/dev/null 2>&1; then AMD=amd; else AMD="$REPO/.venv/bin/amd"; fi
+fi
+if [[ -z "${PYTHON:-}" ]]; then
+    if [[ -x "$REPO/.venv/bin/python" ]]; then PYTHON="$REPO/.venv/bin/python"; else PYTHON=python3; fi
+fi
+
+# One intra-op thread per command: on a loaded 2-core machine torch's default (2 threads) ran training 8x and
+# prediction 3x slower (measured, see docs/results.md).
+export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
+
+log() { printf '[%s] %s\n' "$(date -u +%H:%M:%S)" "$*" >&2; }
+
+# timed STEP_NAME CMD...: run CMD, append "STEP_NAME<TAB>seconds<TAB>CMD" to $OUT/timings.tsv.
+timed() {
+    local name="$1"; shift
+    log "$name: $*"
+    local t0 t1
+    t0=$(date +%s.%N)
+    "$@"
+    t1=$(date +%s.%N)
+    awk -v n="$name" -v a="$t0" -v b="$t1" -v c="$*" 'BEGIN { printf "%s\t%.1f\t%s\n", n, b - a, c }' >> "$OUT/timings.tsv"
+}
+
+# epochs_done RUN_DIR: number of epochs in its metrics.csv (0 without one).
+epochs_done() {
+    if [[ -f "$1/metrics.csv" ]]; then echo $(( $(wc -l < "$1/metrics.csv") - 1 )); else echo 0; fi
+}
+
+# train_run NAME RUN_DIR EPOCHS ARGS...: `amd train` into RUN_DIR unless it already holds EPOCHS epochs;
+# continues a run with a last.pt (--resume), so a later session can extend the schedule with a larger EPOCHS.
+train_run() {
+    local name="$1" run="$2" epochs="$3"; shift 3
+    local done_
+    done_=$(epochs_done "$run")
+    if [[ -f "$run/best.pt" && "$done_" -ge "$epochs" ]]; then
+        log "$name: $run already holds $done_ epochs, skipped"
+        return
+    fi
+    if [[ -f "$run/last.pt" ]]; then
+        timed "$name" "$AMD" train "$@" --out "$run" --epochs "$epochs" --resume --quiet
+    else
+        timed "$name" "$AMD" train "$@" --out "$run" --epochs "$epochs" --quiet
+    fi
+    echo "$* --epochs $epochs" > "$run.args"
+}
+
+# predict_models PART_DIR PRED_DIR CHECKPOINT [NAME]: AMD (file NAME.parquet, default amd) plus the CV and
+# Kalman baselines on the same part (the baselines once per PRED_DIR).
+predict_models() {
+    local part="$1" dir="$2" ckpt="$3" name="${4:-amd}"
+    mkdir -p "$dir"
+    timed "predict $name $(basename "$dir")" "$AMD" predict "$part" --checkpoint "$ckpt" --out "$dir/$name.parquet"
+    for model in cv kalman; do
+        [[ -f "$dir/$model.parquet" ]] || \
+            timed "predict $model $(basename "$dir")" "$AMD" predict "$part" --model "$model" --out "$dir/$model.parquet"
+    done
+}
+
+# slice_eth_ucy RAW SPLIT LINES DEST: the first LINES rows of every file of RAW/SPLIT (a slice of the real
+# data, in time order) for the smoke schedule.
+slice_eth_ucy() {
+    local raw="$1" split="$2" lines="$3" dest="$4"
+    local sub f
+    for sub in train val test; do
+        mkdir -p "$dest/$split/$sub"
+        for f in "$raw/$split/$sub"/*.txt; do
+            head -n "$lines" "$f" > "$dest/$split/$sub/$(basename "$f")"
+        done
+    done
+}
+
+# set_schedule DATASET: EPOCHS, LIMIT_TRAIN, TRAIN_SET (amd train options) and EVAL_SET (amd evaluate options)
+# of the real schedule or, with SMOKE=1, of the smoke one. Reads EPOCHS, LIMIT_TRAIN, LIMIT_VAL, SEED, SMOKE.
+set_schedule() {
+    TRAIN_SET=(--set threads=1 --set "data.limit_val=$LIMIT_VAL")
+    EVAL_SET=()
+    if [[ "$SMOKE" == 1 ]]; then
+        EPOCHS="${EPOCHS:-1}" LIMIT_TRAIN="${LIMIT_TRAIN:-256}"
+        TRAIN_SET=(--set threads=1 --set data.limit_val=64 --set model.hidden_dim=16 --set model.embedding_dim=16
+                   --set contrastive.queue_size=128 --set contrastive.top_k=32 --set contrastive.n_clusters=4
+                   --set optim.warmup_steps=1 --batch-size 32)
+        EVAL_SET=(--set figures=false)
+    elif [[ "$1" == eth-ucy ]]; then
+        EPOCHS="${EPOCHS:-5}" LIMIT_TRAIN="${LIMIT_TRAIN:-6000}"
+    else
+        EPOCHS="${EPOCHS:-4}" LIMIT_TRAIN="${LIMIT_TRAIN:-6000}"
+    fi
+    TRAIN_SET+=(--set "data.limit_train=$LIMIT_TRAIN" --seed "$SEED")
+}
