@@ -91,3 +91,40 @@ def test_gradients_reach_every_parameter(tmp_path):
 def test_heads_must_divide_hidden():
     with pytest.raises(ValueError):
         AMDModel(ModelConfig(hidden_dim=30, num_heads=4), 8, 12)
+
+
+def test_real_nuscenes_mini_with_lanes(nuscenes_pred_raw, tmp_path):
+    """The full objective on real nuScenes mini samples (vehicles, lanes): finite, the map is used,
+    and a few Adam steps lower the task loss."""
+    from typer.testing import CliRunner
+
+    from amdcli.cli import app
+    from amdcli.contrastive.moco_dt import MoCoDT
+    from amdcli.model.config import ContrastiveConfig, LossConfig
+    from amdcli.train.ablations import ABLATIONS
+    from amdcli.train.objective import compute_losses
+
+    res = CliRunner().invoke(app, ["preprocess", "nuscenes", str(nuscenes_pred_raw / "mini"), "--out", str(tmp_path / "out")])
+    assert res.exit_code == 0, res.output
+    samples = SampleSet.from_part(tmp_path / "out" / "train", max_lanes=16)
+    assert samples.arrays["lane_mask"].any(1).all()
+    batch = samples.batch(np.arange(24))
+    torch.manual_seed(0)
+    model = AMDModel(dataclasses.replace(CFG, num_modes=4), samples.history_steps, samples.future_steps).train()
+    contrast = ContrastiveConfig(queue_size=32, top_k=8)
+    moco = MoCoDT(model, contrast).train()
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    g = torch.Generator().manual_seed(0)
+    labels = torch.arange(len(samples)) % 3
+    task = []
+    for step in range(12):
+        terms = compute_losses(model, moco, batch, labels, ABLATIONS["full"], LossConfig(), contrast, step / 12, g)
+        opt.zero_grad()
+        terms.total.backward()
+        if step == 0:
+            assert torch.isfinite(terms.total)
+            lane_grad = sum(p.grad.abs().sum() for p in model.lane_encoder.parameters())
+            assert lane_grad > 0                                    # the map reaches the loss
+        opt.step()
+        task.append(terms.target + terms.reg)
+    assert np.mean(task[-3:]) < np.mean(task[:3])
