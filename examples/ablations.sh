@@ -36,8 +36,8 @@ OUT="$(cd "$OUT" && pwd)"
 set_schedule eth-ucy
 DIR="$OUT/ablations/$SPLIT"
 mkdir -p "$DIR"
-printf '{"dataset": "eth-ucy", "split": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "variants": "%s"}\n' \
-    "$SPLIT" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$VARIANTS" > "$DIR/schedule.json"
+printf '{"dataset": "eth-ucy", "split": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "variants": "%s", "commit": "%s"}\n' \
+    "$SPLIT" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$VARIANTS" "$(code_commit)" > "$DIR/schedule.json"
 log "ablations on $SPLIT: $EPOCHS epochs x $LIMIT_TRAIN samples, seed $SEED -> $DIR"
 
 SRC="$RAW"

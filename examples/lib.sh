@@ -19,6 +19,11 @@ fi
 # prediction 3x slower (measured, see docs/results.md).
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 
+# The code version the results come from: the checkout's commit, or COMMIT of an exported snapshot (git archive).
+code_commit() {
+    git -C "$REPO" rev-parse HEAD 2>/dev/null || cat "$REPO/COMMIT" 2>/dev/null || echo unknown
+}
+
 log() { printf '[%s] %s\n' "$(date -u +%H:%M:%S)" "$*" >&2; }
 
 # timed STEP_NAME CMD...: run CMD, append "STEP_NAME<TAB>seconds<TAB>CMD" to $OUT/timings.tsv.

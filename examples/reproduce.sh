@@ -43,8 +43,8 @@ OUT="$(cd "$OUT" && pwd)"
 set_schedule "$DATASET"
 [[ "$SMOKE" == 1 && "$DATASET" == eth-ucy && "$SPLITS" == "eth hotel univ zara1 zara2" ]] && SPLITS="zara1"
 TRAIN_SET+=(--ablation full)
-printf '{"dataset": "%s", "raw": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "splits": "%s"}\n' \
-    "$DATASET" "$RAW" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$SPLITS" > "$OUT/schedule.json"
+printf '{"dataset": "%s", "raw": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "splits": "%s", "commit": "%s"}\n' \
+    "$DATASET" "$RAW" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$SPLITS" "$(code_commit)" > "$OUT/schedule.json"
 log "reproduce $DATASET: $EPOCHS epochs x $LIMIT_TRAIN samples, seed $SEED -> $OUT"
 
 case "$DATASET" in
