@@ -82,6 +82,10 @@ def test_top_k_picks_the_most_similar_negatives():
     assert sorted(got[0].tolist()) == pytest.approx([0.0, 0.6])
     assert top_k_hard_negatives(q, queue, 0).shape == (2, 4)  # 0 = the whole queue
     assert top_k_hard_negatives(q, queue, 10).shape == (2, 4)
+    # a query whose every queued key is excluded: only the positive is left, L_moco = 0 and finite
+    from amdcli.losses.moco_loss import moco_loss
+    none_left = top_k_hard_negatives(q, queue, 2, torch.ones(2, 4, dtype=torch.bool))
+    assert moco_loss(q, q, none_left, 0.1).item() == pytest.approx(0.0, abs=1e-6)
     # differentiable w.r.t. the query
     qq = q.clone().requires_grad_(True)
     top_k_hard_negatives(qq, queue, 1).sum().backward()
