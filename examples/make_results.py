@@ -334,11 +334,10 @@ class Builder:
                         gains.append((s, c[-2]["val_min_ade"] - c[-1]["val_min_ade"], c[0]["val_min_ade"],
                                       c[-1]["val_min_ade"]))
                 if gains:
-                    text = "; ".join(f"{s}: {a0:.3f} → {a1:.3f} (last epoch −{g:.3f})" for s, g, a0, a1 in gains)
+                    text = "; ".join(f"{s}: {a0:.3f} → {a1:.3f} (last epoch {-g:+.3f})" for s, g, a0, a1 in gains)
                     still = sum(g > 0 for _, g, _, _ in gains)
                     parts.append(f"\nFirst → last epoch val minADE: {text}. In {still} of {len(gains)} splits the "
-                                 "last epoch still improved on the one before, so these runs stop before "
-                                 "convergence: the schedule is the first limit.\n")
+                                 "last epoch still improved on the one before.\n")
         if self.nus_dir:
             c = read_metrics(self.nus_dir / "runs" / "nuscenes")
             if c:
@@ -423,49 +422,116 @@ class Builder:
             rows.append(["nuScenes", NOT_RUN, "", NOT_RUN, NOT_RUN])
         return ("## Headline\n\n" + table(["", "AMD (ours)", "AMD (paper)", "CV (ours)", "Kalman (ours)"], rows))
 
+    def matches(self) -> list[str]:
+        """Cells of Tables 1, 4 and 5 where our AMD is at least as good as the paper's (both metrics of a pair)."""
+        found = []
+        for scene in SCENES:
+            r, p = self.eth_scene("amd", scene), self.paper["table5"][scene]
+            if r and r.get("n") and r["minADE"] <= p[0] and r["minFDE"] <= p[1]:
+                found.append(f"Table 5 {scene}")
+        for i, (label, col) in enumerate(ERROR_SUBSETS):
+            r = mean_pair([self.eth_scene("amd", s, col) for s in SCENES])
+            p = self.paper["table1"]["eth-ucy"][i]
+            if r and r.get("n", 1) and r["minADE"] <= p[0] and r["minFDE"] <= p[1]:
+                found.append(f"Table 1 ETH/UCY {label}")
+            r = self.nus.get("amd", "val", 2.0, col) if self.nus else None
+            p = self.paper["table1"]["nuscenes"][i]
+            if r and r.get("n") and r["minADE"] <= p[0] and r["minFDE"] <= p[1]:
+                found.append(f"Table 1 nuScenes {label}")
+        if self.nus:
+            for key, metric, k in (("minADE_5", "minADE", 5), ("minADE_10", "minADE", 10), ("minFDE_1", "minFDE", 1),
+                                   ("MR_5", "MR", 5)):
+                r = self.nus.get("amd", "val", 6.0, "all", k)
+                if r and r.get("n") and r[metric] <= self.paper["table4"][key]:
+                    found.append(f"Table 4 {key}")
+        return found
+
+    def curve_trend(self) -> tuple[int, int]:
+        """(splits whose last epoch still lowered val minADE, splits with at least two epochs)."""
+        still = total = 0
+        for s in SCENES:
+            c = read_metrics(self.eth_dir / "runs" / s) if self.eth_dir else []
+            if len(c) >= 2:
+                total += 1
+                still += c[-1]["val_min_ade"] < c[-2]["val_min_ade"]
+        return still, total
+
     def discussion(self) -> str:
         h = self.headline()
         out = ["## Discussion\n"]
+        found = self.matches()
+        out.append("- **Where we match or beat the paper**: " + (", ".join(found) if found else
+                   "nowhere in Tables 1, 4 and 5 (both minADE and minFDE at least as good)") + ".")
         if "eth_avg" in h and h["eth_avg"]["amd"]:
             a, c, p = h["eth_avg"]["amd"], h["eth_avg"]["cv"], self.paper["table5"]["avg"]
             t, tc, tp = h["eth_top1"]["amd"], h["eth_top1"]["cv"], self.paper["table1"]["eth-ucy"][0]
             out.append(f"- **ETH/UCY, all samples**: our AMD averages {a['minADE']:.2f}/{a['minFDE']:.2f} m "
                        f"(best of 20), {a['minADE'] / c['minADE']:.2f}x / {a['minFDE'] / c['minFDE']:.2f}x the "
                        f"one-mode constant-velocity baseline of the same run ({c['minADE']:.2f}/{c['minFDE']:.2f}), "
-                       f"and {a['minADE'] / p[0]:.1f}x / {a['minFDE'] / p[1]:.1f}x the paper's {p[0]:.2f}/{p[1]:.2f}. "
-                       "We do not reach the paper's figures.")
+                       f"and {a['minADE'] / p[0]:.1f}x / {a['minFDE'] / p[1]:.1f}x the paper's {p[0]:.2f}/{p[1]:.2f}.")
             better = [s for s in SCENES if self.eth_scene("amd", s) and self.eth_scene("cv", s)
                       and self.eth_scene("amd", s)["minFDE"] < self.eth_scene("cv", s)["minFDE"]]
-            out.append(f"- AMD beats CV on minFDE in {len(better)} of 5 scenes ({', '.join(better) or 'none'}); a "
-                       "best-of-20 predictor should beat a one-mode one everywhere, so where it does not, the model is "
-                       "under-trained rather than mis-specified.")
-            if t:
+            out.append(f"- AMD (best of 20) beats one-mode CV on minFDE in {len(better)} of 5 scenes "
+                       f"({', '.join(better) or 'none'}).")
+            if t and t.get("n", 1) and tc:
                 out.append(f"- **Long tail (ETH/UCY Top 1%)**: {t['minADE']:.2f}/{t['minFDE']:.2f} against CV "
-                           f"{tc['minADE']:.2f}/{tc['minFDE']:.2f} and the paper's {tp[0]:.2f}/{tp[1]:.2f}. The Top k% "
-                           "are, by construction, the samples a constant-velocity Kalman filter gets most wrong, so "
-                           "every multi-modal model gains most there; the tail gap to the paper is smaller "
-                           "in ratio than the gap on all samples.")
+                           f"{tc['minADE']:.2f}/{tc['minFDE']:.2f} and the paper's {tp[0]:.2f}/{tp[1]:.2f} "
+                           f"({t['minFDE'] / tp[1]:.1f}x the paper's minFDE, against {a['minFDE'] / p[1]:.1f}x on all "
+                           "samples). The Top k% are the samples a constant-velocity Kalman filter gets most wrong, "
+                           "so a multi-modal model gains most on them.")
         else:
             out.append("- ETH/UCY: " + NOT_RUN + ".")
         if "nus" in h and h["nus"]["amd"]["5"]:
             n, p = h["nus"], self.paper["table4"]
             out.append(f"- **nuScenes**: minADE5 {n['amd']['5']['minADE']:.2f} (paper {p['minADE_5']:.2f}, CV "
-                       f"{n['cv']['5']['minADE']:.2f}), minFDE1 {n['amd']['1']['minFDE']:.2f} (paper "
-                       f"{p['minFDE_1']:.2f}, CV {n['cv']['1']['minFDE']:.2f}), MR5 {n['amd']['5']['MR']:.2f} (paper "
-                       f"{p['MR_5']:.2f}).")
+                       f"{n['cv']['5']['minADE']:.2f}), minADE10 {n['amd']['10']['minADE']:.2f} (paper "
+                       f"{p['minADE_10']:.2f}), minFDE1 {n['amd']['1']['minFDE']:.2f} (paper {p['minFDE_1']:.2f}, CV "
+                       f"{n['cv']['1']['minFDE']:.2f}), MR5 {n['amd']['5']['MR']:.2f} (paper {p['MR_5']:.2f}, CV "
+                       f"{n['cv']['5']['MR']:.2f}).")
+            t1 = self.nus.get("amd", "val", 2.0, "top_1pct")
+            c1 = self.nus.get("cv", "val", 2.0, "top_1pct")
+            if t1 and t1.get("n") and c1:
+                out.append(f"- nuScenes Top 1% at 2 s: {pair(t1)} (paper {ppair(self.paper['table1']['nuscenes'][0])}, "
+                           f"CV {pair(c1)}).")
         else:
             out.append("- nuScenes: " + NOT_RUN + ".")
-        out.append("- **What limits it**: (1) the schedule: a few epochs on a few thousand training samples per run, "
-                   "on a CPU shared with five other jobs, against the paper's full training on a GPU; the learning "
-                   "curve above is still going down at the last epoch. (2) Model size: D = 64, one Transformer and "
-                   "one scene-interaction layer (our defaults for the CPU budget; the paper's sizes are in its "
-                   "appendix). (3) nuScenes data layout: the AgentFormer `nuscenes_pred` labels (2 Hz, 5 history "
-                   "steps) and lane polylines traced from the 0.1 m raster maps, not the devkit's vector map; and "
-                   "no validation part, so the last epoch is evaluated. (4) Our long-tail labels follow the paper's "
-                   "three criteria with thresholds of our own (docs/long-tail.md), so the subsets are comparable in "
-                   "kind, not identical. (5) Table 6's paper column is on nuScenes, ours on ETH/UCY with a shorter "
-                   "schedule than the main runs; differences between our variants after so little training are "
-                   "within what a different seed changes, so they do not confirm or refute the paper's ordering.")
+        if self.abl:
+            split = self.abl_dir.name
+            hz = self._horizon(self.abl, 4.8)
+            res = {a: self.abl.get(self.abl.model_for_ablation(a), f"{split}/test", hz, "all")
+                   for _, a in ABLATION_ORDER if self.abl.model_for_ablation(a)}
+            top = {a: self.abl.get(self.abl.model_for_ablation(a), f"{split}/test", hz, "top_1pct") for a in res}
+            if len(res) >= 2:
+                lo, hi = min(r["minFDE"] for r in res.values()), max(r["minFDE"] for r in res.values())
+                best_all = min(res, key=lambda a: res[a]["minFDE"])
+                best_top = min(top, key=lambda a: top[a]["minFDE"])
+                out.append(f"- **Ablations ({split})**: all-sample minFDE20 ranges {lo:.2f}-{hi:.2f} m over the "
+                           f"{len(res)} variants; lowest on all samples: {best_all}, on the Top 1%: {best_top} "
+                           "(paper, on nuScenes: F, the full model, on both). One seed and a short schedule per "
+                           "variant: differences of a few centimetres are within seed-to-seed variation, which we "
+                           "did not measure.")
+        still, total = self.curve_trend()
+        if not total:
+            curve = "the learning curve is not yet measured"
+        elif still:
+            curve = (f"in {still} of {total} ETH/UCY splits the last epoch still lowered the validation error, so "
+                     "those runs stopped before convergence")
+        else:
+            curve = f"in none of the {total} ETH/UCY splits did the last epoch still lower the validation error"
+        cfg = next((read_config(self.eth_dir / "runs" / s) for s in SCENES
+                    if self.eth_dir and read_config(self.eth_dir / "runs" / s)), {})
+        m = cfg.get("model", {"hidden_dim": 64, "encoder_layers": 1, "scene_layers": 1})
+        out.append(f"- **What limits it**: (1) the schedule: a few epochs on a subset of each training part on a "
+                   f"shared 2-core CPU, against the paper's full training on a GPU; {curve}. (2) Model size: "
+                   f"D = {m.get('hidden_dim')}, {m.get('encoder_layers')} Transformer and {m.get('scene_layers')} "
+                   "scene-interaction layer(s) "
+                   "(our defaults for the CPU budget; the paper's sizes are in its appendix, which we do not have). "
+                   "(3) nuScenes data layout: the AgentFormer `nuscenes_pred` labels (2 Hz, 5 history steps) and "
+                   "lane polylines traced from the 0.1 m raster maps instead of the devkit's vector map; and no "
+                   "validation part, so the last epoch is evaluated. (4) The long-tail labels follow the paper's "
+                   "three criteria with thresholds of our own (docs/long-tail.md): the subsets are comparable in "
+                   "kind, not identical. (5) Table 6's paper column is nuScenes, ours ETH/UCY with a shorter "
+                   "schedule than the main runs.")
         return "\n".join(out) + "\n"
 
     def build(self) -> str:
@@ -480,6 +546,8 @@ class Builder:
             cmds.append(f"examples/ablations.sh <ETH/UCY raw> {self.abl_dir.parent.parent} --split {sched['split']} "
                         f"--epochs {sched['epochs']} --limit-train {sched['limit_train']} --seed {sched['seed']}"
                         + (" --smoke" if sched.get("smoke") else ""))
+        commits = sorted({read_json(d / "schedule.json").get("commit", "unknown")
+                          for d in (self.eth_dir, self.nus_dir, self.abl_dir) if d and (d / "schedule.json").is_file()})
         cmds.append(f".venv/bin/python examples/make_results.py --eth-ucy {self.eth_dir} --nuscenes {self.nus_dir} "
                     f"--out {self.out}")
         head = ("# Results on real data\n\n"
@@ -489,10 +557,54 @@ class Builder:
                 "`examples/paper_tables.json`. Cells marked *not yet run* are parts of the schedule that had not "
                 "finished when this file was generated. The results folders live outside the repository.\n\n"
                 f"Machine: {platform.machine()} CPU, 2 cores shared with other jobs, Python "
-                f"{platform.python_version()}; no GPU.\n\n```bash\n" + "\n".join(cmds) + "\n```\n")
+                f"{platform.python_version()}; no GPU. Code: commit {', '.join(commits) or NOT_RUN} "
+                "(the scripts ran on an exported snapshot of it, `git archive`).\n\n```bash\n" + "\n".join(cmds) + "\n```\n")
         return "\n".join([head, self.summary(), self.table5(), self.table1(), self.table2(), self.table3(),
                           self.table4(), self.table6(), self.table7(), self.learning_curve(), self.schedule(),
                           self.discussion()])
+
+
+README_START, README_END = "<!-- results:start (examples/make_results.py) -->", "<!-- results:end -->"
+
+
+def readme_block(b: Builder) -> str:
+    """The README's short results section: the headline figures and the link to docs/results.md."""
+    h = b.headline()
+    lines = [README_START, "## Results on real data", "",
+             "Measured on this repository's 2-core CPU with a short schedule (far shorter than the paper's GPU "
+             "training); all tables, the schedule, the learning curve and what limits the figures are in "
+             "[docs/results.md](docs/results.md). Reproduce with `examples/reproduce.sh eth-ucy|nuscenes RAW OUT` and "
+             "`examples/ablations.sh RAW OUT`, then `python examples/make_results.py --readme README.md`.",
+             ""]
+    rows = []
+    if h.get("eth_avg", {}).get("amd"):
+        rows.append(["ETH/UCY average minADE20/minFDE20 (m)", pair(h["eth_avg"]["amd"]), ppair(b.paper["table5"]["avg"]),
+                     pair(h["eth_avg"]["cv"])])
+    if h.get("nus", {}).get("amd", {}).get("5"):
+        n = h["nus"]
+        rows.append(["nuScenes minADE5 / minFDE1 / MR5 at 6 s", f"{val(n['amd']['5'], 'minADE')} / "
+                     f"{val(n['amd']['1'], 'minFDE')} / {val(n['amd']['5'], 'MR')}",
+                     f"{b.paper['table4']['minADE_5']:.2f} / {b.paper['table4']['minFDE_1']:.2f} / "
+                     f"{b.paper['table4']['MR_5']:.2f}",
+                     f"{val(n['cv']['5'], 'minADE')} / {val(n['cv']['1'], 'minFDE')} / {val(n['cv']['5'], 'MR')}"])
+    if rows:
+        lines.append(table(["", "AMD (ours)", "AMD (paper)", "constant velocity (ours)"], rows))
+    else:
+        lines.append(f"Headline figures: {NOT_RUN}.\n")
+    lines.append(README_END)
+    return "\n".join(lines)
+
+
+def update_readme(path: Path, block: str) -> None:
+    """Replace the marked block of README.md (or append it once)."""
+    text = path.read_text()
+    if README_START in text and README_END in text:
+        head, rest = text.split(README_START, 1)
+        tail = rest.split(README_END, 1)[1]
+        text = head + block + tail
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    path.write_text(text)
 
 
 def main(argv: list[str] | None = None) -> Path:
@@ -504,8 +616,12 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--ablation-split", default="zara1")
     ap.add_argument("--paper", default=str(HERE / "paper_tables.json"))
     ap.add_argument("--out", default=str(HERE.parent / "docs" / "results.md"))
+    ap.add_argument("--readme", default="", help="also update the results block of this README.md")
     args = ap.parse_args(argv)
-    text = Builder(args).build()
+    builder = Builder(args)
+    text = builder.build()
+    if args.readme:
+        update_readme(Path(args.readme), readme_block(builder))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
