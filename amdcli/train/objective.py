@@ -15,7 +15,8 @@ Neighbours and lanes are the same in both views.
 In training mode (`model.training`) a call also moves the key encoder (momentum m at `progress`) before
 encoding the keys and enqueues the keys after the losses, as MoCo's forward does; in eval mode it only
 evaluates. `pseudo_labels` is the [S] long tensor of the current labels of the training set (indexed by
-`batch.index`, -1 = none yet); None or no labelled anchor leaves L_dcl at 0.
+`batch.index`, -1 = none yet); None or no labelled anchor leaves L_dcl at 0. For batches of any other
+set (validation) pass None: their `batch.index` does not index the training set.
 """
 
 from __future__ import annotations
@@ -95,7 +96,8 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
         k = moco.keys(batch, key_hist, key_mask)                             # [B, D] q_i+
         queue = moco.queue.clone()                                           # [Q, D] before this batch's keys
         if flags.moco:
-            not_negative = moco.negative_exclusion(batch.index)              # [B, Q] own track's keys
+            # [B, Q] the query's own track's keys; batch.index is a training-set index only in training
+            not_negative = moco.negative_exclusion(batch.index) if training else None
             negatives = top_k_hard_negatives(q, queue, contrast_cfg.top_k, not_negative)  # [B, K]
             l_moco = moco_loss(q, k, negatives, contrast_cfg.moco_temperature)
             total = total + loss_cfg.lambda1 * l_moco
