@@ -91,6 +91,7 @@ def main() -> None:
     ap.add_argument("--data", type=Path, default=None)
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--ddp", action="store_true", help="also: full model under torchrun, 2 processes x 1 thread")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -158,6 +159,29 @@ def main() -> None:
     print(f"  full epoch of eth/train ({len(train)} samples) at {full:.0f} samples/s: {epoch_s:.1f} s; "
           f"k-means of its bank (k=20): {t_km:.2f} s = {100 * t_km / (epoch_s + t_km):.1f}% of the epoch "
           f"(encoding the bank separately, e.g. for amd cluster: {t_enc:.1f} s)")
+    if args.ddp:
+        ddp_speed(root, tmp, args.steps)
+
+
+def ddp_speed(root: Path, tmp: Path, steps: int) -> None:
+    """The full model under `torchrun --nproc-per-node 2` (1 thread each): global samples/s of the epoch."""
+    import socket
+    import subprocess
+
+    from amdcli.train.metrics_log import read_metrics
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    sets = ["threads=1", "batch_size=64", 'data.train_part="eth/train"', 'data.val_part="none"',
+            f"data.limit_train={steps * 128}", "checkpoint_every=100000", "contrastive.queue_size=1024", "epochs=1"]
+    cmd = [sys.executable, "-m", "torch.distributed.run", "--nproc-per-node", "2", "--master-addr", "127.0.0.1",
+           "--master-port", str(port), "-m", "amdcli.cli", "train", str(root), "--out", str(tmp / "run-ddp"),
+           "--quiet", *[a for kv in sets for a in ("--set", kv)]]
+    subprocess.run(cmd, check=True, env={**os.environ, "OMP_NUM_THREADS": "1"})
+    row = read_metrics(tmp / "run-ddp" / "metrics.csv")[-1]
+    print(f"  full, torchrun 2 processes x 1 thread (gloo), {steps} steps of 2 x 64: "
+          f"{row['samples_per_s']:.1f} samples/s over the epoch, load average {os.getloadavg()[0]:.1f}")
 
 
 if __name__ == "__main__":
