@@ -25,7 +25,7 @@ class DemoConfig:
     epochs: int = 4
     batch_size: int = 32
     hidden_dim: int = 32
-    limit_train: int = 2000          # real data: evenly spaced training samples (0 = all)
+    limit_train: int = 2000          # real data: evenly spaced training samples (0 = all); validation half that
     figures: bool = True
 
 
@@ -71,6 +71,7 @@ def _train_overrides(cfg: DemoConfig, n_train: int, dataset: str) -> list[str]:
             f"model.num_modes={10 if dataset == 'nuscenes' else 20}", f"contrastive.queue_size={queue}",
             f"contrastive.top_k={min(256, queue // 2)}", f"contrastive.n_clusters={min(20, max(2, n_train // 20))}",
             f"optim.warmup_steps={max(1, n_train // cfg.batch_size)}", f"data.limit_train={cfg.limit_train}",
+            f"data.limit_val={cfg.limit_train // 2}",
             "val_every=1"]
 
 
