@@ -14,6 +14,8 @@ import numpy as np  # noqa: E402
 from amdcli.atomic import atomic_path  # noqa: E402
 from amdcli.data.samples import SampleSet  # noqa: E402
 
+LABELLED_MODES = 5   # probabilities written next to the 5 most likely modes
+
 
 def _panel(ax, samples: SampleSet, row: int, local: np.ndarray, prob: np.ndarray, title: str) -> None:
     a = samples.arrays
@@ -31,18 +33,24 @@ def _panel(ax, samples: SampleSet, row: int, local: np.ndarray, prob: np.ndarray
             first = False
     hist, hm = a["target_hist"][row], a["target_hist_mask"][row]
     fut, fm = a["target_fut"][row], a["target_fut_mask"][row]
-    ax.plot(hist[hm, 0], hist[hm, 1], "o-", color="tab:blue", ms=2.5, lw=1.5, label="history", zorder=4)
-    ax.plot(fut[fm, 0], fut[fm, 1], "--", color="tab:green", lw=1.8, label="ground truth", zorder=4)
+    ax.plot(hist[hm, 0], hist[hm, 1], "o-", color="tab:blue", ms=2.5, lw=1.5, label="history", zorder=6)
+    ax.plot(fut[fm, 0], fut[fm, 1], "--", color="tab:green", lw=1.8, label="ground truth", zorder=7)
     top = prob.max()
     for j in range(len(prob))[::-1]:                                             # most likely drawn last
         bold = j == 0
         ax.plot(local[j, :, 0], local[j, :, 1], color="tab:red", zorder=5 if bold else 3,
                 lw=2.6 if bold else 1.0, alpha=1.0 if bold else 0.25 + 0.6 * prob[j] / top,
-                label="most likely" if bold else None)
-        ax.annotate(f"{prob[j]:.2f}", local[j, -1], fontsize=6 if not bold else 7, color="tab:red",
-                    fontweight="bold" if bold else "normal")
+                label="most likely" if bold else ("other modes" if j == 1 else None))
+        if j < LABELLED_MODES:                                                   # the rest would be unreadable
+            ax.annotate(f"{prob[j]:.2f}", local[j, -1], fontsize=7 if bold else 6, color="tab:red",
+                        fontweight="bold" if bold else "normal", zorder=8)
+    pts = np.concatenate([hist[hm], fut[fm], local.reshape(-1, 2)])             # zoom on the target
+    lo, hi = pts.min(0), pts.max(0)
+    centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2 + 1.5, 3.0)
+    ax.set_xlim(centre[0] - half, centre[0] + half)
+    ax.set_ylim(centre[1] - half, centre[1] + half)
     ax.set_title(title, fontsize=8)
-    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_aspect("equal", adjustable="box")
     ax.tick_params(labelsize=6)
 
 
