@@ -10,12 +10,15 @@ SHOWN = ("total", "target", "reg", "cls", "moco", "dcl")
 
 
 class LiveProgress:
-    """One bar per epoch (count, elapsed, ETA) with the latest step's speed and loss terms beside it."""
+    """Two bars: the whole run (steps, ETA of the run, the latest step's loss terms) and the epoch in
+    progress (steps, ETA of the epoch, samples/s)."""
 
-    def __init__(self, epochs: int, steps_per_epoch: int, enabled: bool = True):
+    def __init__(self, epochs: int, total_steps: int, done_steps: int = 0, enabled: bool = True):
         self.epochs, self.enabled = epochs, enabled
         self.bar = progress() if enabled else None
         self.task = None
+        self.run_task = (self.bar.add_task("run", total=total_steps, completed=done_steps, info="")
+                         if self.bar is not None else None)
 
     def __enter__(self) -> "LiveProgress":
         if self.bar is not None:
@@ -36,8 +39,9 @@ class LiveProgress:
     def step(self, step_in_epoch: int, samples_per_s: float, terms: dict[str, float]) -> None:
         if self.bar is None:
             return
-        losses = " ".join(f"{k} {terms[k]:.3f}" for k in SHOWN if k in terms and not math.isnan(terms[k]))
-        self.bar.update(self.task, completed=step_in_epoch, info=f"{samples_per_s:,.0f} samples/s  {losses}")
+        losses = " ".join(f"{k} {terms[k]:.2f}" for k in SHOWN if k in terms and not math.isnan(terms[k]))
+        self.bar.update(self.task, completed=step_in_epoch, info=f"{samples_per_s:,.0f} samples/s")
+        self.bar.update(self.run_task, advance=1, info=losses)
 
     def end_epoch(self, row: dict) -> None:
         if self.bar is None:

@@ -108,7 +108,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     model.train()
     moco.train()
     labels_dev = state.pseudo_labels.to(device)
-    live = LiveProgress(epochs, steps_per_epoch, enabled=info.is_main and not quiet)
+    live = LiveProgress(epochs, total_steps, state.step, enabled=info.is_main and not quiet)
     t_run = time.perf_counter() - (state.metrics[-1]["wall_s"] if state.metrics else 0.0)
 
     with live:
