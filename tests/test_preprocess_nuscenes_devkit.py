@@ -138,6 +138,11 @@ def test_missing_files_and_devkit(mini, tmp_path, monkeypatch):
     split.write_text(json.dumps({"scene-0061": ["0" * 32 + "_" + "1" * 32]}))
     res = invoke(broken)
     assert res.exit_code == 2 and "1 'mini_train' target(s) have no annotation" in res.output
+    broken = write_official_fixture(tmp_path / "e", "v1.0-mini")
+    cone = f"{token('inst', 'scene-0061', 'cone')}_{token('sample', 'scene-0061', 5)}"
+    (broken / "maps" / "prediction" / "prediction_scenes.json").write_text(json.dumps({"scene-0061": [cone]}))
+    res = invoke(broken)
+    assert res.exit_code == 2 and "1 'mini_train' target(s) are not of an agent category" in res.output, res.output
     broken = write_official_fixture(tmp_path / "d", "v1.0-mini")
     (broken / "v1.0-mini" / "sample.json").write_text("[{")
     res = invoke(broken)

@@ -211,7 +211,7 @@ def devkit_part_rows(root: Path, cfg: NuScenesConfig):
                     tracks = _tracks(scene, {k: v[sel] for k, v in a.items()}, frame_of[row[sel]], target_set)
                     rows = scene_samples(tracks, cfg)
                     agents.append(rows)
-                    if cfg.lanes:
+                    if cfg.lanes and rows.is_target.any():
                         first_sample = rows.sample_id[0].split("_")[1]
                         location = helper.get_map_name_from_sample_token(first_sample)
                         if location not in pools:
@@ -220,4 +220,9 @@ def devkit_part_rows(root: Path, cfg: NuScenesConfig):
                                                             cfg.lane_radius_m))
                         lanes.append(scene_lanes(pool, rows, cfg.lane_radius_m, cfg.max_lanes))
                     bar.advance(job)
-            yield Part(split, concat_agents(agents), concat_lanes(lanes) if cfg.lanes else None)
+            agents = concat_agents(agents)
+            if agents.is_target.sum() != len(target_set):                   # e.g. a target of another category
+                lost = sorted(set(target_set) - set(agents.sample_id[agents.is_target]))
+                raise AmdInputError(split_file, f"{len(lost)} '{split}' target(s) are not of an agent category "
+                                                f"({', '.join(p for p, _ in CATEGORIES)}), e.g. {lost[0]}")
+            yield Part(split, agents, concat_lanes(lanes) if cfg.lanes else None)
