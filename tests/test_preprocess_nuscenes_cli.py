@@ -157,6 +157,9 @@ def test_bad_input_one_line_exit_2_nothing_left(tmp_path, case):
 def test_bad_config_key(tmp_path):
     res = run(write_agentformer(tmp_path / "raw"), "--out", tmp_path / "out", "--set", "max_lane=3")
     assert res.exit_code == 2 and "unknown config key 'max_lane'" in res.output
+    res = run(tmp_path / "raw", "--out", tmp_path / "out", "--set", "nodes_per_lane=1", "--set", "lane_spacing_m=0")
+    assert res.exit_code == 2 and "config: nodes_per_lane, lane_spacing_m out of range" in res.output
+    assert not (tmp_path / "out").exists()
 
 
 def test_real_mini_with_lanes(nuscenes_pred_raw, tmp_path):

@@ -1,8 +1,8 @@
 """nuScenes, both input layouts: layout detection, and the logic both readers share.
 
-A reader turns one scene into `SceneTracks` (dense agent x frame grids, global frame) and a `LanePool`
-(the scene's lane polylines, cut into segments of P nodes); `scene_samples` and `select_lanes` then
-make the rows of every prediction target the same way for both layouts:
+A reader turns scenes into `SceneTracks` (dense agent x frame grids, global frame) and a `LanePool` per scene
+(its lane polylines cut into segments of P nodes, `lane_segments.py`); `scene_samples` and
+`lane_segments.select_lanes` then make the rows of every prediction target the same way for both layouts:
 - history T_h = 5 steps (4 past frames + current, 2 s), future T_f = 12 steps (6 s) at 2 Hz, masked where
   the agent is not annotated;
 - target frame: origin = the target's current position, rotation = its current (annotated) yaw;
@@ -191,8 +191,13 @@ def preprocess_nuscenes(root: Path, out: Path, cfg: NuScenesConfig, overwrite: b
     layout = detect_layout(root)
     if Path(out).exists() and not overwrite:
         raise AmdInputError(out, "output folder already exists; pass --overwrite to replace it")
-    if cfg.history_steps < 1 or cfg.future_steps < 1 or cfg.max_neighbors < 0 or cfg.nodes_per_lane < 2:
-        raise AmdInputError(None, "history_steps, future_steps >= 1, max_neighbors >= 0, nodes_per_lane >= 2")
+    bad = [k for k, ok in (("history_steps", cfg.history_steps >= 1), ("future_steps", cfg.future_steps >= 1),
+                           ("max_neighbors", cfg.max_neighbors >= 0), ("max_lanes", cfg.max_lanes >= 1),
+                           ("nodes_per_lane", cfg.nodes_per_lane >= 2), ("lane_spacing_m", cfg.lane_spacing_m > 0),
+                           ("neighbor_radius_m", cfg.neighbor_radius_m >= 0), ("lane_radius_m", cfg.lane_radius_m > 0),
+                           ("workers", cfg.workers >= 1)) if not ok]
+    if bad:
+        raise AmdInputError(None, f"config: {', '.join(bad)} out of range (see docs/data-format.md#nuscenes)")
     if layout == "agentformer":
         from amdcli.preprocess.nuscenes_agentformer import agentformer_part_rows as part_rows
     else:
