@@ -316,6 +316,33 @@ class Builder:
                 "The paper's figures are GPU times.\n\n" + table(["model", "ms per scene", "where"], rows))
 
     # --- learning curve and schedule
+    def curve_figure(self) -> str:
+        """docs/results-learning-curve.png: val minADE20/minFDE20 against epoch per ETH/UCY split."""
+        curves = {s: read_metrics(self.eth_dir / "runs" / s) for s in SCENES} if self.eth_dir else {}
+        curves = {s: c for s, c in curves.items() if c}
+        if not curves:
+            return ""
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, axes = plt.subplots(1, 2, figsize=(10, 3.8))
+        for (metric, idx), ax in zip((("val_min_ade", 0), ("val_min_fde", 1)), axes):
+            for i, (s, c) in enumerate(curves.items()):
+                ax.plot([r["epoch"] for r in c], [r[metric] for r in c], "o-", color=f"C{i}", label=f"{s} (ours, val)")
+            ax.set_xlabel("epoch")
+            ax.xaxis.get_major_locator().set_params(integer=True)
+            ax.set_ylabel(("minADE20" if idx == 0 else "minFDE20") + " (m)")
+            ax.grid(alpha=0.3)
+        axes[0].legend(fontsize=7)
+        fig.suptitle("ETH/UCY learning curves: each split's val part after every epoch (metrics.csv); val scenes "
+                     "differ from the test scene", fontsize=9)
+        fig.tight_layout()
+        path = self.out.parent / (self.out.stem + "-learning-curve.png")
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        return f"\n![learning curve]({path.name})\n"
+
     def learning_curve(self) -> str:
         parts = ["## Learning curve: where the remaining gap comes from\n"]
         if self.eth_dir:
@@ -327,7 +354,10 @@ class Builder:
                 limit = read_config(self.eth_dir / "runs" / next(s for s in curves if curves[s]))["data"]["limit_val"]
                 parts.append(f"ETH/UCY: minADE20/minFDE20 on {limit or 'all'} evenly spaced samples of each split's "
                              "val part after every epoch (`metrics.csv` of each run, columns val_min_ade / "
-                             "val_min_fde):\n\n" + table(["epoch"] + [s.upper() for s in curves], rows))
+                             "val_min_fde). The val part holds held-out windows of the training scenes, not the "
+                             "left-out test scene, so its errors are lower than Table 5's test figures; what it "
+                             "shows is the trend:\n\n" + table(["epoch"] + [s.upper() for s in curves], rows) +
+                             self.curve_figure())
                 gains = []
                 for s, c in curves.items():
                     if len(c) >= 2:
@@ -350,34 +380,53 @@ class Builder:
             parts.append(NOT_RUN + "\n")
         return "\n".join(parts)
 
+    def _run_dirs(self) -> list[Path]:
+        dirs = [self.eth_dir / "runs" / s for s in SCENES] if self.eth_dir else []
+        dirs += [self.nus_dir / "runs" / "nuscenes"] if self.nus_dir else []
+        return dirs + ([self.abl_dir / a for _, a in ABLATION_ORDER] if self.abl_dir else [])
+
     def schedule(self) -> str:
         lines = ["## Schedule, wall time, seeds\n"]
         rows = []
-        for label, d, runs in (("ETH/UCY", self.eth_dir, [(s, s) for s in SCENES]),
-                               ("nuScenes", self.nus_dir, [("nuscenes", "nuscenes")]),
-                               (f"ablations ({self.abl_dir.name if self.abl_dir else '-'})",
-                                self.abl_dir, [(a, a) for _, a in ABLATION_ORDER])):
+        timings = {}
+        for d in (self.eth_dir, self.nus_dir):
+            for name, seconds, cmd in read_timings(d):
+                timings.setdefault(name, []).append((seconds, cmd))
+        abl_label = f"ablations ({self.abl_dir.name})" if self.abl_dir else "ablations"
+        for label, d, runs in (("ETH/UCY", self.eth_dir, [(s, f"train {s}") for s in SCENES]),
+                               ("nuScenes", self.nus_dir, [("nuscenes", "train nuscenes")]),
+                               (abl_label, self.abl_dir, [(a, f"ablation {a}") for _, a in ABLATION_ORDER])):
             if not d:
                 continue
-            for name, folder in runs:
-                run = d / "runs" / folder if label != f"ablations ({self.abl_dir.name})" else d / folder
+            for name, step in runs:
+                run = d / name if label == abl_label else d / "runs" / name
                 cfg, met = read_config(run), read_metrics(run)
                 if not cfg:
-                    rows.append([label, name, NOT_RUN, "", "", "", "", ""])
+                    rows.append([label, name, NOT_RUN, "", "", "", "", "", ""])
                     continue
                 m = cfg.get("model", {})
-                rows.append([label, name, f"{len(met)} / {cfg['epochs']}", cfg["data"]["limit_train"] or "all",
-                             f"D={m.get('hidden_dim')}, K={m.get('num_modes')}", cfg["seed"],
-                             f"{met[-1]['samples_per_s']:.0f}" if met else "-",
-                             fmt_s(met[-1]["wall_s"]) if met else "-"])
-        lines.append(table(["runs", "run", "epochs done / planned", "training samples", "model", "seed",
-                            "samples/s (last epoch)", "training wall time"], rows))
-        lines.append("\nEvery run: batch 64, AdamW lr 1e-3 (100 warm-up steps, cosine to 1%), one torch thread, "
-                     "the paper's loss weights (γ1 = 1, γ2 = 0.5, λ1 = 1, λ2 = 0.1) and momenta (0.95 / 0.99 / "
-                     "0.999); the resolved config is each run's `config.toml`. The paper trains to convergence on "
-                     "an RTX 3090 (its schedule is in an appendix we do not have); ours is a few epochs on a subset "
-                     "of each training part, on a 2-core CPU shared with five other jobs: far shorter than the "
-                     "paper's. `amd train --resume` continues a run: re-run the script with a larger `--epochs`.\n")
+                cmds = timings.get(step, [])
+                sessions = ", ".join(re.search(r"--epochs (\d+)", c).group(1) + (" (--resume)" if "--resume" in c else "")
+                                     for _, c in cmds) or "-"
+                rows.append([label, name, f"{len(met)} / {cfg['epochs']}", sessions,
+                             cfg["data"]["limit_train"] or "all", f"D={m.get('hidden_dim')}, K={m.get('num_modes')}",
+                             cfg["seed"], f"{met[-1]['samples_per_s']:.0f}" if met else "-",
+                             fmt_s(sum(t for t, _ in cmds)) if cmds else "-"])
+        lines.append(table(["runs", "run", "epochs done / planned", "train commands (--epochs)", "training samples",
+                            "model", "seed", "samples/s (last epoch)", "wall time of the train commands"], rows))
+        first = next((read_config(r) for r in self._run_dirs() if read_config(r)), None)
+        if first:
+            o, lo, c = first["optim"], first["loss"], first["contrastive"]
+            lines.append(f"\nEvery run: batch {first['batch_size']}, AdamW lr {o['lr']:g} ({o['warmup_steps']} warm-up "
+                         f"steps, cosine to {o['min_lr_ratio']:.0%}), one torch thread, loss weights γ1 = "
+                         f"{lo['gamma1']:g}, γ2 = {lo['gamma2']:g}, λ1 = {lo['lambda1']:g}, λ2 = {lo['lambda2']:g} and "
+                         f"momenta {c['m_early']:g} / {c['m_mid']:g} / {c['m_late']:g} (the paper's), queue "
+                         f"{c['queue_size']}, {c['n_clusters']} clusters; the resolved config is each run's "
+                         "`config.toml`. The paper trains to convergence on an RTX 3090 (its schedule is in an "
+                         "appendix we do not have); ours is a few epochs on a subset of each training part (evenly "
+                         "spaced windows, `data.limit_train`), on a 2-core CPU shared with other jobs: far shorter "
+                         "than the paper's. `amd train --resume` continues a run: re-run the script with a larger "
+                         "`--epochs` (a resumed run re-spreads its cosine schedule over the new total).\n")
         steps = []
         for d in (self.eth_dir, self.nus_dir):
             for name, seconds, cmd in read_timings(d):
@@ -543,7 +592,8 @@ class Builder:
                             f"{sched['limit_train']} --seed {sched['seed']}" + (" --smoke" if sched.get("smoke") else ""))
         sched = read_json(self.abl_dir / "schedule.json") if self.abl_dir else {}
         if sched:
-            cmds.append(f"examples/ablations.sh <ETH/UCY raw> {self.abl_dir.parent.parent} --split {sched['split']} "
+            raw = read_json(self.eth_dir / "schedule.json").get("raw", "<ETH/UCY raw>") if self.eth_dir else "<ETH/UCY raw>"
+            cmds.append(f"examples/ablations.sh {raw} {self.abl_dir.parent.parent} --split {sched['split']} "
                         f"--epochs {sched['epochs']} --limit-train {sched['limit_train']} --seed {sched['seed']}"
                         + (" --smoke" if sched.get("smoke") else ""))
         commits = sorted({read_json(d / "schedule.json").get("commit", "unknown")
