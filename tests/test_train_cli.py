@@ -80,7 +80,7 @@ def test_resume_checks(data, run, tmp_path):
     _one_error_line(res, "last.pt", "architecture does not match", "model.hidden_dim: checkpoint 16 vs config 32")
     res = runner.invoke(app, ["train", str(data), "--out", str(copy), "--resume", "--ablation", "full"])
     _one_error_line(res, "ablation 'noIC'")
-    _one_error_line(runner.invoke(app, ["train", str(data), "--out", str(copy)]), "--resume", "--overwrite")
+    _one_error_line(runner.invoke(app, ["train", str(data), "--out", str(copy), *SETS]), "--resume", "--overwrite")
     _one_error_line(runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "new"), "--resume"]),
                     "nothing to resume")
     # more epochs on resume: continues from epoch 1 of the saved run
@@ -115,3 +115,11 @@ def test_init_labels_must_cover_the_training_samples(data, tmp_path):
     res = runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "r"), *SETS,
                               "--init-labels", str(tmp_path / "clusters.parquet")])
     _one_error_line(res, "clusters.parquet", "has no cluster for 96 of the 96 training samples")
+    assert not (tmp_path / "r").exists()
+
+
+def test_refused_runs_write_nothing(data, tmp_path):
+    for extra in (["--set", "batch_size=4096"], ["--set", "contrastive.queue_size=4096"], ["--ablation", "nope"]):
+        res = runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "r"), *SETS, *extra])
+        assert res.exit_code == 2, res.output
+        assert not (tmp_path / "r").exists()

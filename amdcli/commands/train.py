@@ -34,7 +34,7 @@ def train(
     resume: Annotated[bool, typer.Option(help="Continue the interrupted run in --out exactly where last.pt left it.")] = False,
     overwrite: Annotated[bool, typer.Option(help="Start over in an --out that already holds a run.")] = False,
     init_labels: Annotated[Optional[Path], typer.Option(help="clusters.parquet from `amd cluster`: the initial "
-                                                        "pseudo-labels (fixed for the run under noIC).")] = None,
+                                                        "pseudo-labels (fixed for the run under noIC; unused by base).")] = None,
     train_part: Annotated[Optional[str], typer.Option(help="Part to train on, e.g. eth/train (default: the part "
                                                       "DATA_DIR is, else 'train', else the one '<split>/train').")] = None,
     val_part: Annotated[Optional[str], typer.Option(help="Part to validate on (default: the train part's 'val' "

@@ -30,14 +30,20 @@ def _kmeans_broadcast(features: np.ndarray, cfg: TrainConfig, info: DistInfo, se
     return broadcast_(labels, info)
 
 
-def initial_labels(model: torch.nn.Module, train: SampleSet, cfg: TrainConfig, info: DistInfo,
-                   device: torch.device, init_labels: Path | None, train_part: str) -> torch.Tensor:
-    """[S] labels the run starts with: from `--init-labels`, else k-means of the initial encoder's features.
+def read_init_labels(init_labels: Path | None, train: SampleSet, train_part: str) -> torch.Tensor | None:
+    """[S] labels from an `amd cluster` clusters.parquet (`--init-labels`), checked before anything is written."""
+    if init_labels is None:
+        return None
+    return torch.from_numpy(labels_from_clusters(init_labels, train.sample_id, train_part))
 
-    For the noIC ablation these stay fixed for the whole run (the paper's static clustering).
+
+def initial_labels(model: torch.nn.Module, train: SampleSet, cfg: TrainConfig, info: DistInfo,
+                   device: torch.device, preset: torch.Tensor | None) -> torch.Tensor:
+    """[S] labels the run starts with: `preset` (from --init-labels), else k-means of the initial encoder's
+    features. For the noIC ablation these stay fixed for the whole run (the paper's static clustering).
     """
-    if init_labels is not None:
-        return torch.from_numpy(labels_from_clusters(init_labels, train.sample_id, train_part))
+    if preset is not None:
+        return preset
     features = encode_all(model, train, cfg.val_batch_size, device)             # [S, D]
     return _kmeans_broadcast(features, cfg, info, cfg.seed)
 

@@ -32,11 +32,11 @@ from amdcli.train.checkpoint import BEST, LAST, capture_rng, save_checkpoint
 from amdcli.train.config import TrainConfig
 from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean, init_from_env, shard_indices,
                                       wrap_ddp)
-from amdcli.train.labels import cluster_labels, initial_labels, label_agreement
+from amdcli.train.labels import cluster_labels, initial_labels, label_agreement, read_init_labels
 from amdcli.train.live import LiveProgress
 from amdcli.train.objective import compute_losses
 from amdcli.train.parts import select_parts
-from amdcli.train.run_folder import RunFolder, load_sets, open_run
+from amdcli.train.run_folder import check_run, load_sets, prepare_run
 from amdcli.train.schedule import make_scheduler
 from amdcli.train.state import RunState
 from amdcli.train.validation import validate
@@ -80,20 +80,22 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     flags = ablation_flags(cfg.ablation)
     parts = select_parts(data_dir, cfg.data.train_part, cfg.data.val_part)
     train, val = load_sets(parts, cfg.data)
-    folder, saved = open_run(Path(out), cfg, train, parts, resume=resume, overwrite=overwrite, info=info)
+    saved = check_run(Path(out), cfg, train, parts, resume=resume, overwrite=overwrite)
+    needs_labels = flags.dcl or flags.ic                 # pseudo-labels feed DCL; IC keeps them current
+    _check_sizes(cfg, flags, len(train), parts.train_dir, needs_labels)
+    steps_per_epoch = _steps_per_epoch(len(train), cfg.batch_size, info, parts.train_dir)
+    preset = read_init_labels(init_labels, train, parts.train_name) if needs_labels and not resume else None
+    folder = prepare_run(Path(out), cfg, resume=resume, info=info)   # the first write, after every check
 
     torch.manual_seed(cfg.seed)                      # identical initial weights on every rank
     model = AMDModel(cfg.model, train.history_steps, train.future_steps).to(device)
     moco = MoCoDT(model, cfg.contrastive).to(device)
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.AdamW(params, lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
-    steps_per_epoch = _steps_per_epoch(len(train), cfg.batch_size, info, parts.train_dir)
     total_steps = cfg.epochs * steps_per_epoch if not cfg.max_steps else min(cfg.max_steps, cfg.epochs * steps_per_epoch)
     epochs = math.ceil(total_steps / steps_per_epoch)
     scheduler = make_scheduler(optimizer, total_steps, cfg.optim.warmup_steps, cfg.optim.min_lr_ratio)
     generator = torch.Generator(device=device)
-    needs_labels = flags.dcl or flags.ic
-    _check_sizes(cfg, flags, len(train), parts.train_dir, needs_labels)
 
     if saved is not None:
         state = folder.restore(saved, model, moco, optimizer, scheduler, generator, info)
@@ -101,7 +103,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
         state = RunState(pseudo_labels=torch.full((len(train),), -1, dtype=torch.long),
                          bank=FeatureBank(len(train), cfg.model.embedding_dim))
         if needs_labels:
-            state.record_labels(-1, initial_labels(model, train, cfg, info, device, init_labels, parts.train_name))
+            state.record_labels(-1, initial_labels(model, train, cfg, info, device, preset))
         torch.manual_seed(cfg.seed * 7919 + 1 + info.rank)   # per-rank streams for dropout / augmentation
         generator.manual_seed(cfg.seed * 7919 + 2 + info.rank)
     net = wrap_ddp(model, info, device)

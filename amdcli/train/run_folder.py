@@ -84,29 +84,34 @@ class RunFolder:
             write_label_history(state.label_epochs, state.label_matrix(), train.sample_id, self.path / PSEUDO_LABELS)
 
 
-def open_run(out: Path, cfg: TrainConfig, train: SampleSet, parts: RunParts, *, resume: bool, overwrite: bool,
-             info: DistInfo) -> tuple[RunFolder, dict | None]:
-    """Check the folder (every rank), then let rank 0 prepare it; returns the checkpoint to resume from."""
+def check_run(out: Path, cfg: TrainConfig, train: SampleSet, parts: RunParts, *, resume: bool,
+              overwrite: bool) -> dict | None:
+    """Read-only checks of the run folder (every rank); returns the checkpoint to resume from."""
     out = Path(out)
-    saved = None
-    if resume:
-        if not (out / LAST).is_file():
-            raise AmdInputError(out, f"nothing to resume: no {LAST} here (start the run without --resume)")
-        saved = read_checkpoint(out / LAST)
-        diff = architecture_mismatch(saved, to_dict(cfg.model), train.history_steps, train.future_steps)
-        if diff:
-            raise AmdInputError(out / LAST, f"checkpoint architecture does not match the config: {diff}")
-        if saved.get("ablation") != cfg.ablation:
-            raise AmdInputError(out / LAST, f"checkpoint is of ablation {saved.get('ablation')!r}, "
-                                            f"the config says {cfg.ablation!r}")
-        if len(saved["pseudo_labels"]) != len(train) or saved.get("train_part") != parts.train_name:
-            raise AmdInputError(out / LAST, f"checkpoint was trained on {len(saved['pseudo_labels'])} samples of "
-                                            f"part {saved.get('train_part')!r}, the data gives {len(train)} of "
-                                            f"{parts.train_name!r}")
-    elif out.exists() and any((out / f).exists() for f in RUN_FILES) and not overwrite:
-        raise AmdInputError(out, "already holds a run; pass --resume to continue it or --overwrite to start over")
+    if not resume:
+        if out.exists() and any((out / f).exists() for f in RUN_FILES) and not overwrite:
+            raise AmdInputError(out, "already holds a run; pass --resume to continue it or --overwrite to start over")
+        return None
+    if not (out / LAST).is_file():
+        raise AmdInputError(out, f"nothing to resume: no {LAST} here (start the run without --resume)")
+    saved = read_checkpoint(out / LAST)
+    diff = architecture_mismatch(saved, to_dict(cfg.model), train.history_steps, train.future_steps)
+    if diff:
+        raise AmdInputError(out / LAST, f"checkpoint architecture does not match the config: {diff}")
+    if saved.get("ablation") != cfg.ablation:
+        raise AmdInputError(out / LAST, f"checkpoint is of ablation {saved.get('ablation')!r}, "
+                                        f"the config says {cfg.ablation!r}")
+    if len(saved["pseudo_labels"]) != len(train) or saved.get("train_part") != parts.train_name:
+        raise AmdInputError(out / LAST, f"checkpoint was trained on {len(saved['pseudo_labels'])} samples of "
+                                        f"part {saved.get('train_part')!r}, the data gives {len(train)} of "
+                                        f"{parts.train_name!r}")
+    return saved
+
+
+def prepare_run(out: Path, cfg: TrainConfig, *, resume: bool, info: DistInfo) -> RunFolder:
+    """Rank 0 clears a run being started over and writes the resolved config.toml; all ranks wait."""
+    out = Path(out)
     barrier(info)
-    folder = RunFolder(out, info.is_main)
     if info.is_main:
         if not resume:
             for name in RUN_FILES:
@@ -114,4 +119,4 @@ def open_run(out: Path, cfg: TrainConfig, train: SampleSet, parts: RunParts, *, 
         out.mkdir(parents=True, exist_ok=True)
         save_config(cfg, out / CONFIG)
     barrier(info)
-    return folder, saved
+    return RunFolder(out, info.is_main)
