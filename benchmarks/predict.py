@@ -5,6 +5,7 @@ Prints: per-scene latency at batch size 1 (median, p95) and throughput at a larg
 9,041 samples x 10 modes, against nuscenes-devkit's metric functions looped per sample as the baseline.
 
     .venv/bin/python benchmarks/predict.py [--threads 2] [--scenes 200]
+    .venv/bin/python benchmarks/predict.py --real-only --data data/nuscenes/val --checkpoint runs/nus/best.pt
 """
 
 from __future__ import annotations
@@ -128,16 +129,43 @@ def bench_evaluate(tmp: Path, n: int = 9041, k: int = 10) -> None:
     print(f"  run_evaluate end to end (read files, score, tables, report): {full:.2f} s; with figures {with_fig:.2f} s")
 
 
+def bench_real(tmp: Path, part: Path, checkpoint: Path | None) -> None:
+    """`run_predict` (AMD if a checkpoint is given, and CV) and `run_evaluate` on a real preprocessed part."""
+    from amdcli.evaluate.run import EvaluateConfig, run_evaluate
+    from amdcli.predict.run import PredictConfig, run_predict
+
+    preds = []
+    for model in (["amd"] if checkpoint else []) + ["cv"]:
+        t0 = time.perf_counter()
+        info = run_predict(part, tmp / f"{model}.parquet", PredictConfig(model=model),
+                           checkpoint if model == "amd" else None, quiet=True)
+        dt = time.perf_counter() - t0
+        preds.append(tmp / f"{model}.parquet")
+        print(f"real {part}: predict {model}: {info['samples']} samples x {info['modes']} modes in {dt:.2f} s "
+              f"({info['samples'] / dt:,.0f} samples/s, load + predict + write)")
+    for figures in (False, True):
+        t0 = time.perf_counter()
+        run_evaluate(preds, part, tmp / f"rep-{figures}", EvaluateConfig(figures=figures), quiet=True)
+        print(f"real {part}: evaluate {' + '.join(p.stem for p in preds)}{' with figures' if figures else ''}: "
+              f"{time.perf_counter() - t0:.2f} s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--scenes", type=int, default=200)
     ap.add_argument("--batch", type=int, default=512)
+    ap.add_argument("--data", type=Path, help="also time predict/evaluate on this real preprocessed part")
+    ap.add_argument("--checkpoint", type=Path, help="AMD checkpoint for --data (else CV only)")
+    ap.add_argument("--real-only", action="store_true", help="only the --data measurements")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
     with tempfile.TemporaryDirectory() as tmp:
-        bench_predict(Path(tmp), args.scenes, args.batch)
-        bench_evaluate(Path(tmp))
+        if not args.real_only:
+            bench_predict(Path(tmp), args.scenes, args.batch)
+            bench_evaluate(Path(tmp))
+        if args.data is not None:
+            bench_real(Path(tmp), args.data, args.checkpoint)
 
 
 if __name__ == "__main__":

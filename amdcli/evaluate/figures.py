@@ -11,7 +11,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+import pyarrow as pa  # noqa: E402
+import pyarrow.compute as pc  # noqa: E402
+import pyarrow.parquet as pq  # noqa: E402
+
 from amdcli.atomic import atomic_path  # noqa: E402
+from amdcli.data.manifest import AGENTS, LANES  # noqa: E402
 from amdcli.data.samples import SampleSet  # noqa: E402
 
 LABELLED_MODES = 5   # probabilities written next to the 5 most likely modes
@@ -75,6 +80,21 @@ def plot_cases(samples: SampleSet, rows: np.ndarray, local: np.ndarray, prob: np
         fig.savefig(tmp, dpi=110, format="png")
     plt.close(fig)
     return path
+
+
+def case_samples(agents_path: Path, ids: np.ndarray) -> SampleSet:
+    """Only the plotted samples of a part as a SampleSet (padding a whole part's lanes takes seconds)."""
+    import tempfile
+
+    want = pa.array(sorted({str(i) for i in ids}), pa.string())
+    with tempfile.TemporaryDirectory(prefix="amd-figures-") as tmp:
+        for name in (AGENTS, LANES):
+            src = Path(agents_path).with_name(name)
+            if src.is_file():
+                table = pq.read_table(src)
+                sid = table.column("sample_id").cast(pa.string())
+                pq.write_table(table.filter(pc.is_in(sid, value_set=want)), Path(tmp) / name)
+        return SampleSet.from_part(Path(tmp))
 
 
 def pick_cases(min_fde: np.ndarray, tail: np.ndarray | None, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -135,10 +135,9 @@ def _ablation_flags() -> dict[str, tuple[bool, ...]]:
 
 def _figures(scored: list[Scored], fig_dir: Path, cfg: EvaluateConfig, full_s: float) -> list[str]:
     """Worst and a sample of tail cases, per model on its first part."""
-    from amdcli.data.samples import SampleSet
-    from amdcli.evaluate.figures import pick_cases, plot_cases
+    from amdcli.evaluate.figures import case_samples, pick_cases, plot_cases
 
-    done, files, sets = set(), [], {}
+    picks, done = [], set()
     for s in scored:
         if s.scores.model in done:
             continue
@@ -149,17 +148,22 @@ def _figures(scored: list[Scored], fig_dir: Path, cfg: EvaluateConfig, full_s: f
         if tail is None:
             cols = [c for c in sub if c not in ("all", "normal", "rest")]
             tail = np.any([sub[c] for c in cols], axis=0) if cols else None
-        worst, tails = pick_cases(fde, tail, cfg.figure_cases, cfg.seed)
-        if s.gt.part not in sets:
-            sets[s.gt.part] = SampleSet.from_part(s.gt.path)
-        samples = sets[s.gt.part]
-        set_rows, _ = positions(samples.sample_id, s.pred.sample_id)
+        picks.append((s, fde, *pick_cases(fde, tail, cfg.figure_cases, cfg.seed)))
+    wanted: dict[str, list] = {}
+    for s, _, worst, tails in picks:
+        wanted.setdefault(s.gt.part, []).extend(s.pred.sample_id[np.r_[worst, tails].astype(np.int64)])
+    sets = {part: case_samples(next(s.gt.path for s, *_ in picks if s.gt.part == part), np.array(ids, object))
+            for part, ids in wanted.items() if ids}
+    files = []
+    for s, fde, worst, tails in picks:
         safe = s.scores.model.replace("/", "-").replace(":", "-")
         for kind, idx in (("worst", worst), ("tail", tails)):
             if len(idx) == 0:
                 continue
+            samples = sets[s.gt.part]
+            rows, _ = positions(samples.sample_id, s.pred.sample_id[idx])
             titles = [f"{s.pred.sample_id[i]}  minFDE {fde[i]:.2f} m" for i in idx]
-            path = plot_cases(samples, set_rows[idx], s.pred.local[idx], s.pred.prob[idx], titles,
+            path = plot_cases(samples, rows, s.pred.local[idx], s.pred.prob[idx], titles,
                               fig_dir / f"{safe}_{kind}.png",
                               f"{s.scores.model} on {s.gt.part}: {kind} cases (K={s.scores.num_modes})")
             files.append(f"figures/{path.name}")
