@@ -9,7 +9,7 @@ The queue also keeps the training-set index of every key, so DCL can look up eac
 *current* pseudo-label (`queue_labels`) and stays right after every re-clustering, and so the negatives
 can leave out keys of the query's own track: Social-GAN windows overlap (stride one frame), so the
 queue holds near-copies of a query from the same agent, which Top-K mining would pick first as its
-"hardest negatives". Set `moco.sample_groups = target_track_groups(train_set)` to exclude them;
+"hardest negatives". The training loop sets `moco.sample_groups = target_track_groups(train_set)` to exclude them;
 without it only the query's own older key is excluded.
 """
 
@@ -17,13 +17,10 @@ from __future__ import annotations
 
 import copy
 
-import numpy as np
 import torch
 from torch import nn
 from torch.nn import functional as F
 
-from amdcli.data.schema import read_checked, string_column
-from amdcli.errors import AmdInputError
 from amdcli.model.config import ContrastiveConfig
 
 
@@ -68,19 +65,8 @@ def top_k_hard_negatives(q: torch.Tensor, queue: torch.Tensor, k: int,
 
 def target_track_groups(samples) -> torch.Tensor:
     """[S] long for a SampleSet: one id per target track (scene, target agent id), shared by all the
-    overlapping windows of one agent. Read once from the set's agents.parquet."""
-    table = read_checked(samples.source, "agents", ("sample_id", "scene_id", "agent_id", "is_target"))
-    t = table.column("is_target").to_numpy(zero_copy_only=False).astype(bool)
-    sid = string_column(table, "sample_id")[t].astype(str)                   # [S_file]
-    track = np.char.add(np.char.add(string_column(table, "scene_id")[t].astype(str), "\x00"),
-                        string_column(table, "agent_id")[t].astype(str))
-    _, group = np.unique(track, return_inverse=True)                         # [S_file]
-    order = np.argsort(sid)
-    want = np.asarray(samples.sample_id).astype(str)                         # [S] (a subset keeps its ids)
-    at = np.clip(np.searchsorted(sid[order], want), 0, len(sid) - 1)
-    if not np.array_equal(sid[order][at], want):
-        raise AmdInputError(samples.source, "sample ids of the set are missing from its agents.parquet")
-    return torch.from_numpy(group[order][at].astype(np.int64))
+    overlapping windows of one agent."""
+    return torch.from_numpy(samples.track_groups())
 
 
 class MoCoDT(nn.Module):

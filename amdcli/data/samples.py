@@ -55,11 +55,12 @@ class SampleSet:
     """All samples of one part, padded once at load time; `batch(idx)` slices without copying rows."""
 
     def __init__(self, arrays: dict[str, np.ndarray], sample_id: np.ndarray, scene_id: np.ndarray,
-                 frame: np.ndarray, dt_s: float, source: Path):
+                 frame: np.ndarray, dt_s: float, source: Path, target_agent_id: np.ndarray | None = None):
         self.arrays = arrays
         self.sample_id = sample_id    # [S] object
         self.scene_id = scene_id      # [S] object
         self.frame = frame            # [S] int64
+        self.target_agent_id = sample_id if target_agent_id is None else target_agent_id  # [S] object
         self.dt_s = dt_s
         self.source = source
 
@@ -82,7 +83,12 @@ class SampleSet:
     def subset(self, idx: np.ndarray) -> "SampleSet":
         """A new set holding the samples at `idx` (e.g. a slice of a part for a quick test)."""
         return SampleSet({k: v[idx] for k, v in self.arrays.items()}, self.sample_id[idx],
-                         self.scene_id[idx], self.frame[idx], self.dt_s, self.source)
+                         self.scene_id[idx], self.frame[idx], self.dt_s, self.source, self.target_agent_id[idx])
+
+    def track_groups(self) -> np.ndarray:
+        """[S] int64: one id per target track (scene, target agent), shared by its overlapping windows."""
+        track = np.char.add(np.char.add(self.scene_id.astype(str), "\x00"), self.target_agent_id.astype(str))
+        return np.unique(track, return_inverse=True)[1].astype(np.int64)
 
     @classmethod
     def from_part(cls, part_dir: Path, max_neighbors: int | None = None, max_lanes: int | None = None,
@@ -91,7 +97,7 @@ class SampleSet:
         part_dir = Path(part_dir)
         path = part_dir / AGENTS if part_dir.is_dir() else part_dir
         table = read_checked(path, "agents", AGENT_COLUMNS)
-        arrays, ids, scenes, frames = _agent_arrays(table, path, max_neighbors)
+        arrays, ids, scenes, frames, agents = _agent_arrays(table, path, max_neighbors)
         lanes_path = path.with_name(LANES)
         if lanes and lanes_path.is_file():
             arrays.update(_lane_arrays(read_checked(lanes_path, "lanes", LANE_COLUMNS), ids, arrays["origin"],
@@ -101,7 +107,7 @@ class SampleSet:
             arrays.update(lane_nodes=np.zeros((s, 1, 1, 2), np.float32), lane_node_mask=np.zeros((s, 1, 1), bool),
                           lane_mask=np.zeros((s, 1), bool), lane_adj=np.zeros((s, 1, 1), bool),
                           lane_type=np.zeros((s, 1), np.int64))
-        return cls(arrays, ids, scenes, frames, float(table_metadata(table)["dt_s"]), path)
+        return cls(arrays, ids, scenes, frames, float(table_metadata(table)["dt_s"]), path, agents)
 
 
 def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
@@ -143,7 +149,8 @@ def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
     arrays = dict(target_hist=hist_l[t], target_hist_mask=hmask[t], target_fut=fut_l[t], target_fut_mask=fmask[t],
                   target_type=atype[t], target_size=size[t], nbr_hist=nbr_hist, nbr_hist_mask=nbr_hmask,
                   nbr_mask=nbr_mask, nbr_type=nbr_type, nbr_size=nbr_size, origin=origin[t], rotation=rotation[t])
-    return arrays, sid[starts], string_column(table, "scene_id")[starts], table.column("frame").to_numpy()[starts]
+    return (arrays, sid[starts], string_column(table, "scene_id")[starts], table.column("frame").to_numpy()[starts],
+            string_column(table, "agent_id")[starts])
 
 
 def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation: np.ndarray, path: Path,

@@ -23,7 +23,7 @@ import torch
 
 from amdcli.config import to_dict
 from amdcli.contrastive.iterative_clustering import FeatureBank
-from amdcli.contrastive.moco_dt import MoCoDT
+from amdcli.contrastive.moco_dt import MoCoDT, target_track_groups
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
 from amdcli.model.amd import AMDModel
@@ -90,6 +90,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     torch.manual_seed(cfg.seed)                      # identical initial weights on every rank
     model = AMDModel(cfg.model, train.history_steps, train.future_steps).to(device)
     moco = MoCoDT(model, cfg.contrastive).to(device)
+    moco.sample_groups = target_track_groups(train).to(device)   # no near-copies of the query as negatives
     params = [p for p in model.parameters() if p.requires_grad]
     optimizer = torch.optim.AdamW(params, lr=cfg.optim.lr, weight_decay=cfg.optim.weight_decay)
     total_steps = cfg.epochs * steps_per_epoch if not cfg.max_steps else min(cfg.max_steps, cfg.epochs * steps_per_epoch)
