@@ -143,6 +143,20 @@ def bench_real(tmp: Path, part: Path, checkpoint: Path | None) -> None:
         preds.append(tmp / f"{model}.parquet")
         print(f"real {part}: predict {model}: {info['samples']} samples x {info['modes']} modes in {dt:.2f} s "
               f"({info['samples'] / dt:,.0f} samples/s, load + predict + write)")
+    if checkpoint:
+        from amdcli.predict.predictors import AMDPredictor
+
+        amd = AMDPredictor(checkpoint)
+        samples = SampleSet.from_part(part)
+        n = min(200, len(samples))
+        threads = torch.get_num_threads()
+        torch.set_num_threads(1)
+        with torch.inference_mode():
+            amd_med, amd_p95 = _latency(lambda i: _amd_step(amd.model, samples, i), n)
+        torch.set_num_threads(threads)
+        print(f"real {part}: AMD latency at batch 1, 1 thread, first {n} samples "
+              f"({samples.arrays['nbr_mask'].shape[1]} neighbour / {samples.arrays['lane_mask'].shape[1]} lane slots): "
+              f"median {amd_med:.2f} ms, p95 {amd_p95:.2f} ms")
     for figures in (False, True):
         t0 = time.perf_counter()
         run_evaluate(preds, part, tmp / f"rep-{figures}", EvaluateConfig(figures=figures), quiet=True)
