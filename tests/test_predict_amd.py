@@ -110,3 +110,25 @@ def test_neighbour_cap_of_the_run_is_applied(part, tmp_path):
     prob = torch.softmax(capped.logits.double(), -1).numpy()
     np.testing.assert_allclose(got.prob, -np.sort(-prob, axis=1), atol=1e-6)
     assert not np.allclose(torch.softmax(full.logits.double(), -1).numpy(), prob, atol=1e-6)
+
+
+def test_scene_file_beside_the_parts_lanes(part, tmp_path):
+    """A scene cut out of a part into the part folder: its lanes come from the part's lanes.parquet."""
+    import pyarrow.compute as pc
+    import pyarrow.parquet as pq
+
+    from amdcli.atomic import write_parquet
+
+    _checkpoint(tmp_path / "best.pt")
+    t = pq.read_table(part / "agents.parquet")
+    keep = pc.is_in(t.column("sample_id"), value_set=t.column("sample_id").unique().slice(2, 3))
+    write_parquet(t.filter(keep), part / "scene.parquet")
+    for src, out in ((part, "all.parquet"), (part / "scene.parquet", "scene.parquet")):
+        res = runner.invoke(app, ["predict", str(src), "--checkpoint", str(tmp_path / "best.pt"), "--out",
+                                  str(tmp_path / out)])
+        assert res.exit_code == 0, res.output
+    whole, scene = load_predictions(tmp_path / "all.parquet"), load_predictions(tmp_path / "scene.parquet")
+    assert list(scene.sample_id) == list(whole.sample_id[2:5])
+    np.testing.assert_allclose(scene.prob, whole.prob[2:5], atol=1e-6)
+    np.testing.assert_allclose(scene.xy, whole.xy[2:5], atol=1e-4)
+    assert scene.meta["source"].endswith("scene.parquet")
