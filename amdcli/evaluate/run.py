@@ -79,7 +79,7 @@ def _horizons(cfg: EvaluateConfig, dataset: str, full_s: float) -> tuple[list[fl
 
 
 def score_files(pred_paths: list[Path], data: Path, cfg: EvaluateConfig, tails: Path | None = None):
-    """Load, match and score every prediction file: (list of Scored, horizons, table-1 horizon)."""
+    """Load, match and score every prediction file: (list of Scored, horizons, table-1 horizon, parts)."""
     if not pred_paths:
         raise AmdInputError(None, "give at least one predictions.parquet")
     parts = part_dirs(Path(data))
