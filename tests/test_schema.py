@@ -5,6 +5,8 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 import pytest
 
@@ -55,3 +57,16 @@ def test_read_checked_refuses_foreign_kind_and_version(tmp_path):
         read_checked(tmp_path / "junk.parquet", "agents")
     with pytest.raises(AmdInputError, match="file not found"):
         read_checked(tmp_path / "missing.parquet", "agents")
+
+
+def test_scene_file_takes_only_its_own_lanes_from_the_part(tmp_path):
+    root = write_synthetic_root(tmp_path / "pre", {"train": 6}, lanes=True, n_neighbors=1)
+    part = part_dirs(root)["train"]
+    t = pq.read_table(part / "agents.parquet")
+    wanted = ["synthetic-train_000004", "synthetic-train_000001"]
+    scene = t.filter(pc.is_in(t.column("sample_id"), value_set=pa.array(wanted)))
+    write_parquet(scene.replace_schema_metadata(t.schema.metadata), part / "scene.parquet")
+    whole, one = SampleSet.from_part(part), SampleSet.from_part(part / "scene.parquet")
+    assert list(one.sample_id) == ["synthetic-train_000001", "synthetic-train_000004"]
+    np.testing.assert_array_equal(one.arrays["lane_nodes"], whole.arrays["lane_nodes"][[1, 4]])
+    np.testing.assert_array_equal(one.arrays["lane_adj"], whole.arrays["lane_adj"][[1, 4]])

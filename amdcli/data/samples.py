@@ -157,14 +157,12 @@ def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation:
                  max_lanes: int | None) -> dict[str, np.ndarray]:
     p = int(table_metadata(table)["nodes_per_lane"])
     s = len(ids)
-    pos = {k: i for i, k in enumerate(ids)}
-    lane_sid = string_column(table, "sample_id")
-    uniq, inv = np.unique(lane_sid.astype(str), return_inverse=True)
-    try:
-        sample_of_uniq = np.array([pos[u] for u in uniq], np.int64)
-    except KeyError as exc:
-        raise AmdInputError(path, f"lane rows for sample {exc.args[0]!r}, which agents.parquet does not have") from None
-    si = sample_of_uniq[inv]                                                  # [Q]
+    lane_sid, ids = string_column(table, "sample_id").astype(str), ids.astype(str)
+    order = np.argsort(ids)
+    at = np.clip(np.searchsorted(ids[order], lane_sid), 0, s - 1)
+    known = ids[order][at] == lane_sid          # a scene file beside its part's lanes keeps only its own rows
+    table = table.filter(pa.array(known))
+    si = order[at[known]]                                                     # [Q] sample of each lane row
     li = table.column("lane_index").to_numpy().astype(np.int64)               # [Q]
     n_l = max(int(li.max()) + 1 if len(li) else 1, 1) if max_lanes is None else max_lanes
     keep = li < n_l

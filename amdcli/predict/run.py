@@ -2,22 +2,17 @@
 
 from __future__ import annotations
 
-import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-import pyarrow as pa
-import pyarrow.compute as pc
 import torch
 
 from amdcli.atomic import write_parquet
 from amdcli.config import save_config
 from amdcli.console import console, summary_table
 from amdcli.data.frames import to_global
-from amdcli.data.manifest import AGENTS, LANES
 from amdcli.data.samples import SampleSet
-from amdcli.data.schema import read_checked
 from amdcli.errors import AmdInputError
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
@@ -64,27 +59,11 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor 
 
 
 def load_samples(input_path: Path, predictor: AMDPredictor | None) -> SampleSet:
-    """The input's samples, capped at the neighbours / lanes the checkpoint was trained with (data.max_*).
-
-    A scene file (any agents table not named agents.parquet) takes its lanes from the lanes.parquet beside
-    it, keeping only the rows of its own samples (that file usually holds the whole part's lanes).
-    """
+    """The input's samples (a part, or a scene file whose lanes come from the lanes.parquet beside it),
+    capped at the neighbours / lanes the checkpoint was trained with (data.max_*)."""
     data = (predictor.meta.get("config") or {}).get("data", {}) if predictor is not None else {}
     caps = {k: (None if int(data.get(k, -1)) < 0 else int(data[k])) for k in ("max_neighbors", "max_lanes")}
-    path = Path(input_path)
-    lanes = path.with_name(LANES)
-    if path.is_dir() or path.name == AGENTS or not lanes.is_file():
-        return SampleSet.from_part(path, **caps)
-    agents = read_checked(path, "agents", ("sample_id",))
-    ids = pc.unique(agents.column("sample_id").cast(pa.string()))
-    table = read_checked(lanes, "lanes", ("sample_id",))
-    with tempfile.TemporaryDirectory(prefix="amd-predict-") as tmp:
-        write_parquet(agents, Path(tmp) / AGENTS)
-        write_parquet(table.filter(pc.is_in(table.column("sample_id").cast(pa.string()), value_set=ids)),
-                      Path(tmp) / LANES)
-        samples = SampleSet.from_part(Path(tmp), **caps)
-    samples.source = path
-    return samples
+    return SampleSet.from_part(Path(input_path), **caps)
 
 
 def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | None,

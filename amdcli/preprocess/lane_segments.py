@@ -128,7 +128,6 @@ def select_lanes(pool: LanePool, sample_id: np.ndarray, target_xy: np.ndarray, r
                  max_lanes: int) -> LaneRows:
     """Per sample, the `max_lanes` segments nearest to target_xy [S, 2] within `lane_radius_m`."""
     g, p = pool.node_mask.shape
-    s = len(sample_id)
     if g == 0:
         return empty_lanes(p)
     nx = np.where(pool.node_mask, pool.node_xy[..., 0], np.inf)                 # [G, P], masked nodes far away

@@ -18,7 +18,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
 import torch
 
 from amdcli.config import to_dict
@@ -28,7 +27,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
 from amdcli.model.amd import AMDModel
 from amdcli.train.ablations import ablation_flags
-from amdcli.train.checkpoint import BEST, LAST, capture_rng, save_checkpoint
+from amdcli.train.checkpoint import BEST, LAST, capture_rng
 from amdcli.train.config import TrainConfig
 from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean, init_from_env, shard_indices,
                                       wrap_ddp)
