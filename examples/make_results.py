@@ -526,8 +526,10 @@ class Builder:
                 out.append(f"- **Long tail (ETH/UCY Top 1%)**: {t['minADE']:.2f}/{t['minFDE']:.2f} against CV "
                            f"{tc['minADE']:.2f}/{tc['minFDE']:.2f} and the paper's {tp[0]:.2f}/{tp[1]:.2f} "
                            f"({t['minFDE'] / tp[1]:.1f}x the paper's minFDE, against {a['minFDE'] / p[1]:.1f}x on all "
-                           "samples). The Top k% are the samples a constant-velocity Kalman filter gets most wrong, "
-                           "so a multi-modal model gains most on them.")
+                           "samples). The Top k% are the samples a constant-velocity Kalman filter gets most wrong: "
+                           f"there AMD's minFDE is {tc['minFDE'] - t['minFDE']:.2f} m below CV's "
+                           f"({t['minFDE'] / tc['minFDE']:.2f}x), on all samples {c['minFDE'] - a['minFDE']:.2f} m "
+                           f"({a['minFDE'] / c['minFDE']:.2f}x).")
         else:
             out.append("- ETH/UCY: " + NOT_RUN + ".")
         if "nus" in h and h["nus"]["amd"]["5"]:
