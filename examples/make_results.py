@@ -546,6 +546,14 @@ class Builder:
                            f"CV {pair(c1)}).")
         else:
             out.append("- nuScenes: " + NOT_RUN + ".")
+        bench = parse_benchmark(self.nus_dir / "benchmark_predict.txt" if self.nus_dir else None)
+        if "AMD" in bench:
+            out.append(f"- **Inference time**: {bench['AMD']['median_ms']:.2f} ms per scene at batch 1 on one CPU "
+                       f"thread, {bench['AMD']['median_ms'] / bench['CV']['median_ms']:.0f}x the constant-velocity "
+                       f"baseline of the same run, against the paper's {self.paper['table7']['AMD']} ms on an RTX "
+                       "3090. Not a like-for-like comparison: our model is the small CPU configuration "
+                       f"({bench.get('setup', '').split('K=10, ')[-1] or 'see Table 7'}), on synthetic scenes, and "
+                       "the paper's model size and batch are not given.")
         if self.abl:
             split = self.abl_dir.name
             hz = self._horizon(self.abl, 4.8)
