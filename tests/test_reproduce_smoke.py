@@ -23,7 +23,7 @@ from tests.conftest import real_data
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
-import make_results  # noqa: E402
+import make_results
 
 
 def _env() -> dict:
@@ -35,7 +35,7 @@ def _env() -> dict:
 
 
 def _run(*args: str) -> subprocess.CompletedProcess:
-    res = subprocess.run([str(a) for a in args], cwd=REPO, env=_env(), capture_output=True, text=True, timeout=900)
+    res = subprocess.run([str(a) for a in args], check=False, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=900)
     assert res.returncode == 0, res.stderr[-3000:]
     return res
 
@@ -134,5 +134,5 @@ def test_nuscenes_smoke_on_mini(tmp_path):
 
 def test_reproduce_refuses_an_unknown_data_set(tmp_path):
     res = subprocess.run(["bash", "examples/reproduce.sh", "argoverse", str(tmp_path), str(tmp_path / "o")],
-                         cwd=REPO, env=_env(), capture_output=True, text=True, timeout=60)
+                         check=False, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "unknown data set 'argoverse'" in res.stderr

@@ -1,0 +1,154 @@
+"""The paper's Tables 1-7 as markdown: our measured cells beside the paper's (examples/paper_tables.json).
+
+A mixin of make_results.Builder: it reads self.eth / self.nus / self.abl (Report), self.paper, the run folders.
+"""
+
+from __future__ import annotations
+
+from results_inputs import (
+    ABLATION_COMPONENTS,
+    ABLATION_ORDER,
+    ERROR_SUBSETS,
+    NOT_RUN,
+    RISK_SUBSETS,
+    SCENES,
+    STATE_SUBSETS,
+    mean_pair,
+    pair,
+    parse_benchmark,
+    ppair,
+    read_json,
+    read_timings,
+    table,
+    val,
+)
+
+
+class PaperTables:
+    # --- Table 5
+    def table5(self) -> str:
+        p = self.paper["table5"]
+        rows = []
+        for scene in SCENES + ("avg",):
+            if scene == "avg":
+                cells = [mean_pair([self.eth_scene(m, s) for s in SCENES]) for m in ("amd", "cv", "kalman")]
+            else:
+                cells = [self.eth_scene(m, scene) for m in ("amd", "cv", "kalman")]
+            rows.append([scene.upper() if scene != "avg" else "AVG", pair(cells[0]), ppair(p[scene]),
+                         pair(cells[1]), pair(cells[2])])
+        k = self.eth.k_of("amd") if self.eth and self.eth.has("amd") else 20
+        return ("## Table 5: ETH/UCY, all samples per scene (minADE/minFDE at 4.8 s)\n\n"
+                f"AMD: best of its K = {k} modes (minADE{k}/minFDE{k}); CV and Kalman predict one trajectory. "
+                "AVG = mean of the five scenes.\n\n" +
+                table(["scene", "AMD (ours)", "AMD (paper)", "CV (ours)", "Kalman (ours)"], rows))
+
+    # --- Table 1
+    def table1(self) -> str:
+        p = self.paper["table1"]
+        eth_rows = []
+        for i, (label, col) in enumerate(ERROR_SUBSETS):
+            cells = [mean_pair([self.eth_scene(m, s, col) for s in SCENES]) for m in ("amd", "cv", "kalman")]
+            eth_rows.append([label, pair(cells[0]), ppair(p["eth-ucy"][i]), pair(cells[1]), pair(cells[2])])
+        nus_rows = []
+        for i, (label, col) in enumerate(ERROR_SUBSETS):
+            cells = [self.nus.get(m, "val", 2.0, col) if self.nus else None for m in ("amd", "cv", "kalman")]
+            nus_rows.append([label, pair(cells[0]), ppair(p["nuscenes"][i]), pair(cells[1]), pair(cells[2])])
+        cols = ["subset", "AMD (ours)", "AMD (paper)", "CV (ours)", "Kalman (ours)"]
+        return ("## Table 1: long tail by prediction error (minADE/minFDE)\n\n"
+                "Top k% = the k% of samples with the largest Kalman-filter FDE (`amd label-tail`), per test part; "
+                "Rest = all but the Top 5%. Best of each model's K modes.\n\n"
+                "**ETH/UCY** at 4.8 s, mean over the five scenes (as the paper: its Table 1 'All' equals its Table 5 "
+                "AVG):\n\n" + table(cols, eth_rows) +
+                "\n**nuScenes** val at 2 s (the paper's Table 1 horizon; Top k% ranked by the Kalman FDE at 2 s):\n\n"
+                + table(cols, nus_rows))
+
+    # --- Tables 2 and 3
+    def _horizon_table(self, key: str, subsets, title: str) -> str:
+        p = self.paper[key]
+        rows = []
+        for h in ("2", "4", "6"):
+            for i, (label, col) in enumerate(subsets):
+                cells = [self.nus.get(m, "val", float(h), col) if self.nus else None for m in ("amd", "cv", "kalman")]
+                n = cells[0]["n"] if cells[0] else (cells[1]["n"] if cells[1] else "")
+                rows.append([h, label, n, pair(cells[0]), ppair(p[h][i]), pair(cells[1]), pair(cells[2])])
+        return (f"## {title}\n\n" +
+                table(["horizon (s)", "subset", "samples", "AMD (ours)", "AMD (paper)", "CV (ours)", "Kalman (ours)"],
+                      rows))
+
+    def table2(self) -> str:
+        return self._horizon_table("table2", RISK_SUBSETS, "Table 2: nuScenes val, risk (lowest time-to-collision) "
+                                                           "subsets (minADE/minFDE)")
+
+    def table3(self) -> str:
+        return self._horizon_table("table3", STATE_SUBSETS, "Table 3: nuScenes val, vehicle-state subsets "
+                                                            "(minADE/minFDE)")
+
+    # --- Table 4
+    def table4(self) -> str:
+        p = self.paper["table4"]
+        rows = []
+        for label, metric, k in (("minADE_5", "minADE", 5), ("minADE_10", "minADE", 10), ("minFDE_1", "minFDE", 1),
+                                 ("MR_5", "MR", 5)):
+            cells = [self.nus.get(m, "val", 6.0, "all", k) if self.nus else None for m in ("amd", "cv", "kalman")]
+            rows.append([label, val(cells[0], metric), f"{p[label]:.2f}", val(cells[1], metric), val(cells[2], metric)])
+        n = self.nus.samples("amd", "val") if self.nus and self.nus.has("amd") else NOT_RUN
+        return ("## Table 4: nuScenes val, all samples at 6 s\n\n"
+                f"Samples: {n}. MR_5: all of the 5 most probable modes miss (max point-wise error > 2 m), as "
+                "nuscenes-devkit. A one-mode baseline's minADE_5 is its ADE.\n\n" +
+                table(["metric", "AMD (ours)", "AMD (paper)", "CV (ours)", "Kalman (ours)"], rows))
+
+    # --- Table 6
+    def table6(self) -> str:
+        p = self.paper["table6"]
+        split = self.abl_dir.name if self.abl_dir else "?"
+        h = self._horizon(self.abl, 4.8)
+        cols = ["model", "TA MoCo IC DCL"]
+        for label, _ in ERROR_SUBSETS:
+            cols += [f"{label} (ours)", f"{label} (paper)"]
+        rows = []
+        for letter, ablation in ABLATION_ORDER:
+            model = self.abl.model_for_ablation(ablation) if self.abl else None
+            row = [f"{letter} {ablation}", ABLATION_COMPONENTS[ablation]]
+            for i, (_, col) in enumerate(ERROR_SUBSETS):
+                r = self.abl.get(model, f"{split}/test", h, col) if model else None
+                row += [pair(r), ppair(p[letter][i])]
+            rows.append(row)
+        for base in ("cv", "kalman"):
+            if self.abl and self.abl.has(base):
+                row = [f"{base.upper() if base == 'cv' else 'Kalman'} (ours)", "-"]
+                for _, col in ERROR_SUBSETS:
+                    row += [pair(self.abl.get(base, f"{split}/test", h, col)), "-"]
+                rows.append(row)
+        sched = read_json(self.abl_dir / "schedule.json") if self.abl_dir else {}
+        s = (f"{sched['epochs']} epochs x {sched['limit_train']} training samples, seed {sched['seed']}, for every "
+             "variant" if sched else NOT_RUN)
+        return ("## Table 6: ablations (minADE/minFDE, best of 20)\n\n"
+                f"Ours: ETH/UCY {split} (train {split}/train, best.pt on {split}/val, report on {split}/test, "
+                f"{h:g} s), the same schedule for each variant ({s}). The paper's ablation is on nuScenes at 2 s, so "
+                "its column is a different data set: compare the ordering of the variants, not the values.\n\n"
+                + table(cols, rows))
+
+    # --- Table 7
+    def table7(self) -> str:
+        p = self.paper["table7"]
+        bench = parse_benchmark(self.nus_dir / "benchmark_predict.txt" if self.nus_dir else None)
+        rows = [[name, f"{ms:g}", "paper (GPU)"] for name, ms in p.items() if not name.startswith("_")]
+        if "AMD" in bench:
+            a, c = bench["AMD"], bench["CV"]
+            rows.append(["AMD (ours), batch 1", f"{a['median_ms']:.2f} (p95 {a['p95_ms']:.2f})",
+                         "this CPU, 1 thread"])
+            batched = f"{1000 / a['throughput']:.3f} per scene ({a['throughput']:,.0f} scenes/s)"
+            rows.append(["AMD (ours), batched", batched, "this CPU, 1 thread"])
+            rows.append(["CV (ours), batch 1", f"{c['median_ms']:.3f}", "this CPU, 1 thread"])
+        else:
+            rows.append(["AMD (ours)", NOT_RUN, "this CPU"])
+        real = [t for t in read_timings(self.nus_dir) if t[0] == "predict amd val"]
+        n = self.nus.samples("amd", "val") if self.nus and self.nus.has("amd") else 0
+        if real and n:
+            whole = f"{1000 * real[-1][1] / n:.2f} per scene ({n} scenes in {real[-1][1]:.0f} s incl. start-up and I/O)"
+            rows.append(["`amd predict` on nuScenes val, whole command", whole, "this CPU, 1 thread"])
+        setup = bench.get("setup", "")
+        return ("## Table 7: inference time per scene\n\n"
+                "Ours: `benchmarks/predict.py --threads 1` (run by `examples/reproduce.sh nuscenes`) on synthetic "
+                f"nuScenes-sized scenes ({setup or 'default ModelConfig, K = 10'}), on this shared 2-core CPU. "
+                "The paper's figures are GPU times.\n\n" + table(["model", "ms per scene", "where"], rows))
