@@ -103,3 +103,10 @@ set_schedule() {
     fi
     TRAIN_SET+=(--set "data.limit_train=$LIMIT_TRAIN" --seed "$SEED")
 }
+
+# keep_report: a copy of OUT/report as OUT/report-epochs<EPOCHS>, so that a longer schedule later (--epochs, which
+# resumes the runs and rewrites OUT/report) keeps the test figures of this one: the test-error learning curve.
+keep_report() {
+    rm -rf "$OUT/report-epochs$EPOCHS"
+    cp -r "$OUT/report" "$OUT/report-epochs$EPOCHS"
+}

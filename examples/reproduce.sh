@@ -68,6 +68,7 @@ eth-ucy)
     done
     timed "evaluate" "$AMD" evaluate "${preds[@]}" --data "$OUT/data" --out "$OUT/report" --overwrite \
         "${EVAL_SET[@]}" > "$OUT/evaluate.log"
+    keep_report
     ;;
 nuscenes)
     [[ -f "$OUT/data/manifest.json" ]] || timed "preprocess" "$AMD" preprocess nuscenes "$RAW" --out "$OUT/data"
@@ -81,6 +82,7 @@ nuscenes)
     timed "evaluate" "$AMD" evaluate "$OUT/predictions/val/amd.parquet" "$OUT/predictions/val/cv.parquet" \
         "$OUT/predictions/val/kalman.parquet" --data "$OUT/data/val" --out "$OUT/report" --overwrite \
         "${EVAL_SET[@]}" > "$OUT/evaluate.log"
+    keep_report
     if [[ "$SMOKE" != 1 ]]; then      # Table 7: inference time per scene on this CPU (synthetic nuScenes-sized)
         timed "benchmark predict" "$PYTHON" "$REPO/benchmarks/predict.py" --threads 1 > "$OUT/benchmark_predict.txt"
     fi

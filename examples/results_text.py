@@ -14,6 +14,7 @@ from results_inputs import (
     ERROR_SUBSETS,
     NOT_RUN,
     SCENES,
+    Report,
     fmt_s,
     mean_pair,
     pair,
@@ -25,6 +26,16 @@ from results_inputs import (
     table,
     val,
 )
+
+
+def _epoch_reports(out: Path | None) -> list[tuple[int, Report]]:
+    """(epochs, report) for every OUT/report-epochs<N>/report.json."""
+    found = []
+    for d in (out.glob("report-epochs*") if out and out.is_dir() else []):
+        rep = Report.load(d / "report.json")
+        if rep is not None and d.name[len("report-epochs"):].isdigit():
+            found.append((int(d.name[len("report-epochs"):]), rep))
+    return found
 
 
 class Narrative:
@@ -56,8 +67,33 @@ class Narrative:
         plt.close(fig)
         return f"\n![learning curve]({path.name})\n"
 
+    def test_curve(self) -> str:
+        """Test figures after each schedule that was run (OUT/report-epochs<N>, kept by reproduce.sh)."""
+        parts = []
+        eth = sorted(_epoch_reports(self.eth_dir))
+        if len(eth) >= 1:
+            rows = []
+            for n, rep in eth:
+                def avg(model, col, rep=rep):
+                    return mean_pair([rep.get(model, f"{s}/test", self.eth_h, col) for s in SCENES])
+                rows.append([n, pair(avg("amd", "all")), pair(avg("amd", "top_1pct")), pair(avg("cv", "all")),
+                             pair(avg("cv", "top_1pct"))])
+            parts.append("ETH/UCY test figures after each schedule (mean of the five scenes, `report-epochs<N>/` "
+                         "of each length):\n\n" + table(["epochs", "AMD All", "AMD Top 1%", "CV All", "CV Top 1%"],
+                                                         rows))
+        nus = sorted(_epoch_reports(self.nus_dir))
+        if len(nus) >= 1:
+            rows = []
+            for n, rep in nus:
+                g = lambda k, rep=rep: rep.get("amd", "val", 6.0, "all", k)
+                rows.append([n, val(g(5), "minADE"), val(g(10), "minADE"), val(g(1), "minFDE"), val(g(5), "MR"),
+                             pair(rep.get("amd", "val", 2.0, "top_1pct"))])
+            parts.append("\nnuScenes val after each schedule (6 s; Top 1% at 2 s):\n\n" +
+                         table(["epochs", "minADE_5", "minADE_10", "minFDE_1", "MR_5", "Top 1% (2 s)"], rows))
+        return "\n".join(parts)
+
     def learning_curve(self) -> str:
-        parts = ["## Learning curve: where the remaining gap comes from\n"]
+        parts = ["## Learning curve: where the remaining gap comes from\n", self.test_curve()]
         if self.eth_dir:
             curves = {s: read_metrics(self.eth_dir / "runs" / s) for s in SCENES}
             n = max((len(c) for c in curves.values()), default=0)
