@@ -29,10 +29,8 @@ def nuscenes(
     Official layout (needs the extra: pip install "amdcli\\[nuscenes]"):
     amd preprocess nuscenes /data/sets/nuscenes --out data/nus
     """
-    from amdcli.config import load_config, save_config
+    from amdcli.config import load_config
     from amdcli.preprocess.nuscenes import NuScenesConfig, preprocess_nuscenes
 
     overrides = list(set_ or []) + ([f"workers={workers}"] if workers is not None else [])
-    cfg = load_config(NuScenesConfig, config, overrides)
-    preprocess_nuscenes(dataroot, out, cfg, overwrite=overwrite)
-    save_config(cfg, out / "config.toml")
+    preprocess_nuscenes(dataroot, out, load_config(NuScenesConfig, config, overrides), overwrite=overwrite)

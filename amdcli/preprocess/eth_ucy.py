@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amdcli.config import save_config, to_dict
+from amdcli.config import to_dict
 from amdcli.console import err_console, progress
 from amdcli.data.frames import heading_from_track
 from amdcli.data.schema import AgentRows
@@ -200,6 +200,5 @@ def preprocess_eth_ucy(raw_dir: Path, out: Path, cfg: EthUcyConfig | None = None
               "max_neighbors at their last observed frame, future-only ones last", "files": len(windows),
               "distinct_files": len({id(w) for w in windows.values()})}
     counts = write_preprocessed(out, generate(), dataset="eth-ucy", source=Path(raw_dir), layout=layout,
-                                params=params, dt_s=ETH_UCY_DT_S, overwrite=overwrite, quiet=quiet)
-    save_config(cfg, out / "config.toml")
+                                params=params, dt_s=ETH_UCY_DT_S, config=cfg, overwrite=overwrite, quiet=quiet)
     return counts

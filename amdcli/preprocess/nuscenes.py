@@ -204,4 +204,4 @@ def preprocess_nuscenes(root: Path, out: Path, cfg: NuScenesConfig, overwrite: b
         from amdcli.preprocess.nuscenes_devkit import devkit_part_rows as part_rows
     params = {**to_dict(cfg), "dt_s": DT_S}
     return write_preprocessed(out, part_rows(root, cfg), dataset="nuscenes", source=root, layout=layout,
-                              params=params, dt_s=DT_S, overwrite=overwrite, quiet=quiet)
+                              params=params, dt_s=DT_S, config=cfg, overwrite=overwrite, quiet=quiet)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable
+from typing import Any, Iterable
 
 from amdcli.atomic import atomic_output_dir, write_parquet
+from amdcli.config import save_config
 from amdcli.console import console, summary_table
 from amdcli.data.manifest import AGENTS, LANES, write_manifest
 from amdcli.data.schema import AgentRows, LaneRows, agents_table, lanes_table
@@ -23,8 +24,10 @@ class Part:
 
 
 def write_preprocessed(out: Path, parts: Iterable[Part], *, dataset: str, source: Path, layout: str,
-                       params: dict, dt_s: float, overwrite: bool = False, quiet: bool = False) -> dict:
-    """Write every part under a temporary folder, then the manifest; rename onto `out` at the end.
+                       params: dict, dt_s: float, config: Any = None, overwrite: bool = False,
+                       quiet: bool = False) -> dict:
+    """Write every part under a temporary folder, then the manifest and the resolved `config` (as
+    config.toml); rename onto `out` at the end.
 
     `parts` may be a generator, so adapters can stream one part at a time. Returns the manifest's parts.
     """
@@ -42,6 +45,8 @@ def write_preprocessed(out: Path, parts: Iterable[Part], *, dataset: str, source
         if not counts:
             raise AmdInputError(source, "no parts found to preprocess")
         write_manifest(tmp, dataset, source, layout, params, counts)
+        if config is not None:
+            save_config(config, tmp / "config.toml")
     if not quiet:
         rows = [(name, c["samples"], c["agent_rows"], c.get("lane_rows", "-")) for name, c in counts.items()]
         console.print(summary_table(f"amd preprocess {dataset} -> {out}", ["part", "samples", "agent rows", "lane rows"], rows))
