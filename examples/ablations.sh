@@ -8,7 +8,8 @@
 #
 # OUT is best the folder of `examples/reproduce.sh eth-ucy`: its preprocessed data/ is reused, and so is its
 # full-model run of the split (F) when it was trained with exactly the same options (runs/<split>.args).
-# Runs go to OUT/ablations/<split>/<ablation>, the report to OUT/ablations/<split>/report.
+# Runs go to OUT/ablations/<split>/<ablation>, the report to OUT/ablations/<split>/report (with --seed S other
+# than 0: OUT/ablations/<split>-seedS/, so several seeds show how much of a difference is seed noise).
 #
 # Options: --split S (default zara1), --epochs N, --limit-train N, --limit-val N, --seed S, --smoke,
 #          --variants "base noTA ..." (default: all six).
@@ -35,6 +36,7 @@ mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 set_schedule eth-ucy
 DIR="$OUT/ablations/$SPLIT"
+[[ "$SEED" == 0 ]] || DIR="$OUT/ablations/$SPLIT-seed$SEED"    # another seed: the spread between seeds
 mkdir -p "$DIR"
 printf '{"dataset": "eth-ucy", "split": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "variants": "%s", "commit": "%s"}\n' \
     "$SPLIT" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$VARIANTS" "$(code_commit)" > "$DIR/schedule.json"
@@ -59,7 +61,7 @@ for variant in $VARIANTS; do
         log "full: reusing $full (same schedule)"
         ln -s "$full" "$run"
     fi
-    train_run "ablation $variant" "$run" "$EPOCHS" "${args[@]}"
+    train_run "ablation $variant$([[ "$SEED" == 0 ]] || echo " seed $SEED")" "$run" "$EPOCHS" "${args[@]}"
     predict_models "$OUT/data/$SPLIT/test" "$DIR/predictions" "$run/best.pt" "$variant"
     preds+=("$DIR/predictions/$variant.parquet")
 done

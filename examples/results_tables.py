@@ -13,6 +13,7 @@ from results_inputs import (
     RISK_SUBSETS,
     SCENES,
     STATE_SUBSETS,
+    Report,
     mean_pair,
     pair,
     parse_benchmark,
@@ -113,6 +114,14 @@ class PaperTables:
                 r = self.abl.get(model, f"{split}/test", h, col) if model else None
                 row += [pair(r), ppair(p[letter][i])]
             rows.append(row)
+        for seed, rep in self.seed_reports():
+            for letter, ablation in ABLATION_ORDER:
+                model = rep.model_for_ablation(ablation)
+                if model:
+                    row = [f"{letter} {ablation}, seed {seed}", ABLATION_COMPONENTS[ablation]]
+                    for _, col in ERROR_SUBSETS:
+                        row += [pair(rep.get(model, f"{split}/test", h, col)), "-"]
+                    rows.append(row)
         for base in ("cv", "kalman"):
             if self.abl and self.abl.has(base):
                 row = [f"{base.upper() if base == 'cv' else 'Kalman'} (ours)", "-"]
@@ -127,6 +136,17 @@ class PaperTables:
                 f"{h:g} s), the same schedule for each variant ({s}). The paper's ablation is on nuScenes at 2 s, so "
                 "its column is a different data set: compare the ordering of the variants, not the values.\n\n"
                 + table(cols, rows))
+
+    def seed_reports(self) -> list[tuple[int, Report]]:
+        """(seed, report) of the ablation runs with other seeds (OUT/ablations/<split>-seed<S>/report)."""
+        if not self.abl_dir:
+            return []
+        found = []
+        for d in sorted(self.abl_dir.parent.glob(f"{self.abl_dir.name}-seed*")):
+            rep = Report.load(d / "report" / "report.json")
+            if rep is not None and d.name.rsplit("-seed", 1)[1].isdigit():
+                found.append((int(d.name.rsplit("-seed", 1)[1]), rep))
+        return found
 
     # --- Table 7
     def table7(self) -> str:

@@ -313,11 +313,27 @@ class Narrative:
                 lo, hi = min(r["minFDE"] for r in res.values()), max(r["minFDE"] for r in res.values())
                 best_all = min(res, key=lambda a: res[a]["minFDE"])
                 best_top = min(top, key=lambda a: top[a]["minFDE"])
+                spread, seeded = [], set()
+                for _seed, rep in self.seed_reports():
+                    for a, ref_all in res.items():
+                        other = rep.model_for_ablation(a)
+                        for col, ref in (("all", ref_all), ("top_1pct", top[a])):
+                            r = rep.get(other, f"{split}/test", hz, col) if other else None
+                            if r and r.get("n") and ref:
+                                spread.append((col, abs(r["minFDE"] - ref["minFDE"])))
+                                seeded.add(a)
+                if spread:
+                    worst_all = max((d for c, d in spread if c == "all"), default=0.0)
+                    worst_top = max((d for c, d in spread if c == "top_1pct"), default=0.0)
+                    noise = (f"Another seed of {', '.join(sorted(seeded))} moved minFDE20 by up to {worst_all:.2f} m "
+                             f"on all samples and {worst_top:.2f} m on the Top 1%: differences between variants below "
+                             "that are seed noise.")
+                else:
+                    noise = ("Seed-to-seed variation was not measured: read differences of a few centimetres as "
+                             "noise.")
                 out.append(f"- **Ablations ({split})**: all-sample minFDE20 ranges {lo:.2f}-{hi:.2f} m over the "
                            f"{len(res)} variants; lowest on all samples: {best_all}, on the Top 1%: {best_top} "
-                           "(paper, on nuScenes: F, the full model, on both). One seed and a short schedule per "
-                           "variant: differences of a few centimetres are within seed-to-seed variation, which we "
-                           "did not measure.")
+                           f"(paper, on nuScenes: F, the full model, on both). {noise}")
         still, total = self.curve_trend()
         if not total:
             curve = "the learning curve is not yet measured"
