@@ -68,5 +68,6 @@ done
 timed "evaluate ablations" "$AMD" evaluate "${preds[@]}" "$DIR/predictions/cv.parquet" \
     "$DIR/predictions/kalman.parquet" --data "$OUT/data/$SPLIT/test" --out "$DIR/report" --overwrite \
     "${EVAL_SET[@]}" > "$DIR/evaluate.log"
+OUT="$DIR" keep_report
 log "done: report at $DIR/report/report.md"
 echo "report: $DIR/report/report.md"

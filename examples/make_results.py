@@ -50,21 +50,34 @@ class Builder(PaperTables, Narrative):
     def eth_scene(self, model: str, scene: str, subset: str = "all") -> dict | None:
         return self.eth.get(model, f"{scene}/test", self.eth_h, subset) if self.eth else None
 
+    def _seed_dirs(self) -> list[Path]:
+        if not self.abl_dir:
+            return []
+        return sorted(d for d in self.abl_dir.parent.glob(f"{self.abl_dir.name}-seed*") if d.is_dir())
+
     def build(self) -> str:
         cmds = []
-        for d, script in ((self.eth_dir, "examples/reproduce.sh eth-ucy"), (self.nus_dir, "examples/reproduce.sh nuscenes")):
+        for d, data_set in ((self.eth_dir, "eth-ucy"), (self.nus_dir, "nuscenes")):
+            script = f"examples/reproduce.sh {data_set}"
             sched = read_json(d / "schedule.json") if d else {}
             if sched:
-                cmds.append(f"{script} {sched['raw']} {d} --epochs {sched['epochs']} --limit-train "
-                            f"{sched['limit_train']} --seed {sched['seed']}" + (" --smoke" if sched.get("smoke") else ""))
-        sched = read_json(self.abl_dir / "schedule.json") if self.abl_dir else {}
-        if sched:
-            raw = (read_json(self.eth_dir / "schedule.json") if self.eth_dir else {}).get("raw", "<ETH/UCY raw>")
-            cmds.append(f"examples/ablations.sh {raw} {self.abl_dir.parent.parent} --split {sched['split']} "
-                        f"--epochs {sched['epochs']} --limit-train {sched['limit_train']} --seed {sched['seed']}"
+                tail = (f"--limit-train {sched['limit_train']} --seed {sched['seed']}"
                         + (" --smoke" if sched.get("smoke") else ""))
-        commits = sorted({read_json(d / "schedule.json").get("commit", "unknown")
-                          for d in (self.eth_dir, self.nus_dir, self.abl_dir) if d and (d / "schedule.json").is_file()})
+                cmds += _schedule_cmds(f"{script} {sched['raw']} {d}", tail, _epochs_run(d, sched["epochs"]))
+        raw = (read_json(self.eth_dir / "schedule.json") if self.eth_dir else {}).get("raw", "<ETH/UCY raw>")
+        for d in ([self.abl_dir] if self.abl_dir else []) + [d for d in self._seed_dirs()]:
+            sched = read_json(d / "schedule.json")
+            if sched:
+                tail = (f"--limit-train {sched['limit_train']} --seed {sched['seed']}"
+                        + (f' --variants "{sched["variants"]}"' if sched.get("variants") != ALL_VARIANTS else "")
+                        + (" --smoke" if sched.get("smoke") else ""))
+                cmds += _schedule_cmds(f"examples/ablations.sh {raw} {self.abl_dir.parent.parent} --split "
+                                       f"{sched['split']}", tail, _epochs_run(d, sched["epochs"]))
+        dirs = (self.eth_dir, self.nus_dir, self.abl_dir, *self._seed_dirs())
+        schedules = [read_json(d / "schedule.json") for d in dirs if d and (d / "schedule.json").is_file()]
+        code = sorted({str(x.get("commit", "unknown")).split(" ")[0] for x in schedules})
+        scripts = sorted({str(x.get("commit", "unknown")).rsplit(" ", 1)[-1].rstrip(")") for x in schedules})
+        commits = f"amdcli at {', '.join(code) or NOT_RUN}; the scripts of examples/ at {', '.join(scripts) or NOT_RUN}"
         out = self.out.resolve()
         shown = out.relative_to(HERE.parent) if out.is_relative_to(HERE.parent) else out
         cmds.append(f".venv/bin/python examples/make_results.py --eth-ucy {self.eth_dir} --nuscenes {self.nus_dir} "
@@ -76,13 +89,28 @@ class Builder(PaperTables, Narrative):
                 "`examples/paper_tables.json`. Cells marked *not yet run* are parts of the schedule that had not "
                 "finished when this file was generated. The results folders live outside the repository.\n\n"
                 f"Machine: {platform.machine()} CPU, 2 cores shared with other jobs, Python "
-                f"{platform.python_version()}; no GPU. Code: commit {', '.join(commits) or NOT_RUN} "
-                "(the scripts ran on an exported snapshot of it, `git archive`).\n\n```bash\n"
+                f"{platform.python_version()}; no GPU. Code: {commits} (every run used an exported snapshot, "
+                "`git archive`, so changes in the shared working tree could not mix into a series). Each later "
+                "command with a larger `--epochs` continues the runs of the one before (`amd train --resume`).\n\n"
+                "```bash\n"
                 + "\n".join(cmds) + "\n```\n")
         sections = [head, self.summary(), self.table5(), self.table1(), self.table2(), self.table3(),
                     self.table4(), self.table6(), self.table7(), self.learning_curve(), self.schedule(),
                     self.discussion()]
         return "\n".join(sections)
+
+
+ALL_VARIANTS = "base noTA noMoCo noIC noDCL full"
+
+
+def _epochs_run(out: Path, planned: int) -> list[int]:
+    """The schedules run into OUT: the N of every OUT/report-epochs<N> (kept by the scripts), plus the planned one."""
+    done = {int(d.name[len("report-epochs"):]) for d in out.glob("report-epochs*") if d.name[13:].isdigit()}
+    return sorted(done | {int(planned)})
+
+
+def _schedule_cmds(head: str, tail: str, epochs: list[int]) -> list[str]:
+    return [f"{head} --epochs {n} {tail}" for n in epochs]
 
 
 README_START, README_END = "<!-- results:start (examples/make_results.py) -->", "<!-- results:end -->"
@@ -99,7 +127,8 @@ def readme_block(b: Builder) -> str:
     lines = [README_START, "## Results on real data", "", intro, ""]
     rows = []
     if h.get("eth_avg", {}).get("amd"):
-        rows.append(["ETH/UCY average minADE20/minFDE20 (m)", pair(h["eth_avg"]["amd"]), ppair(b.paper["table5"]["avg"]),
+        rows.append(["ETH/UCY average minADE20/minFDE20 (m)", pair(h["eth_avg"]["amd"]),
+                     ppair(b.paper["table5"]["avg"]),
                      pair(h["eth_avg"]["cv"])])
     if h.get("nus", {}).get("amd", {}).get("5"):
         n = h["nus"]

@@ -155,7 +155,8 @@ class Narrative:
                     continue
                 m = cfg.get("model", {})
                 cmds = timings.get(step, [])
-                sessions = ", ".join(re.search(r"--epochs (\d+)", c).group(1) + (" (--resume)" if "--resume" in c else "")
+                sessions = ", ".join(re.search(r"--epochs (\d+)", c).group(1)
+                                     + (" (--resume)" if "--resume" in c else "")
                                      for _, c in cmds) or "-"
                 rows.append([label, name, f"{len(met)} / {cfg['epochs']}", sessions,
                              cfg["data"]["limit_train"] or "all", f"D={m.get('hidden_dim')}, K={m.get('num_modes')}",
