@@ -13,6 +13,7 @@ import torch
 from torch import nn
 
 from amdcli.data.schema import AGENT_TYPES
+from amdcli.model.attention import check_supported, encoder_stack
 from amdcli.model.layers import MLP, TRACK_FEATURES, attention_padding, small_embedding, track_features
 
 
@@ -25,6 +26,7 @@ class AgentEncoder(nn.Module):
         self.step_embed = nn.Parameter(torch.randn(history_steps, d) * 0.02)   # [T_h, D] positional encoding
         layer = nn.TransformerEncoderLayer(d, num_heads, 2 * d, dropout, batch_first=True, norm_first=True)
         self.phi_t = nn.TransformerEncoder(layer, num_layers, enable_nested_tensor=False)
+        check_supported(self.phi_t)
         self.phi_g = nn.GRU(d, d, batch_first=True)
 
     def forward(self, xy: torch.Tensor, mask: torch.Tensor, agent_type: torch.Tensor) -> torch.Tensor:
@@ -35,7 +37,7 @@ class AgentEncoder(nn.Module):
         """
         m = mask.unsqueeze(-1)                                                   # [M, T_h, 1]
         e = self.phi_m(track_features(xy, mask)) + self.type_embed(agent_type)[:, None]  # [M, T_h, D]
-        t = self.phi_t(e + self.step_embed, src_key_padding_mask=attention_padding(mask))  # [M, T_h, D]
+        t = encoder_stack(self.phi_t, e + self.step_embed, attention_padding(mask))  # [M, T_h, D] = phi_t(...)
         h = e + torch.where(m, t, torch.zeros_like(t))                           # [M, T_h, D] phi_T(.) + phi_M(.)
         _, last = self.phi_g(h)                                                  # [1, M, D]
         return last[0]                                                           # [M, D]

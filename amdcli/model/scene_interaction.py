@@ -14,6 +14,7 @@ import math
 import torch
 from torch import nn
 
+from amdcli.model.attention import check_supported, encoder_stack, multi_head_attention
 from amdcli.model.layers import small_embedding
 
 TARGET, NEIGHBOUR, LANE = 0, 1, 2
@@ -36,6 +37,7 @@ class SceneInteraction(nn.Module):
         self.kind_embed = small_embedding(3, d)
         layer = nn.TransformerEncoderLayer(d, num_heads, 2 * d, dropout, batch_first=True, norm_first=True)
         self.self_attention = nn.TransformerEncoder(layer, num_layers, enable_nested_tensor=False)
+        check_supported(self.self_attention)
         self.h_mode = nn.Parameter(torch.randn(num_modes, d) * 0.1)            # [K, D] latent mode features
         self.register_buffer("pos", sinusoidal_encoding(num_modes, d), persistent=False)  # [K, D]
         self.query_norm = nn.LayerNorm(d)
@@ -50,12 +52,12 @@ class SceneInteraction(nn.Module):
         Token 0 must be the target (always valid), so no row is fully masked.
         """
         x = tokens + self.kind_embed(kinds)                                    # [B, S, D]
-        return self.self_attention(x, src_key_padding_mask=~valid)             # [B, S, D]
+        return encoder_stack(self.self_attention, x, ~valid)                   # [B, S, D]
 
     def modes(self, context: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         """Eq. 4: K mode queries attend over the scene context [B, S, D] -> F_cross [B, K, D]."""
         target = context[:, :1]                                                # [B, 1, D]
         q = self.query_norm(self.h_mode[None] + target) + self.pos             # [B, K, D] H_mode + pos
-        att, _ = self.cross_attention(q, context, context, key_padding_mask=~valid, need_weights=False)
+        att = multi_head_attention(self.cross_attention, q, context, ~valid)  # [B, K, D]
         x = self.norm1(q + att)                                                # [B, K, D]
         return self.norm2(x + self.ffn(x))                                     # [B, K, D]
