@@ -54,6 +54,9 @@ class Narrative:
         for (metric, idx), ax in zip((("val_min_ade", 0), ("val_min_fde", 1)), axes):
             for i, (s, c) in enumerate(curves.items()):
                 ax.plot([r["epoch"] for r in c], [r[metric] for r in c], "o-", color=f"C{i}", label=f"{s} (ours, val)")
+            for n, _ in sorted(_epoch_reports(self.eth_dir), key=lambda t: t[0])[:-1]:
+                ax.axvline(n + 0.5, color="grey", ls=":", lw=1)
+                ax.text(n + 0.55, ax.get_ylim()[1], "--resume, longer\nschedule", fontsize=6, va="top", color="grey")
             ax.set_xlabel("epoch")
             ax.xaxis.get_major_locator().set_params(integer=True)
             ax.set_ylabel(("minADE20" if idx == 0 else "minFDE20") + " (m)")
@@ -70,7 +73,7 @@ class Narrative:
     def test_curve(self) -> str:
         """Test figures after each schedule that was run (OUT/report-epochs<N>, kept by reproduce.sh)."""
         parts = []
-        eth = sorted(_epoch_reports(self.eth_dir))
+        eth = sorted(_epoch_reports(self.eth_dir), key=lambda t: t[0])
         if len(eth) >= 1:
             rows = []
             for n, rep in eth:
@@ -81,7 +84,7 @@ class Narrative:
             parts.append("ETH/UCY test figures after each schedule (mean of the five scenes, `report-epochs<N>/` "
                          "of each length):\n\n" + table(["epochs", "AMD All", "AMD Top 1%", "CV All", "CV Top 1%"],
                                                          rows))
-        nus = sorted(_epoch_reports(self.nus_dir))
+        nus = sorted(_epoch_reports(self.nus_dir), key=lambda t: t[0])
         if len(nus) >= 1:
             rows = []
             for n, rep in nus:
@@ -107,6 +110,13 @@ class Narrative:
                              "left-out test scene, so its errors are lower than Table 5's test figures; what it "
                              "shows is the trend:\n\n" + table(["epoch"] + [s.upper() for s in curves], rows) +
                              self.curve_figure())
+                earlier = sorted(n for n, _ in _epoch_reports(self.eth_dir))[:-1]
+                if earlier:
+                    parts.append(f"\nThe dotted line{'s' if len(earlier) > 1 else ''} after epoch "
+                                 f"{', '.join(map(str, earlier))}: the runs were continued there with a longer "
+                                 "schedule (`--resume`); the cosine learning-rate schedule is re-spread over the new "
+                                 "total, so the learning rate rises again and the error bumps up for an epoch before "
+                                 "it goes on falling.\n")
                 gains = []
                 for s, c in curves.items():
                     if len(c) >= 2:
