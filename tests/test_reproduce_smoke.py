@@ -132,6 +132,11 @@ def test_nuscenes_smoke_on_mini(tmp_path):
     assert f"| minADE_5 | {r['minADE']:.2f} | 1.23 |" in doc
 
 
+def test_scripts_are_executable():
+    for name in ("reproduce.sh", "ablations.sh"):
+        assert os.access(REPO / "examples" / name, os.X_OK), name
+
+
 def test_reproduce_refuses_an_unknown_data_set(tmp_path):
     res = subprocess.run(["bash", "examples/reproduce.sh", "argoverse", str(tmp_path), str(tmp_path / "o")],
                          check=False, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=60)
