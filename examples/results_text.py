@@ -151,14 +151,20 @@ class Narrative:
         for d in (self.eth_dir, self.nus_dir):
             for name, seconds, cmd in read_timings(d):
                 timings.setdefault(name, []).append((seconds, cmd))
-        abl_label = f"ablations ({self.abl_dir.name})" if self.abl_dir else "ablations"
-        for label, d, runs in (("ETH/UCY", self.eth_dir, [(s, f"train {s}") for s in SCENES]),
-                               ("nuScenes", self.nus_dir, [("nuscenes", "train nuscenes")]),
-                               (abl_label, self.abl_dir, [(a, f"ablation {a}") for _, a in ABLATION_ORDER])):
+        groups = [("ETH/UCY", self.eth_dir, [(s, f"train {s}") for s in SCENES], True),
+                  ("nuScenes", self.nus_dir, [("nuscenes", "train nuscenes")], True)]
+        if self.abl_dir:
+            groups.append((f"ablations ({self.abl_dir.name})", self.abl_dir,
+                           [(a, f"ablation {a}") for _, a in ABLATION_ORDER], False))
+            for d in self._seed_dirs():
+                seed = d.name.rsplit("-seed", 1)[1]
+                variants = [a for _, a in ABLATION_ORDER if (d / a / "config.toml").is_file()]
+                groups.append((f"ablations ({d.name})", d, [(a, f"ablation {a} seed {seed}") for a in variants], False))
+        for label, d, runs, in_runs in groups:
             if not d:
                 continue
             for name, step in runs:
-                run = d / name if label == abl_label else d / "runs" / name
+                run = d / "runs" / name if in_runs else d / name
                 cfg, met = read_config(run), read_metrics(run)
                 if not cfg:
                     rows.append([label, name, NOT_RUN, "", "", "", "", "", ""])
