@@ -10,6 +10,11 @@ encoder = query AMDModel.scene_context (agent/lane encoders + interaction), deco
 forward, MoCo = key encoder (its whole encoding pass) + momentum update + enqueue + Top-K + L_moco, TA = augmentation, DCL = L_dcl,
 backward + AdamW, clustering = k-means (initial + end of epoch). The clustering share of a real epoch is
 measured separately: k-means on the full training bank vs the time one epoch of it takes at the measured speed.
+
+Speed is given per wall second and per CPU second of this process (time.process_time; with 1 thread the
+latter does not depend on what else the machine runs). `full (module attention)` is the baseline of the
+speed-ups in amdcli/model/attention.py, measured in the same run: the full model with its attention run
+through PyTorch's own modules again (nn.TransformerEncoder / nn.MultiheadAttention forward), as before.
 """
 
 from __future__ import annotations
@@ -76,6 +81,32 @@ def instrument(timer: ExclusiveTimer) -> None:
     labels.kmeans_labels = timer.wrap("clustering", labels.kmeans_labels)
 
 
+def module_attention():
+    """Context in which the model's attention runs through PyTorch's modules (the code before the speed-up)."""
+    import contextlib
+
+    import amdcli.model.agent_encoder as agent_encoder
+    import amdcli.model.scene_interaction as scene_interaction
+
+    def stack(encoder, x, padding):
+        return encoder(x, src_key_padding_mask=padding)
+
+    def mha(module, query, context, padding):
+        kv = query if context is None else context
+        return module(query, kv, kv, key_padding_mask=padding, need_weights=False)[0]
+
+    @contextlib.contextmanager
+    def patched():
+        saved = agent_encoder.encoder_stack, scene_interaction.encoder_stack, scene_interaction.multi_head_attention
+        agent_encoder.encoder_stack = scene_interaction.encoder_stack = stack
+        scene_interaction.multi_head_attention = mha
+        try:
+            yield
+        finally:
+            agent_encoder.encoder_stack, scene_interaction.encoder_stack, scene_interaction.multi_head_attention = saved
+    return patched()
+
+
 def eth_root(tmp: Path) -> Path:
     from amdcli.preprocess.eth_ucy import EthUcyConfig, preprocess_eth_ucy
 
@@ -106,11 +137,14 @@ def main() -> None:
     timer = ExclusiveTimer()
     instrument(timer)
     results = {}
-    for ablation in ("base", "full"):
+    runs = {"base": "base", "full": "full", "full (module attention)": "full"}
+    for name, ablation in runs.items():
         stamps: list[float] = []
+        cpu: list[float] = []
 
         def on_step(step: int) -> None:
             stamps.append(time.perf_counter())
+            cpu.append(time.process_time())
             if step == 1:                        # the first step warms up; measure from the second on
                 kept = timer.total.get("clustering", 0.0)
                 timer.total.clear()
@@ -121,19 +155,27 @@ def main() -> None:
                                           f"data.limit_train={args.steps * 64}", "checkpoint_every=100000",
                                           "contrastive.queue_size=1024"])
         timer.total.clear()
-        fit(root, tmp / f"run-{ablation}", cfg, quiet=True, on_step=on_step)
-        steps = np.diff(stamps)                                                  # [steps - 1] seconds
+        run_dir = tmp / f"run-{name.replace(' ', '-').strip('()')}"
+        if name == "full (module attention)":
+            with module_attention():
+                fit(root, run_dir, cfg, quiet=True, on_step=on_step)
+        else:
+            fit(root, run_dir, cfg, quiet=True, on_step=on_step)
+        steps, cpu_steps = np.diff(stamps), np.diff(cpu)                         # [steps - 1] seconds
         shares = dict(timer.total)
-        results[ablation] = dict(median=64 / float(np.median(steps)), mean=64 / float(steps.mean()),
-                                 step_s=float(steps.sum()), shares=shares)
+        results[name] = dict(median=64 / float(np.median(steps)), mean=64 / float(steps.mean()),
+                             cpu=64 / float(np.median(cpu_steps)), step_s=float(steps.sum()), shares=shares)
 
     print(f"amd train speed, ETH/UCY 'eth' split, batch 64, D=64, K=20, {args.steps} steps, "
           f"{torch.get_num_threads()} threads, load average {os.getloadavg()[0]:.1f} (machine shared)")
-    for name in ("base", "full"):
-        r = results[name]
-        print(f"  {name}: {r['median']:8.1f} samples/s at the median step, {r['mean']:8.1f} over all steps")
+    for name, r in results.items():
+        print(f"  {name:24s} {r['median']:7.1f} samples/s at the median step, {r['mean']:7.1f} over all steps, "
+              f"{r['cpu']:7.1f} samples per CPU-second of this process (median step)")
     full = results["full"]["median"]
     print(f"  full / base = {full / results['base']['median']:.2f} (median steps)")
+    before = results["full (module attention)"]
+    print(f"  full / full (module attention) = {full / before['median']:.2f} wall, "
+          f"{results['full']['cpu'] / before['cpu']:.2f} CPU time (the speed-up of amdcli/model/attention.py)")
     f = results["full"]
     step_time = f["step_s"]
     named = {k: v for k, v in f["shares"].items() if k != "clustering"}
