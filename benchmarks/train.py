@@ -123,6 +123,9 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=40)
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--ddp", action="store_true", help="also: full model under torchrun, 2 processes x 1 thread")
+    ap.add_argument("--ab", type=int, default=0, metavar="N",
+                    help="also: N training steps each of the new and the module attention, alternating on the "
+                         "same batches, in CPU time (the steadiest before/after figure on a loaded machine)")
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
 
@@ -201,8 +204,54 @@ def main() -> None:
     print(f"  full epoch of eth/train ({len(train)} samples) at {full:.0f} samples/s: {epoch_s:.1f} s; "
           f"k-means of its bank (k=20): {t_km:.2f} s = {100 * t_km / (epoch_s + t_km):.1f}% of the epoch "
           f"(encoding the bank separately, e.g. for amd cluster: {t_enc:.1f} s)")
+    if args.ab:
+        ab_speed(root, args.ab)
     if args.ddp:
         ddp_speed(root, tmp, args.steps)
+
+
+def ab_speed(root: Path, n: int) -> None:
+    """compute_losses + backward + AdamW of the full model, alternating new / module attention per step."""
+    from amdcli.contrastive.moco_dt import MoCoDT
+    from amdcli.data.samples import SampleSet
+    from amdcli.model.amd import AMDModel
+    from amdcli.model.config import ContrastiveConfig, LossConfig, ModelConfig
+    from amdcli.train.ablations import ABLATIONS
+    from amdcli.train.objective import compute_losses
+
+    train = SampleSet.from_part(root / "eth" / "train")
+    torch.manual_seed(0)
+    model = AMDModel(ModelConfig(), train.history_steps, train.future_steps).train()
+    contrast = ContrastiveConfig(queue_size=1024)
+    moco = MoCoDT(model, contrast).train()
+    optimizer = torch.optim.AdamW(model.parameters(), lr=1e-3)
+    generator = torch.Generator().manual_seed(0)
+    labels = torch.randint(0, 20, (len(train),), generator=generator)
+    rng = np.random.default_rng(0)
+    batches = [train.batch(rng.choice(len(train), 64, replace=False)) for _ in range(4)]
+
+    def step(batch) -> float:
+        c0 = time.process_time()
+        terms = compute_losses(model, moco, batch, labels, ABLATIONS["full"], LossConfig(), contrast, 0.1, generator)
+        optimizer.zero_grad(set_to_none=True)
+        terms.total.backward()
+        optimizer.step()
+        return time.process_time() - c0
+
+    cpu = {"new": [], "module": []}
+    for i in range(n + 1):
+        for name in cpu:
+            batch = batches[i % len(batches)]
+            if name == "module":
+                with module_attention():
+                    dt = step(batch)
+            else:
+                dt = step(batch)
+            if i:                                        # the first round warms up
+                cpu[name].append(dt)
+    new, old = (64 / float(np.median(cpu[k])) for k in ("new", "module"))
+    print(f"  A/B, full step, {n} alternating steps each, CPU time: {new:.1f} samples per CPU-second (new) vs "
+          f"{old:.1f} (module attention) = {new / old:.2f}, {torch.get_num_threads()} threads")
 
 
 def ddp_speed(root: Path, tmp: Path, steps: int) -> None:
