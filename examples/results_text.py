@@ -271,6 +271,42 @@ class Narrative:
                 still += c[-1]["val_min_ade"] < c[-2]["val_min_ade"]
         return still, total
 
+    def gap_sources(self) -> list[str]:
+        """What the test figures after each schedule say about where the gap to the paper comes from."""
+        out = []
+        eth = sorted(_epoch_reports(self.eth_dir), key=lambda t: t[0])
+        still, total = self.curve_trend()
+        if len(eth) >= 2:
+            (n0, r0), (n1, r1) = eth[-2], eth[-1]
+            a0 = mean_pair([r0.get("amd", f"{s}/test", self.eth_h, "all") for s in SCENES])
+            a1 = mean_pair([r1.get("amd", f"{s}/test", self.eth_h, "all") for s in SCENES])
+            if a0 and a1 and a0.get("n", 1) and a1.get("n", 1):
+                p = self.paper["table5"]["avg"]
+                closed = (a0["minFDE"] - a1["minFDE"]) / max(a0["minFDE"] - p[1], 1e-9)
+                out.append(f"- **Where the gap comes from (ETH/UCY)**: {n0} → {n1} epochs moved the test average "
+                           f"from {pair(a0)} to {pair(a1)}, {closed:.0%} of the minFDE gap to the paper that was left "
+                           f"at {n0} epochs; " + (f"the validation error still fell in the last epoch in {still} of "
+                                                  f"{total} splits, so more epochs (and the full training sets "
+                                                  "instead of the subsets) are the first lever." if still else
+                                                  "the validation error no longer falls, so the next levers are the "
+                                                  "full training sets and the model size."))
+        nus = sorted(_epoch_reports(self.nus_dir), key=lambda t: t[0])
+        if len(nus) >= 2:
+            (n0, r0), (n1, r1) = nus[-2], nus[-1]
+            g0, g1 = r0.get("amd", "val", 6.0, "all", 5), r1.get("amd", "val", 6.0, "all", 5)
+            f0, f1 = r0.get("amd", "val", 6.0, "all", 1), r1.get("amd", "val", 6.0, "all", 1)
+            if g0 and g1 and f0 and f1 and g0.get("n") and g1.get("n"):
+                better = g1["minADE"] < g0["minADE"] and f1["minFDE"] < f0["minFDE"]
+                limit = read_config(self.nus_dir / "runs" / "nuscenes").get("data", {}).get("limit_train", 0)
+                verdict = ("still improved both" if better else
+                           f"no longer improved both (the runs see the same {limit or 'all'} training samples "
+                           "every epoch): on nuScenes the next levers are the rest of the training set, the model "
+                           "size and the map, not only more epochs")
+                out.append(f"- **Where the gap comes from (nuScenes)**: {n0} → {n1} epochs: minADE5 "
+                           f"{g0['minADE']:.2f} → {g1['minADE']:.2f}, minFDE1 {f0['minFDE']:.2f} → "
+                           f"{f1['minFDE']:.2f}; the longer schedule {verdict}.")
+        return out
+
     def discussion(self) -> str:
         h = self.headline()
         out = ["## Discussion\n"]
@@ -351,6 +387,7 @@ class Narrative:
                 out.append(f"- **Ablations ({split})**: all-sample minFDE20 ranges {lo:.2f}-{hi:.2f} m over the "
                            f"{len(res)} variants; lowest on all samples: {best_all}, on the Top 1%: {best_top} "
                            f"(paper, on nuScenes: F, the full model, on both). {noise}")
+        out += self.gap_sources()
         still, total = self.curve_trend()
         if not total:
             curve = "the learning curve is not yet measured"
