@@ -378,9 +378,10 @@ class Narrative:
                 if spread:
                     worst_all = max((d for c, d in spread if c == "all"), default=0.0)
                     worst_top = max((d for c, d in spread if c == "top_1pct"), default=0.0)
-                    noise = (f"Another seed of {', '.join(sorted(seeded))} moved minFDE20 by up to {worst_all:.2f} m "
-                             f"on all samples and {worst_top:.2f} m on the Top 1%: differences between variants below "
-                             "that are seed noise.")
+                    names = " and ".join(f"{dict((a, l) for l, a in ABLATION_ORDER)[a]} ({a})" for a in sorted(seeded))
+                    noise = (f"Another seed (1) of {names} moved minFDE20 by up to {worst_all:.3f} m on all samples "
+                             f"and {worst_top:.3f} m on the Top 1%: differences between variants below that are seed "
+                             "noise.")
                 else:
                     noise = ("Seed-to-seed variation was not measured: read differences of a few centimetres as "
                              "noise.")
