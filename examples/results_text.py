@@ -378,7 +378,7 @@ class Narrative:
                 if spread:
                     worst_all = max((d for c, d in spread if c == "all"), default=0.0)
                     worst_top = max((d for c, d in spread if c == "top_1pct"), default=0.0)
-                    names = " and ".join(f"{dict((a, l) for l, a in ABLATION_ORDER)[a]} ({a})" for a in sorted(seeded))
+                    names = " and ".join(f"{ {a: l for l, a in ABLATION_ORDER}[a] } ({a})" for a in sorted(seeded))
                     noise = (f"Another seed (1) of {names} moved minFDE20 by up to {worst_all:.3f} m on all samples "
                              f"and {worst_top:.3f} m on the Top 1%: differences between variants below that are seed "
                              "noise.")
