@@ -277,19 +277,29 @@ class Narrative:
         eth = sorted(_epoch_reports(self.eth_dir), key=lambda t: t[0])
         still, total = self.curve_trend()
         if len(eth) >= 2:
-            (n0, r0), (n1, r1) = eth[-2], eth[-1]
-            a0 = mean_pair([r0.get("amd", f"{s}/test", self.eth_h, "all") for s in SCENES])
-            a1 = mean_pair([r1.get("amd", f"{s}/test", self.eth_h, "all") for s in SCENES])
-            if a0 and a1 and a0.get("n", 1) and a1.get("n", 1):
-                p = self.paper["table5"]["avg"]
-                closed = (a0["minFDE"] - a1["minFDE"]) / max(a0["minFDE"] - p[1], 1e-9)
-                out.append(f"- **Where the gap comes from (ETH/UCY)**: {n0} → {n1} epochs moved the test average "
-                           f"from {pair(a0)} to {pair(a1)}, {closed:.0%} of the minFDE gap to the paper that was left "
-                           f"at {n0} epochs; " + (f"the validation error still fell in the last epoch in {still} of "
-                                                  f"{total} splits, so more epochs (and the full training sets "
-                                                  "instead of the subsets) are the first lever." if still else
-                                                  "the validation error no longer falls, so the next levers are the "
-                                                  "full training sets and the model size."))
+            p = self.paper["table5"]["avg"]
+
+            def avg(rep):
+                r = mean_pair([rep.get("amd", f"{s}/test", self.eth_h, "all") for s in SCENES])
+                return r if r and r.get("n", 1) else None
+
+            (nf, rf), (n0, r0), (n1, r1) = eth[0], eth[-2], eth[-1]
+            af, a0, a1 = avg(rf), avg(r0), avg(r1)
+            if af and a0 and a1:
+                overall = (af["minFDE"] - a1["minFDE"]) / max(af["minFDE"] - p[1], 1e-9)
+                last = (a0["minFDE"] - a1["minFDE"]) / max(a0["minFDE"] - p[1], 1e-9)
+                text = (f"- **Where the gap comes from (ETH/UCY)**: {nf} → {n1} epochs moved the test average from "
+                        f"{pair(af)} to {pair(a1)}, closing {overall:.0%} of the minFDE gap to the paper; the last "
+                        f"extension ({n0} → {n1}) closed {last:.0%} of what was left. ")
+                limit = read_config(self.eth_dir / "runs" / SCENES[0]).get("data", {}).get("limit_train", 0)
+                if last < 0.05:
+                    text += (f"More epochs on the same {limit or 'full'}-window training subsets now give little on "
+                             f"the test scenes (even where the val error still falls: {still} of {total} splits); "
+                             "the next levers are the full training sets (tens of thousands of windows per split) "
+                             "and a larger model, with the longer schedule that goes with them.")
+                else:
+                    text += "The test figures are still moving: more epochs remain the first lever."
+                out.append(text)
         nus = sorted(_epoch_reports(self.nus_dir), key=lambda t: t[0])
         if len(nus) >= 2:
             (n0, r0), (n1, r1) = nus[-2], nus[-1]
