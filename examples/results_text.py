@@ -392,6 +392,10 @@ class Narrative:
                     noise = (f"Another seed (1) of {names} moved minFDE20 by up to {worst_all:.3f} m on all samples "
                              f"and {worst_top:.3f} m on the Top 1%: differences between variants below that are seed "
                              "noise.")
+                    steps = [n for n, _, _ in read_timings(self.eth_dir)]
+                    if any(steps.count(f"ablation {a}") > 1 for a in seeded):
+                        noise += (" (The seed-0 runs were trained in several commands, each continuing the last with "
+                                  "`--resume`; the other seed in one: the spread includes that difference too.)")
                 else:
                     noise = ("Seed-to-seed variation was not measured: read differences of a few centimetres as "
                              "noise.")
