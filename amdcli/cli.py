@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import typer
 
+from amdcli.commands import cluster, demo, evaluate, label_tail, predict, preprocess, train
+
 app = typer.Typer(
     name="amd",
     help="AMD long-tail trajectory prediction: preprocess -> label-tail -> train / cluster -> predict -> evaluate.",
@@ -18,21 +20,14 @@ def _root() -> None:
     """AMD (ICCV 2025) as a command-line tool. Run `amd demo` for the whole pipeline on a built-in example."""
 
 
-# Stage registration: each line adds one working command (see amdcli/commands/).
-from amdcli.commands import train as _train  # noqa: E402
-app.command("train")(_train.train)
-from amdcli.commands import cluster as _cluster  # noqa: E402
-app.command("cluster")(_cluster.cluster)
-from amdcli.commands import preprocess as _preprocess  # noqa: E402
-app.add_typer(_preprocess.app, name="preprocess")
-from amdcli.commands import predict as _predict  # noqa: E402
-app.command("predict")(_predict.predict)
-from amdcli.commands import evaluate as _evaluate  # noqa: E402
-app.command("evaluate")(_evaluate.evaluate)
-from amdcli.commands import demo as _demo  # noqa: E402
-app.command("demo")(_demo.demo)
-from amdcli.commands import label_tail as _label_tail  # noqa: E402
-app.command("label-tail")(_label_tail.label_tail)
+# Stage registration, in pipeline order: each line adds one working command (see amdcli/commands/).
+app.add_typer(preprocess.app, name="preprocess")
+app.command("label-tail")(label_tail.label_tail)
+app.command("train")(train.train)
+app.command("cluster")(cluster.cluster)
+app.command("predict")(predict.predict)
+app.command("evaluate")(evaluate.evaluate)
+app.command("demo")(demo.demo)
 
 
 def main() -> None:

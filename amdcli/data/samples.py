@@ -55,12 +55,12 @@ class SampleSet:
     """All samples of one part, padded once at load time; `batch(idx)` slices without copying rows."""
 
     def __init__(self, arrays: dict[str, np.ndarray], sample_id: np.ndarray, scene_id: np.ndarray,
-                 frame: np.ndarray, dt_s: float, source: Path, target_agent_id: np.ndarray | None = None):
+                 frame: np.ndarray, dt_s: float, source: Path, target_agent_id: np.ndarray):
         self.arrays = arrays
         self.sample_id = sample_id    # [S] object
         self.scene_id = scene_id      # [S] object
         self.frame = frame            # [S] int64
-        self.target_agent_id = sample_id if target_agent_id is None else target_agent_id  # [S] object
+        self.target_agent_id = target_agent_id  # [S] object
         self.dt_s = dt_s
         self.source = source
 
@@ -101,7 +101,7 @@ class SampleSet:
         lanes_path = path.with_name(LANES)
         if lanes and lanes_path.is_file():
             arrays.update(_lane_arrays(read_checked(lanes_path, "lanes", LANE_COLUMNS), ids, arrays["origin"],
-                                       arrays["rotation"], lanes_path, max_lanes))
+                                       arrays["rotation"], max_lanes))
         else:
             s = len(ids)
             arrays.update(lane_nodes=np.zeros((s, 1, 1, 2), np.float32), lane_node_mask=np.zeros((s, 1, 1), bool),
@@ -153,7 +153,7 @@ def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
             string_column(table, "agent_id")[starts])
 
 
-def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation: np.ndarray, path: Path,
+def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation: np.ndarray,
                  max_lanes: int | None) -> dict[str, np.ndarray]:
     p = int(table_metadata(table)["nodes_per_lane"])
     s = len(ids)
