@@ -126,14 +126,19 @@ def test_batched_equals_devkit_per_sample():
         np.testing.assert_array_equal(miss_rate(p, g, m, k).numpy(), want[:, 2].astype(bool))
 
 
+def _random_case(rng, s, k_modes, t, p_valid):
+    """pred [s, k_modes, t, 2] scattered around gt [s, t, 2], mask [s, t] True with probability p_valid."""
+    gt = torch.as_tensor(rng.normal(0, 3, (s, t, 2)))
+    pred = gt[:, None] + torch.as_tensor(rng.normal(0, 1.5, (s, k_modes, t, 2)))
+    return pred, gt, torch.as_tensor(rng.random((s, t)) < p_valid)
+
+
 @settings(max_examples=30, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1))
 def test_properties_monotone_in_k_and_invariant_to_rigid_motion(seed):
     rng = np.random.default_rng(seed)
-    s, k_modes, t = 5, 6, 8
-    gt = torch.as_tensor(rng.normal(0, 3, (s, t, 2)))
-    pred = gt[:, None] + torch.as_tensor(rng.normal(0, 1.5, (s, k_modes, t, 2)))
-    mask = torch.as_tensor(rng.random((s, t)) < 0.8)
+    k_modes = 6
+    pred, gt, mask = _random_case(rng, 5, k_modes, 8, 0.8)
     mask[:, 0] = True
     prev = None
     for k in range(1, k_modes + 1):
@@ -155,10 +160,8 @@ def test_mode_errors_one_pass_equals_the_definitions(seed):
     from amdcli.evaluate.metrics import mode_errors
 
     rng = np.random.default_rng(seed)
-    s, k_modes, t = 6, 5, 7
-    gt = torch.as_tensor(rng.normal(0, 3, (s, t, 2)))
-    pred = gt[:, None] + torch.as_tensor(rng.normal(0, 1.5, (s, k_modes, t, 2)))
-    mask = torch.as_tensor(rng.random((s, t)) < 0.7)
+    k_modes = 5
+    pred, gt, mask = _random_case(rng, 6, k_modes, 7, 0.7)
     mask[0] = False                                   # one sample without any valid step
     a, f, worst = mode_errors(pred, gt, mask)
     for k in range(1, k_modes + 1):
