@@ -32,15 +32,11 @@ def to_global_torch(xy: torch.Tensor, origin: torch.Tensor, rotation: torch.Tens
 
 
 def heading_from_track(xy: np.ndarray, mask: np.ndarray, min_step_m: float = 0.05) -> np.ndarray:
-    """Heading at the last valid step, from the last displacement longer than `min_step_m`.
+    """Heading at the last step, from the last displacement longer than `min_step_m`.
 
     xy [S, T, 2], mask [S, T] -> [S] radians; 0 where the agent never moved that far (standing still).
     """
-    disp = xy[:, 1:] - xy[:, :-1]                                   # [S, T-1, 2]
-    ok = mask[:, 1:] & mask[:, :-1] & (np.hypot(disp[..., 0], disp[..., 1]) > min_step_m)
-    last = np.where(ok.any(axis=1), ok.shape[1] - 1 - np.argmax(ok[:, ::-1], axis=1), -1)  # [S]
-    d = disp[np.arange(len(xy)), np.maximum(last, 0)]               # [S, 2]
-    return np.where(last >= 0, np.arctan2(d[:, 1], d[:, 0]), 0.0)
+    return headings_from_motion(xy, mask, min_step_m)[:, -1]
 
 
 def headings_from_motion(xy: np.ndarray, mask: np.ndarray, min_step_m: float = 0.05) -> np.ndarray:
