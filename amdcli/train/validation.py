@@ -18,11 +18,10 @@ def validate(model: torch.nn.Module, samples: SampleSet, batch_size: int,
     ade, fde = [], []
     for i in range(0, len(samples), batch_size):
         batch = samples.batch(np.arange(i, min(i + batch_size, len(samples))), device)
-        out = model(batch)
-        order = out.logits.argsort(-1, descending=True)                       # [B, K] most probable first
-        loc = out.loc.gather(1, order[..., None, None].expand_as(out.loc))    # [B, K, T_f, 2]
-        ade.append(min_ade(loc.cpu(), batch.target_fut.cpu(), batch.target_fut_mask.cpu()))
-        fde.append(min_fde(loc.cpu(), batch.target_fut.cpu(), batch.target_fut_mask.cpu()))
+        loc = model(batch).loc.cpu()                                           # [B, K, T_f, 2]; min over all K,
+        gt, mask = batch.target_fut.cpu(), batch.target_fut_mask.cpu()          # so the mode order is irrelevant
+        ade.append(min_ade(loc, gt, mask))
+        fde.append(min_fde(loc, gt, mask))
     model.train(was_training)
     ade_t, fde_t = torch.cat(ade), torch.cat(fde)                             # [S]
     ok = ~torch.isnan(ade_t)
