@@ -16,11 +16,10 @@ from amdcli.evaluate.ground_truth import GroundTruth, load_ground_truth, positio
 from amdcli.evaluate.report import print_tables, write_report
 from amdcli.evaluate.scores import SampleScores, aggregate, horizon_steps, ks_for, pool, score_samples
 from amdcli.evaluate.subsets import find_tails, read_tails, subset_masks
-from amdcli.evaluate.tables import ModelInfo, paper_tables
+from amdcli.evaluate.tables import POOLED, ModelInfo, paper_tables
 from amdcli.predict.predictions_io import Predictions, load_predictions
 
 NUSCENES_HORIZONS_S = (2.0, 4.0, 6.0)
-POOLED = "all parts"
 
 
 @dataclass
@@ -54,11 +53,14 @@ def _dataset(parts: dict[str, Path]) -> str:
 
 def _match_part(pred: Predictions, path: Path, ids: dict[str, np.ndarray]) -> str:
     """The part holding every sample of a prediction file."""
+    hits = {}
     for name, part_ids in ids.items():
-        if positions(part_ids, pred.sample_id)[1].all():
+        found = positions(part_ids, pred.sample_id)[1]
+        if found.all():
             return name
-    best = max(ids, key=lambda n: int(positions(ids[n], pred.sample_id)[1].sum()))
-    have = int(positions(ids[best], pred.sample_id)[1].sum())
+        hits[name] = int(found.sum())
+    best = max(hits, key=hits.get)
+    have = hits[best]
     raise AmdInputError(path, f"its {len(pred.sample_id)} samples do not match the samples of any part given "
                               f"with --data (closest: '{best}' holds {have} of them)")
 

@@ -9,12 +9,14 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from amdcli.evaluate.scores import ks_for
 from amdcli.evaluate.subsets import ALL, ERROR_SUBSETS, RISK_SUBSETS, STATE_SUBSETS
 
 ETH_UCY_SCENES = ("eth", "hotel", "univ", "zara1", "zara2")
 # Table 6's model letters for the ablation names of amdcli.train.ablations.
 ABLATION_LETTERS = {"base": "A", "noTA": "B", "noMoCo": "C", "noIC": "D", "noDCL": "E", "full": "F"}
 ABLATION_COMPONENTS = ("TA", "MoCo-DT", "IC", "DCL")
+POOLED = "all parts"                  # the part name of a model's records pooled over its parts
 
 
 @dataclass
@@ -77,7 +79,7 @@ def paper_tables(records: list[dict], models: list[ModelInfo], horizons: list[fl
     full = max(horizons)
 
     def part_of(m: ModelInfo) -> str:
-        return m.parts[0] if len(m.parts) == 1 else "all parts"
+        return m.parts[0] if len(m.parts) == 1 else POOLED
 
     k_note = "best of each model's K modes"
     tables = []
@@ -127,8 +129,8 @@ def paper_tables(records: list[dict], models: list[ModelInfo], horizons: list[fl
                                                                              "minFDE", "MR"],
                          note="k is clipped to a model's K")
     for m in models:
-        for p in m.parts + (["all parts"] if len(m.parts) > 1 else []):
-            for k in sorted({min(k, m.num_modes) for k in ks} | {m.num_modes}):
+        for p in m.parts + ([POOLED] if len(m.parts) > 1 else []):
+            for k in ks_for(m.num_modes, ks):
                 r = recs.get(m.name, p, full, k, ALL)
                 overall.rows.append([m.name, p, k, r["n"] if r else 0, value(r, "minADE"), value(r, "minFDE"),
                                      value(r, "MR")])
