@@ -155,26 +155,24 @@ def _write_part(res: PartTails, folder: Path, cfg: TailConfig) -> None:
 
 def _scores_by(by: Path, sets: dict[str, SampleSet], cfg: TailConfig) -> tuple[dict[str, np.ndarray], str]:
     """minFDE of a predictions file per part; the file must cover exactly the samples of the parts."""
+    from amdcli.evaluate.ground_truth import positions
     from amdcli.predict.predictions_io import load_predictions
 
     pred = load_predictions(Path(by))
     pid = pred.sample_id.astype(str)
-    order = np.argsort(pid)
-    ids_sorted = pid[order]
     t_f = int(pred.meta["future_steps"])
+    h = cfg.prediction_error.horizon_steps or None
     scores, total = {}, 0
     for name, samples in sets.items():
         if t_f != samples.future_steps:
             raise AmdInputError(by, f"predicts {t_f} future steps, part '{name}' has {samples.future_steps}")
         sid = samples.sample_id.astype(str)
-        pos = np.clip(np.searchsorted(ids_sorted, sid), 0, len(ids_sorted) - 1)
-        found = ids_sorted[pos] == sid
+        rows, found = positions(pid, sid)                                         # [S] prediction row per sample
         if not found.all():
             raise AmdInputError(by, f"does not match the samples: {int((~found).sum())} of the {len(sid)} samples "
                                     f"of part '{name}' have no prediction (e.g. {sid[~found][0]!r})")
         total += len(sid)
-        h = cfg.prediction_error.horizon_steps or None
-        scores[name] = predictions_min_fde(pred.local[order[pos]][:, :, :h], samples.arrays["target_fut"][:, :h],
+        scores[name] = predictions_min_fde(pred.local[rows][:, :, :h], samples.arrays["target_fut"][:, :h],
                                            samples.arrays["target_fut_mask"][:, :h], cfg.prediction_error.by_k)
     if total != len(pid):
         raise AmdInputError(by, f"does not match the samples: it has {len(pid)} samples, the parts "
