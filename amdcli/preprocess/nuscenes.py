@@ -65,6 +65,13 @@ class SceneTracks:
     sample_token: np.ndarray | None = None  # [A, F] object: sample ids to use (default scene_frame_agent)
 
 
+def dense_grid(shape: tuple[int, int], agent: np.ndarray, frame: np.ndarray, values: np.ndarray, fill) -> np.ndarray:
+    """[A, F, ...] grid holding values [R, ...] at (agent [R], frame [R]) and `fill` elsewhere (both readers)."""
+    out = np.full(tuple(shape) + np.shape(values)[1:], fill, np.asarray(values).dtype)
+    out[agent, frame] = values
+    return out
+
+
 def detect_layout(root: Path) -> str:
     """'agentformer' (label/ or mini/label/) or 'devkit' (v1.0-*/ tables); anything else is refused."""
     root = Path(root)

@@ -19,7 +19,7 @@ import pyarrow.compute as pc
 from amdcli.data.schema import AgentRows, LaneRows
 from amdcli.errors import AmdInputError
 from amdcli.preprocess.lane_segments import concat_lanes, select_lanes
-from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, concat_agents, scene_samples
+from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, concat_agents, dense_grid, scene_samples
 
 EGO_ID = 99
 MAX_FRAMES = 10_000  # guard for the dense grids: nuScenes scenes have ~40 keyframes
@@ -131,20 +131,14 @@ def label_tracks(labels: LabelRows | list[LabelRows], scenes: str | list[str]) -
     keys, ai = np.unique(np.stack([file, agent], 1), axis=0, return_inverse=True)
     ai = ai.reshape(-1)
     shape = (len(keys), int(fi.max()) + 1)
-    grid = lambda val, fill: _scatter(shape, ai, fi, val, fill)  # noqa: E731
+    grid = lambda val, fill: dense_grid(shape, ai, fi, val, fill)  # noqa: E731
     first = np.unique(ai, return_index=True)[1]
     return SceneTracks(scene_id=np.asarray(scenes, object)[keys[:, 0]], frame0=f0[keys[:, 0]],
                        agent_id=keys[:, 1].astype(str).astype(object),
                        agent_type=np.concatenate([r.agent_type for r in labels])[first],
-                       xy=np.stack([grid(v["x"], 0.0), grid(v["y"], 0.0)], -1), yaw=grid(v["yaw"], 0.0),
+                       xy=grid(np.stack([v["x"], v["y"]], -1), 0.0), yaw=grid(v["yaw"], 0.0),
                        present=grid(np.ones(len(ai), bool), False), length=grid(v["length"], np.nan),
                        width=grid(v["width"], np.nan), target=grid((v["target"] == 1) & (agent != EGO_ID), False))
-
-
-def _scatter(shape, ai, fi, values, fill):
-    out = np.full(shape, fill, np.asarray(values).dtype)
-    out[ai, fi] = values
-    return out
 
 
 @dataclass

@@ -22,7 +22,7 @@ import numpy as np
 from amdcli.errors import AmdInputError
 from amdcli.preprocess.lane_segments import (LanePool, concat_lanes, polylines_to_pool, scene_lanes, segment_pairs,
                                              side_pairs)
-from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, concat_agents, scene_samples
+from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, concat_agents, dense_grid, scene_samples
 
 SPLITS = {"v1.0-mini": ("mini_train", "mini_val"), "v1.0-trainval": ("train", "train_val", "val")}
 CATEGORIES = (("vehicle.car", "car"), ("vehicle.bus", "bus"), ("vehicle.truck", "truck"),
@@ -99,31 +99,18 @@ def _frames(nusc) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _tracks(scene: str, a: dict, frame: np.ndarray, targets: np.ndarray) -> SceneTracks:
-    """Dense grids of one scene from its annotation arrays (`frame` per row); targets: sorted str tokens."""
+    """Dense grids of one scene from its annotation arrays (`frame` per row); targets: str tokens."""
     ids, ai = np.unique(a["agent"].astype(str), return_inverse=True)
     shape = (len(ids), int(frame.max()) + 1)
-
-    def grid(values, fill):
-        out = np.full(shape + np.shape(values)[1:], fill, np.asarray(values).dtype)
-        out[ai, frame] = values
-        return out
-
+    grid = lambda values, fill: dense_grid(shape, ai, frame, values, fill)  # noqa: E731
     token = np.char.add(np.char.add(a["agent"].astype(str), "_"), a["sample"].astype(str))
     first = np.unique(ai, return_index=True)[1]
     return SceneTracks(scene_id=np.full(len(ids), scene, object), frame0=np.zeros(len(ids), np.int64),
                        agent_id=ids.astype(object),
                        agent_type=a["type"][first], xy=grid(a["xy"], 0.0), yaw=grid(a["yaw"], 0.0),
                        present=grid(np.ones(len(ai), bool), False), length=grid(a["length"], np.nan),
-                       width=grid(a["width"], np.nan), target=grid(_member(token, targets), False),
+                       width=grid(a["width"], np.nan), target=grid(np.isin(token, targets), False),
                        sample_token=grid(token.astype(object), None))
-
-
-def _member(values: np.ndarray, sorted_set: np.ndarray) -> np.ndarray:
-    """values [N] str -> [N] bool: in sorted_set."""
-    if len(sorted_set) == 0:
-        return np.zeros(len(values), bool)
-    i = np.minimum(np.searchsorted(sorted_set, values), len(sorted_set) - 1)
-    return sorted_set[i] == values
 
 
 def map_pool(root: Path, location: str, cfg: NuScenesConfig) -> LanePool:
