@@ -38,11 +38,16 @@ def _reference_kalman(track: np.ndarray, mask: np.ndarray, t_f: int, p0=1.0, q=1
     return out
 
 
+def _straight_ahead(hist, steps):
+    """The exact continuation of a straight constant-speed history: last point + k * step displacement."""
+    return hist[:, -1:] + np.arange(1, steps + 1)[None, :, None] * (hist[:, 1] - hist[:, 0])[:, None]
+
+
 def test_constant_velocity_straight_track_is_exact():
     hist = _straight()
     mask = np.ones(hist.shape[:2], bool)
     pred = constant_velocity(hist, mask, 12)
-    expected = hist[:, -1:] + np.arange(1, 13)[None, :, None] * (hist[:, 1] - hist[:, 0])[:, None]
+    expected = _straight_ahead(hist, 12)
     np.testing.assert_allclose(pred, expected, atol=1e-12)
 
 
@@ -66,7 +71,7 @@ def test_kalman_straight_constant_speed_track_has_zero_error():
     hist = _straight()
     mask = np.ones(hist.shape[:2], bool)
     pred = kalman_cv(hist, mask, 12)
-    expected = hist[:, -1:] + np.arange(1, 13)[None, :, None] * (hist[:, 1] - hist[:, 0])[:, None]
+    expected = _straight_ahead(hist, 12)
     np.testing.assert_allclose(pred, expected, atol=1e-9)
 
 

@@ -60,8 +60,11 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor 
 
 def load_samples(input_path: Path, predictor: AMDPredictor | None) -> SampleSet:
     """The input's samples (a part, or a scene file whose lanes come from the lanes.parquet beside it),
-    capped at the neighbours / lanes the checkpoint was trained with (data.max_*)."""
-    data = (predictor.meta.get("config") or {}).get("data", {}) if predictor is not None else {}
+    capped at the neighbours / lanes the checkpoint was trained with (data.max_*). The baselines read
+    only the targets' histories, so they skip the lanes (most of the load time on nuScenes)."""
+    if predictor is None:
+        return SampleSet.from_part(Path(input_path), lanes=False)
+    data = (predictor.meta.get("config") or {}).get("data", {})
     caps = {k: (None if int(data.get(k, -1)) < 0 else int(data[k])) for k in ("max_neighbors", "max_lanes")}
     return SampleSet.from_part(Path(input_path), **caps)
 
