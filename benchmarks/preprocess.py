@@ -124,8 +124,9 @@ w = window_files(fs, EthUcyConfig(workers=1), quiet=True)
 extra = dict(samples=sum(len(w[p].sample_seen) for p in fs))
 """)
         start = measure(PREPROCESS + "\nextra = {}", setup="")                 # the imports themselves
+        n_files = len(list((raw / split).glob('*/*.txt')))
         assert ref["samples"] == ours["samples"], (ref, ours)
-        lines.append(f"Baseline: the Social-GAN loop (sgan trajectories.py, samples only) on {split}/'s 15 files: "
+        lines.append(f"Baseline: the Social-GAN loop (sgan trajectories.py, samples only) on {split}/'s {n_files} files: "
                      f"{ref['cpu_s']:.2f} CPU s; our windowing of the same files (samples and neighbours, 1 process): "
                      f"{ours['cpu_s']:.2f} CPU s = x{ref['cpu_s'] / ours['cpu_s']:.1f} faster "
                      f"(same {ours['samples']} samples; imports not timed).")
@@ -244,7 +245,7 @@ lanes = []
 for f in files:
     pool = timed('raster', lambda: raster_lane_pool(read_raster_map(maps / f'{{f.stem}}.png', maps / f'meta_{{f.stem}}.txt'), cfg))
     m = np.flatnonzero(agents.is_target & (agents.scene_id == f.stem))
-    lanes.append(timed('lanes', lambda: select_lanes(pool, agents.sample_id[m], agents.origin[m], 50.0, cfg.max_lanes)))
+    lanes.append(timed('lanes', lambda: select_lanes(pool, agents.sample_id[m], agents.origin[m], cfg.lane_radius_m, cfg.max_lanes)))
 lanes = concat_lanes(lanes)
 timed('write', lambda: (write_parquet(agents_table(agents, 0.5), Path({str(tmp)!r}) / 'a.parquet'),
                         write_parquet(lanes_table(lanes), Path({str(tmp)!r}) / 'l.parquet')))
