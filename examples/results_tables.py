@@ -24,17 +24,27 @@ from results_inputs import (
     val,
 )
 
+MODELS = ("amd", "cv", "kalman")
+
 
 class PaperTables:
+    def _eth_cells(self, col: str) -> list:
+        """AMD, CV, Kalman cells of one ETH/UCY subset column, mean over the five scenes."""
+        return [mean_pair([self.eth_scene(m, s, col) for s in SCENES]) for m in MODELS]
+
+    def _nus_cells(self, horizon_s: float, col: str, k: int | None = None) -> list:
+        """AMD, CV, Kalman cells of nuScenes val at one horizon and subset column (None where not run)."""
+        return [self.nus.get(m, "val", horizon_s, col, k) if self.nus else None for m in MODELS]
+
     # --- Table 5
     def table5(self) -> str:
         p = self.paper["table5"]
         rows = []
         for scene in SCENES + ("avg",):
             if scene == "avg":
-                cells = [mean_pair([self.eth_scene(m, s) for s in SCENES]) for m in ("amd", "cv", "kalman")]
+                cells = self._eth_cells("all")
             else:
-                cells = [self.eth_scene(m, scene) for m in ("amd", "cv", "kalman")]
+                cells = [self.eth_scene(m, scene) for m in MODELS]
             rows.append([scene.upper() if scene != "avg" else "AVG", pair(cells[0]), ppair(p[scene]),
                          pair(cells[1]), pair(cells[2])])
         k = self.eth.k_of("amd") if self.eth and self.eth.has("amd") else 20
@@ -48,11 +58,11 @@ class PaperTables:
         p = self.paper["table1"]
         eth_rows = []
         for i, (label, col) in enumerate(ERROR_SUBSETS):
-            cells = [mean_pair([self.eth_scene(m, s, col) for s in SCENES]) for m in ("amd", "cv", "kalman")]
+            cells = self._eth_cells(col)
             eth_rows.append([label, pair(cells[0]), ppair(p["eth-ucy"][i]), pair(cells[1]), pair(cells[2])])
         nus_rows = []
         for i, (label, col) in enumerate(ERROR_SUBSETS):
-            cells = [self.nus.get(m, "val", 2.0, col) if self.nus else None for m in ("amd", "cv", "kalman")]
+            cells = self._nus_cells(2.0, col)
             nus_rows.append([label, pair(cells[0]), ppair(p["nuscenes"][i]), pair(cells[1]), pair(cells[2])])
         cols = ["subset", "AMD (ours)", "AMD (paper)", "CV (ours)", "Kalman (ours)"]
         return ("## Table 1: long tail by prediction error (minADE/minFDE)\n\n"
@@ -69,7 +79,7 @@ class PaperTables:
         rows = []
         for h in ("2", "4", "6"):
             for i, (label, col) in enumerate(subsets):
-                cells = [self.nus.get(m, "val", float(h), col) if self.nus else None for m in ("amd", "cv", "kalman")]
+                cells = self._nus_cells(float(h), col)
                 n = cells[0]["n"] if cells[0] else (cells[1]["n"] if cells[1] else "")
                 rows.append([h, label, n, pair(cells[0]), ppair(p[h][i]), pair(cells[1]), pair(cells[2])])
         return (f"## {title}\n\n" +
@@ -90,7 +100,7 @@ class PaperTables:
         rows = []
         for label, metric, k in (("minADE_5", "minADE", 5), ("minADE_10", "minADE", 10), ("minFDE_1", "minFDE", 1),
                                  ("MR_5", "MR", 5)):
-            cells = [self.nus.get(m, "val", 6.0, "all", k) if self.nus else None for m in ("amd", "cv", "kalman")]
+            cells = self._nus_cells(6.0, "all", k)
             rows.append([label, val(cells[0], metric), f"{p[label]:.2f}", val(cells[1], metric), val(cells[2], metric)])
         n = self.nus.samples("amd", "val") if self.nus and self.nus.has("amd") else NOT_RUN
         return ("## Table 4: nuScenes val, all samples at 6 s\n\n"
