@@ -100,8 +100,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     if saved is not None:
         state = folder.restore(saved, model, moco, optimizer, scheduler, generator, info)
     else:
-        state = RunState(pseudo_labels=torch.full((len(train),), -1, dtype=torch.long),
-                         bank=FeatureBank(len(train), cfg.model.embedding_dim))
+        state = RunState(bank=FeatureBank(len(train), cfg.model.embedding_dim))
         if needs_labels:
             state.record_labels(-1, initial_labels(model, train, cfg, info, device, preset))
         torch.manual_seed(cfg.seed * 7919 + 1 + info.rank)   # per-rank streams for dropout / augmentation

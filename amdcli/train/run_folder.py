@@ -70,8 +70,7 @@ class RunFolder:
         if ranks.get("world_size") == info.world_size:
             torch.set_rng_state(ranks["torch"][info.rank].contiguous())
             generator.set_state(ranks["generator"][info.rank].contiguous())
-        state = RunState.from_dict(saved)
-        return state
+        return RunState.from_dict(saved)
 
     def write_epoch_outputs(self, state: RunState, train: SampleSet, cfg: TrainConfig) -> None:
         """metrics.csv, loss_curve.png and pseudo_labels.parquet, each rewritten whole from the state."""

@@ -15,7 +15,6 @@ from amdcli.contrastive.iterative_clustering import FeatureBank
 class RunState:
     """Where a run stands; every field goes into last.pt so `--resume` continues exactly."""
 
-    pseudo_labels: torch.Tensor                  # [S] long, the labels DCL uses now (-1: not used)
     bank: FeatureBank                            # this epoch's features [S, D] (IC)
     epoch: int = 0                               # completed epochs
     step: int = 0                                # completed optimiser steps in all
@@ -27,12 +26,18 @@ class RunState:
     epoch_steps: int = 0
     best_score: float = math.inf
 
+    @property
+    def pseudo_labels(self) -> torch.Tensor:
+        """[S] long, the labels DCL uses now: the latest clustering (-1 everywhere before any)."""
+        if not self.label_history:
+            return torch.full((len(self.bank.filled),), -1, dtype=torch.long)
+        return self.label_history[-1].long()
+
     def reset_epoch(self) -> None:
         self.bank.reset()
         self.epoch_sums, self.epoch_steps, self.step_in_epoch = {}, 0, 0
 
     def record_labels(self, epoch: int, labels: torch.Tensor) -> None:
-        self.pseudo_labels = labels.long()
         self.label_epochs.append(int(epoch))
         self.label_history.append(labels.to(torch.int32).clone())
 
@@ -56,7 +61,7 @@ class RunState:
         labels = d["label_history"]["labels"]
         bank = FeatureBank(*d["feature_bank"]["features"].shape)
         bank.load_state_dict(d["feature_bank"])
-        return cls(pseudo_labels=d["pseudo_labels"].long(), bank=bank, epoch=int(d["epoch"]), step=int(d["step"]),
+        return cls(bank=bank, epoch=int(d["epoch"]), step=int(d["step"]),
                    step_in_epoch=int(d["step_in_epoch"]), label_epochs=list(d["label_history"]["epochs"]),
                    label_history=[row for row in labels], metrics=list(d["metrics"]),
                    epoch_sums=dict(d["epoch_sums"]), epoch_steps=int(d["epoch_steps"]),
