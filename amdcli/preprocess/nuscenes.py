@@ -46,6 +46,16 @@ class NuScenesConfig:
     lane_side_m: float = 4.0        # devkit centrelines: side-by-side neighbours (middle nodes this close)
     workers: int = 2                # processes over scenes (1 = in-process)
 
+    def check(self) -> None:
+        """Refuse out-of-range values, naming every one."""
+        bad = [k for k, ok in (("history_steps", self.history_steps >= 1), ("future_steps", self.future_steps >= 1),
+                               ("max_neighbors", self.max_neighbors >= 0), ("max_lanes", self.max_lanes >= 1),
+                               ("nodes_per_lane", self.nodes_per_lane >= 2), ("lane_spacing_m", self.lane_spacing_m > 0),
+                               ("neighbor_radius_m", self.neighbor_radius_m >= 0),
+                               ("lane_radius_m", self.lane_radius_m > 0), ("workers", self.workers >= 1)) if not ok]
+        if bad:
+            raise AmdInputError(None, f"config: {', '.join(bad)} out of range (see docs/data-format.md#nuscenes)")
+
 
 @dataclass
 class SceneTracks:
@@ -198,13 +208,7 @@ def preprocess_nuscenes(root: Path, out: Path, cfg: NuScenesConfig, overwrite: b
     layout = detect_layout(root)
     if Path(out).exists() and not overwrite:
         raise AmdInputError(out, "output folder already exists; pass --overwrite to replace it")
-    bad = [k for k, ok in (("history_steps", cfg.history_steps >= 1), ("future_steps", cfg.future_steps >= 1),
-                           ("max_neighbors", cfg.max_neighbors >= 0), ("max_lanes", cfg.max_lanes >= 1),
-                           ("nodes_per_lane", cfg.nodes_per_lane >= 2), ("lane_spacing_m", cfg.lane_spacing_m > 0),
-                           ("neighbor_radius_m", cfg.neighbor_radius_m >= 0), ("lane_radius_m", cfg.lane_radius_m > 0),
-                           ("workers", cfg.workers >= 1)) if not ok]
-    if bad:
-        raise AmdInputError(None, f"config: {', '.join(bad)} out of range (see docs/data-format.md#nuscenes)")
+    cfg.check()
     if layout == "agentformer":
         from amdcli.preprocess.nuscenes_agentformer import agentformer_part_rows as part_rows
     else:
