@@ -50,7 +50,8 @@ class NuScenesConfig:
         """Refuse out-of-range values, naming every one."""
         bad = [k for k, ok in (("history_steps", self.history_steps >= 1), ("future_steps", self.future_steps >= 1),
                                ("max_neighbors", self.max_neighbors >= 0), ("max_lanes", self.max_lanes >= 1),
-                               ("nodes_per_lane", self.nodes_per_lane >= 2), ("lane_spacing_m", self.lane_spacing_m > 0),
+                               ("nodes_per_lane", self.nodes_per_lane >= 2),
+                               ("lane_spacing_m", self.lane_spacing_m > 0),
                                ("neighbor_radius_m", self.neighbor_radius_m >= 0),
                                ("lane_radius_m", self.lane_radius_m > 0), ("workers", self.workers >= 1)) if not ok]
         if bad:
