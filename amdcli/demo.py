@@ -80,13 +80,12 @@ def run_demo(out: Path, cfg: DemoConfig, data: Path | None = None, overwrite: bo
     out = Path(out)
     if out.exists() and any(out.iterdir()) and not overwrite:
         raise AmdInputError(out, "already exists and is not empty; choose a new --out (or pass --overwrite)")
-    if data is not None:
-        dataset = detect_dataset(Path(data))
+    dataset = detect_dataset(Path(data)) if data is not None else "eth-ucy"
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
     try:
-        stages = _run(out, cfg, data, dataset if data is not None else "eth-ucy")
+        stages = _run(out, cfg, data, dataset)
     except BaseException:
         shutil.rmtree(out, ignore_errors=True)
         raise
