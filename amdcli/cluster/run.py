@@ -28,6 +28,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.schema import read_checked, string_column, with_metadata
 from amdcli.errors import AmdInputError
 from amdcli.train.checkpoint import BEST, LAST, load_model
+from amdcli.train.config import sample_limits
 from amdcli.train.pseudo_labels import match_ids
 
 CLUSTERS = "clusters.parquet"
@@ -88,9 +89,8 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
     run_cfg = meta["config"]
     part, part_dir = _select_part(data_dir, cfg.part, meta.get("train_part"))
     data = run_cfg.get("data", {})
-    samples = SampleSet.from_part(part_dir, max_neighbors=None if data.get("max_neighbors", -1) < 0 else
-                                  data["max_neighbors"],
-                                  max_lanes=None if data.get("max_lanes", -1) < 0 else data["max_lanes"])
+    limits = sample_limits(data.get("max_neighbors", -1), data.get("max_lanes", -1))
+    samples = SampleSet.from_part(part_dir, **limits)
     if (samples.history_steps, samples.future_steps) != (meta["history_steps"], meta["future_steps"]):
         raise AmdInputError(part_dir, f"has history/future steps {(samples.history_steps, samples.future_steps)}, "
                                       f"the run was trained on {(meta['history_steps'], meta['future_steps'])}")

@@ -59,6 +59,12 @@ class TrainConfig:
     contrastive: ContrastiveConfig = field(default_factory=ContrastiveConfig)
 
 
+def sample_limits(max_neighbors: int, max_lanes: int) -> dict[str, int | None]:
+    """SampleSet.from_part's max_neighbors / max_lanes from a run's data config (-1 = as many as the data has)."""
+    return {"max_neighbors": None if max_neighbors < 0 else max_neighbors,
+            "max_lanes": None if max_lanes < 0 else max_lanes}
+
+
 # The Table 8 hyper-parameters as direct `amd train` options -> the config keys they set.
 TABLE8_OPTIONS = {
     "lambda1": "loss.lambda1",

@@ -16,7 +16,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
 from amdcli.train.checkpoint import (BEST, LAST, architecture_mismatch, load_state_checked, read_checkpoint,
                                      restore_rng, save_checkpoint)
-from amdcli.train.config import DataConfig, TrainConfig
+from amdcli.train.config import DataConfig, TrainConfig, sample_limits
 from amdcli.train.distributed import DistInfo, barrier
 from amdcli.train.metrics_log import METRICS, write_metrics
 from amdcli.train.parts import RunParts
@@ -36,8 +36,7 @@ def _limited(samples: SampleSet, limit: int) -> SampleSet:
 
 def load_sets(parts: RunParts, data: DataConfig) -> tuple[SampleSet, SampleSet | None]:
     """The train and validation SampleSets (an unknown schema is refused by SampleSet.from_part)."""
-    kw = dict(max_neighbors=None if data.max_neighbors < 0 else data.max_neighbors,
-              max_lanes=None if data.max_lanes < 0 else data.max_lanes)
+    kw = sample_limits(data.max_neighbors, data.max_lanes)
     train = _limited(SampleSet.from_part(parts.train_dir, **kw), data.limit_train)
     val = _limited(SampleSet.from_part(parts.val_dir, **kw), data.limit_val) if parts.val_dir else None
     if val is not None and (val.history_steps, val.future_steps) != (train.history_steps, train.future_steps):
