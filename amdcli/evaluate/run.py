@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -92,9 +93,7 @@ def score_files(pred_paths: list[Path], data: Path, cfg: EvaluateConfig, tails: 
     gts = {name: load_ground_truth(name, parts[name]) for name in dict.fromkeys(m[2] for m in matched)}
     full_s = round(min(g.future_steps * g.dt_s for g in gts.values()), 6)
     horizons, t1 = _horizons(cfg, dataset, full_s)
-    labels: dict[tuple[str, str], int] = {}
-    for _, pred, part in matched:
-        labels[(pred.model, part)] = labels.get((pred.model, part), 0) + 1
+    labels = Counter((pred.model, part) for _, pred, part in matched)      # files per (model, part)
     out = []
     for path, pred, part in matched:
         gt = gts[part]
