@@ -198,3 +198,16 @@ def test_ablation_table(root, tmp_path):
     assert [r[0] for r in t6["rows"]] == ["A amd-base", "E amd-noDCL", "F amd-full"]
     assert t6["rows"][0][-1] == "2.50/2.50" and t6["rows"][2][-1] == "0.50/0.50"
     assert t6["rows"][2][2:6] == ["✓", "✓", "✓", "✓"] and t6["rows"][0][2:6] == ["×", "×", "×", "×"]
+
+
+def test_two_files_of_one_model_on_one_part_are_told_apart_by_file_name(root, tmp_path):
+    for name, err in (("x", 1.0), ("y", 2.0)):
+        off = np.zeros((S, 1, 2))
+        off[:, 0, 0] = err
+        _write_preds(root / "test", tmp_path / f"{name}.parquet", off, np.ones((S, 1)), model="cv")
+    res = runner.invoke(app, ["evaluate", str(tmp_path / "x.parquet"), str(tmp_path / "y.parquet"), "--data",
+                              str(root / "test"), "--out", str(tmp_path / "rep"), "--set", "figures=false"])
+    assert res.exit_code == 0, res.output
+    records = _records(tmp_path / "rep")
+    assert float(_get(records, model="cv:x", subset="all", k=1)["minADE"]) == pytest.approx(1.0)
+    assert float(_get(records, model="cv:y", subset="all", k=1)["minADE"]) == pytest.approx(2.0)
