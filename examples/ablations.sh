@@ -22,18 +22,11 @@ EPOCHS="" LIMIT_TRAIN="" LIMIT_VAL=1000 SPLIT=zara1 SEED=0 SMOKE=0 VARIANTS="bas
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --split) SPLIT="$2"; shift 2 ;;
-        --epochs) EPOCHS="$2"; shift 2 ;;
-        --limit-train) LIMIT_TRAIN="$2"; shift 2 ;;
-        --limit-val) LIMIT_VAL="$2"; shift 2 ;;
-        --seed) SEED="$2"; shift 2 ;;
         --variants) VARIANTS="$2"; shift 2 ;;
-        --smoke) SMOKE=1; shift ;;
-        *) echo "unknown option: $1" >&2; usage ;;
+        *) common_opt "$@" || usage; shift "$NSHIFT" ;;
     esac
 done
-[[ -e "$RAW" ]] || { echo "error: $RAW: no such file or folder" >&2; exit 2; }
-mkdir -p "$OUT"
-OUT="$(cd "$OUT" && pwd)"
+check_raw_make_out
 set_schedule eth-ucy
 DIR="$OUT/ablations/$SPLIT"
 [[ "$SEED" == 0 ]] || DIR="$OUT/ablations/$SPLIT-seed$SEED"    # another seed: the spread between seeds

@@ -37,6 +37,27 @@ timed() {
     awk -v n="$name" -v a="$t0" -v b="$t1" -v c="$*" 'BEGIN { printf "%s\t%.1f\t%s\n", n, b - a, c }' >> "$OUT/timings.tsv"
 }
 
+# common_opt "$@": one option both scripts take (--epochs, --limit-train, --limit-val, --seed, --smoke) into
+# EPOCHS / LIMIT_TRAIN / LIMIT_VAL / SEED / SMOKE; sets NSHIFT to the arguments it used. Fails on anything else.
+common_opt() {
+    NSHIFT=2
+    case "$1" in
+        --epochs) EPOCHS="$2" ;;
+        --limit-train) LIMIT_TRAIN="$2" ;;
+        --limit-val) LIMIT_VAL="$2" ;;
+        --seed) SEED="$2" ;;
+        --smoke) SMOKE=1; NSHIFT=1 ;;
+        *) echo "unknown option: $1" >&2; return 1 ;;
+    esac
+}
+
+# check_raw_make_out: refuse a missing $RAW (exit 2), create $OUT and make it absolute.
+check_raw_make_out() {
+    [[ -e "$RAW" ]] || { echo "error: $RAW: no such file or folder" >&2; exit 2; }
+    mkdir -p "$OUT"
+    OUT="$(cd "$OUT" && pwd)"
+}
+
 # epochs_done RUN_DIR: number of epochs in its metrics.csv (0 without one).
 epochs_done() {
     if [[ -f "$1/metrics.csv" ]]; then echo $(( $(wc -l < "$1/metrics.csv") - 1 )); else echo 0; fi

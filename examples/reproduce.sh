@@ -27,18 +27,11 @@ DATASET="$1" RAW="$2" OUT="$3"; shift 3
 EPOCHS="" LIMIT_TRAIN="" LIMIT_VAL=1000 SPLITS="eth hotel univ zara1 zara2" SEED=0 SMOKE=0
 while [[ $# -gt 0 ]]; do
     case "$1" in
-        --epochs) EPOCHS="$2"; shift 2 ;;
-        --limit-train) LIMIT_TRAIN="$2"; shift 2 ;;
-        --limit-val) LIMIT_VAL="$2"; shift 2 ;;
         --splits) SPLITS="$2"; shift 2 ;;
-        --seed) SEED="$2"; shift 2 ;;
-        --smoke) SMOKE=1; shift ;;
-        *) echo "unknown option: $1" >&2; usage ;;
+        *) common_opt "$@" || usage; shift "$NSHIFT" ;;
     esac
 done
-[[ -e "$RAW" ]] || { echo "error: $RAW: no such file or folder" >&2; exit 2; }
-mkdir -p "$OUT"
-OUT="$(cd "$OUT" && pwd)"
+check_raw_make_out
 
 set_schedule "$DATASET"
 [[ "$SMOKE" == 1 && "$DATASET" == eth-ucy && "$SPLITS" == "eth hotel univ zara1 zara2" ]] && SPLITS="zara1"
