@@ -19,7 +19,8 @@ import amdcli.model.scene_interaction as scene_interaction
 from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.model.amd import AMDModel
-from amdcli.model.attention import check_supported, encoder_stack, masked_softmax, multi_head_attention
+from amdcli.model.attention import (check_supported, encoder_layer, encoder_stack, masked_softmax,
+                                    multi_head_attention)
 from amdcli.model.config import ModelConfig
 from amdcli.model.layers import attention_padding
 
@@ -84,6 +85,12 @@ def test_encoder_stack_equals_the_module(layers, grad):
         ref = enc(x, src_key_padding_mask=pad)
         ours = encoder_stack(enc, x, pad)
     torch.testing.assert_close(ours, ref, **TOL)
+    # eval without autograd, encoder_stack hands over to the module itself; the layer rewrite must still agree
+    with torch.set_grad_enabled(grad):
+        direct = x
+        for one in enc.layers:
+            direct = encoder_layer(one, direct, pad)
+    torch.testing.assert_close(direct, ref, **TOL)
     if grad:
         w = torch.randn(ref.shape, generator=g)
         params = [*enc.parameters(), x]
