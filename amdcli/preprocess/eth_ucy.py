@@ -10,19 +10,20 @@ windowed once (keyed by its SHA-1), on `workers` processes.
 from __future__ import annotations
 
 import hashlib
-from concurrent.futures import ProcessPoolExecutor, ThreadPoolExecutor, as_completed
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
 
 from amdcli.config import to_dict
-from amdcli.console import err_console, progress
+from amdcli.console import err_console
 from amdcli.data.frames import heading_from_track
 from amdcli.data.schema import AgentRows
 from amdcli.errors import AmdInputError
 from amdcli.preprocess.eth_ucy_parse import read_raw_track
 from amdcli.preprocess.eth_ucy_windows import FileWindows, social_gan_windows
+from amdcli.preprocess.workers import map_tasks, transient_progress, worker_pool
 from amdcli.preprocess.writer import Part, write_preprocessed
 
 ETH_UCY_DT_S = 0.4                                   # 2.5 Hz annotations (frame step 10 at 25 fps)
@@ -79,15 +80,10 @@ def discover_parts(raw_dir: Path) -> tuple[str, dict[str, list[Path]]]:
     return layout, parts
 
 
-def _progress(quiet: bool):
-    """A transient progress bar, shown only on a terminal (so logs and captured stderr stay clean)."""
-    bar = progress(transient=True)
-    bar.disable = quiet or not err_console.is_terminal   # rich's own switch: start/stop do nothing
-    return bar
-
-
-def _window_one(path: Path, data: bytes, cfg: EthUcyConfig) -> FileWindows | tuple[str, str]:
-    """Worker: parse and window one file; an input error comes back as (path, message) (it is not picklable)."""
+def _window_one(job: tuple[Path, bytes, EthUcyConfig]) -> FileWindows | tuple[str, str]:
+    """Worker: parse and window one file; an input error comes back as (path, message), so that the first bad
+    file in input order is the one reported."""
+    path, data, cfg = job
     try:
         return social_gan_windows(read_raw_track(path, data), cfg.history_steps, cfg.future_steps,
                                   cfg.min_ped, cfg.max_neighbors, path)
@@ -103,19 +99,9 @@ def window_files(paths: list[Path], cfg: EthUcyConfig, quiet: bool = False) -> d
     for p in paths:
         first.setdefault(digest[p], p)
     jobs = sorted(first.values(), key=lambda p: -len(data[p]))
-    done: dict[str, FileWindows | tuple[str, str]] = {}
-    with _progress(quiet) as bar:
-        task = bar.add_task("windowing files", total=len(jobs), info="")
-        if cfg.workers > 1 and len(jobs) > 1:
-            with ProcessPoolExecutor(min(cfg.workers, len(jobs))) as pool:
-                futures = {pool.submit(_window_one, p, data[p], cfg): p for p in jobs}
-                for fut in as_completed(futures):
-                    done[digest[futures[fut]]] = fut.result()
-                    bar.update(task, advance=1, info=futures[fut].name)
-        else:
-            for p in jobs:
-                done[digest[p]] = _window_one(p, data[p], cfg)
-                bar.update(task, advance=1, info=p.name)
+    with worker_pool(min(cfg.workers, len(jobs)) if len(jobs) > 1 else 1) as pool:
+        results = map_tasks(_window_one, [(p, data[p], cfg) for p in jobs], pool, "windowing files", quiet=quiet)
+    done = {digest[p]: r for p, r in zip(jobs, results)}
     for p in first.values():  # report the first bad file in input order
         if isinstance(done[digest[p]], tuple):
             raise AmdInputError(*done[digest[p]])
@@ -183,7 +169,7 @@ def preprocess_eth_ucy(raw_dir: Path, out: Path, cfg: EthUcyConfig | None = None
     def generate():
         """Parts in order; with workers > 1 the next part is built on a thread while the writer writes."""
         names = list(parts)
-        with _progress(quiet) as bar, ThreadPoolExecutor(1) as ahead:
+        with transient_progress(quiet) as bar, ThreadPoolExecutor(1) as ahead:
             task = bar.add_task("writing parts", total=len(names), info="")
             pending = ahead.submit(build, names[0]) if cfg.workers > 1 else None
             for i, name in enumerate(names):

@@ -14,7 +14,6 @@ A reader turns scenes into `SceneTracks` (dense agent x frame grids, global fram
 
 from __future__ import annotations
 
-import contextlib
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -152,51 +151,6 @@ def concat_agents(parts: list[AgentRows], release: bool = False) -> AgentRows:
             for r in parts:
                 setattr(r, n, None)
     return AgentRows(**out)
-
-
-
-def _guarded(args):
-    """Run fn(task) in a worker; an AmdInputError comes back as a value (it does not pickle as raised)."""
-    fn, task = args
-    try:
-        return True, fn(task)
-    except AmdInputError as exc:
-        return False, (exc.path, exc.message)
-
-
-@contextlib.contextmanager
-def scene_pool(workers: int):
-    """A process pool (fork where the platform has it: no re-import), or None for workers <= 1."""
-    if workers <= 1:
-        yield None
-        return
-    import multiprocessing as mp
-
-    ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    pool = ctx.Pool(workers)
-    try:
-        yield pool
-    finally:
-        pool.terminate()
-
-
-def map_scenes(fn, tasks: list, pool, description: str, sizes: list[int] | None = None) -> list:
-    """[fn(task) for task in tasks] on `pool` (or in-process), order kept, with a progress bar over
-    sum(sizes) (scenes) advancing by each task's size."""
-    from amdcli.console import progress
-
-    sizes = sizes or [1] * len(tasks)
-    calls = ((fn, t) for t in tasks)
-    stream = pool.imap(_guarded, calls) if pool is not None else map(_guarded, calls)
-    results = []
-    with progress(transient=True) as bar:
-        job = bar.add_task(description, total=sum(sizes), info="")
-        for (ok, value), size in zip(stream, sizes):
-            if not ok:
-                raise AmdInputError(*value)
-            results.append(value)
-            bar.advance(job, size)
-    return results
 
 
 def preprocess_nuscenes(root: Path, out: Path, cfg: NuScenesConfig, overwrite: bool = False,

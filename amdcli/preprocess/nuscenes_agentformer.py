@@ -195,7 +195,7 @@ def agentformer_parts(root: Path) -> dict[str, tuple[list[Path], Path]]:
 
 def agentformer_part_rows(root: Path, cfg: NuScenesConfig, chunk: int = 16):
     """Yield one writer Part per subset; scenes go to the workers `chunk` files at a time."""
-    from amdcli.preprocess.nuscenes import map_scenes, scene_pool
+    from amdcli.preprocess.workers import map_tasks, worker_pool
     from amdcli.preprocess.writer import Part
 
     parts = agentformer_parts(root)
@@ -203,10 +203,10 @@ def agentformer_part_rows(root: Path, cfg: NuScenesConfig, chunk: int = 16):
         for files, map_dir in parts.values():
             if not map_dir.is_dir():
                 raise AmdInputError(map_dir, "map folder not found (pass --set lanes=false to preprocess without lanes)")
-    with scene_pool(cfg.workers) as pool:                 # forked once, before any part is held in memory
+    with worker_pool(cfg.workers) as pool:                   # forked once, before any part is held in memory
         for name, (files, map_dir) in parts.items():
             tasks = [ChunkTask(files[i:i + chunk], map_dir, cfg) for i in range(0, len(files), chunk)]
-            done = map_scenes(agentformer_chunk, tasks, pool, f"nuscenes {name}", [len(t.labels) for t in tasks])
+            done = map_tasks(agentformer_chunk, tasks, pool, f"nuscenes {name}", [len(t.labels) for t in tasks])
             agents = concat_agents([a for a, _ in done], release=True)
             lanes = concat_lanes([lr for _, lr in done], release=True) if cfg.lanes else None
             del done
