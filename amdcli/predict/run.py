@@ -64,9 +64,11 @@ def load_samples(input_path: Path, predictor: AMDPredictor | None) -> SampleSet:
     only the targets' histories, so they skip the lanes (most of the load time on nuScenes)."""
     if predictor is None:
         return SampleSet.from_part(Path(input_path), lanes=False)
+    from amdcli.train.config import sample_limits
+
     data = (predictor.meta.get("config") or {}).get("data", {})
-    caps = {k: (None if int(data.get(k, -1)) < 0 else int(data[k])) for k in ("max_neighbors", "max_lanes")}
-    return SampleSet.from_part(Path(input_path), **caps)
+    limits = sample_limits(int(data.get("max_neighbors", -1)), int(data.get("max_lanes", -1)))
+    return SampleSet.from_part(Path(input_path), **limits)
 
 
 def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | None,
