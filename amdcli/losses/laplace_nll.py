@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import torch
 
+from amdcli.losses.masked_mean import step_then_sample_mean
+
 
 def laplace_nll(loc: torch.Tensor, scale: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor,
                 winner: torch.Tensor) -> torch.Tensor:
@@ -16,8 +18,4 @@ def laplace_nll(loc: torch.Tensor, scale: torch.Tensor, gt: torch.Tensor, mask: 
     b = torch.arange(loc.shape[0], device=loc.device)
     mu, s = loc[b, winner], scale[b, winner]                                 # [B, T_f, 2]
     nll = (torch.log(2.0 * s) + (gt - mu).abs() / s).sum(-1)                 # [B, T_f]
-    m = mask.to(nll.dtype)
-    steps = m.sum(-1)                                                        # [B]
-    per_sample = (nll * m).sum(-1) / steps.clamp(min=1.0)                    # [B]
-    has = (steps > 0).to(nll.dtype)
-    return (per_sample * has).sum() / has.sum().clamp(min=1.0)
+    return step_then_sample_mean(nll, mask)

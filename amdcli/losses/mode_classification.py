@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch.nn import functional as F
 
+from amdcli.losses.masked_mean import valid_sample_mean
+
 
 def mode_classification(logits: torch.Tensor, target: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """logits [B, K]; target [B] long (the winning mode) or [B, K] probabilities (soft targets);
@@ -13,5 +15,4 @@ def mode_classification(logits: torch.Tensor, target: torch.Tensor, mask: torch.
         ce = F.cross_entropy(logits, target, reduction="none")              # [B]
     else:
         ce = -(target * F.log_softmax(logits, dim=1)).sum(1)                # [B]
-    has = mask.any(-1).to(ce.dtype)
-    return (ce * has).sum() / has.sum().clamp(min=1.0)
+    return valid_sample_mean(ce, mask)

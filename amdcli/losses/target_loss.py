@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import torch
 
+from amdcli.losses.masked_mean import step_then_sample_mean
+
 
 def target_loss(loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, winner: torch.Tensor,
                 eps: float = 1e-6) -> torch.Tensor:
@@ -22,8 +24,4 @@ def target_loss(loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, winner:
     b = torch.arange(loc.shape[0], device=loc.device)
     d = loc[b, winner] - gt                                                  # [B, T_f, 2]
     err = torch.sqrt((d * d).sum(-1) + eps)                                  # [B, T_f]
-    m = mask.to(err.dtype)
-    steps = m.sum(-1)
-    per_sample = (err * m).sum(-1) / steps.clamp(min=1.0)                    # [B]
-    has = (steps > 0).to(err.dtype)
-    return (per_sample * has).sum() / has.sum().clamp(min=1.0)
+    return step_then_sample_mean(err, mask)
