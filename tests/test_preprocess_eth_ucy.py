@@ -114,6 +114,18 @@ def test_layouts_and_counts_match_reference(tmp_path):
         assert manifest["parts"][name]["samples"] == expected == len(SampleSet.from_part(d))
 
 
+def test_workers_give_the_same_tables(tmp_path):
+    """The worker pool (distinct files windowed on 2 processes, largest first) changes nothing in the output."""
+    raw = write_example(tmp_path / "raw")
+    for w in ("1", "2"):
+        assert run(raw, "--out", tmp_path / w, "--workers", w).exit_code == 0
+    parts = part_dirs(tmp_path / "1")
+    assert set(parts) == set(part_dirs(tmp_path / "2")) and len(parts) == 6
+    for name in parts:
+        assert pq.read_table(tmp_path / "1" / name / "agents.parquet").equals(
+            pq.read_table(tmp_path / "2" / name / "agents.parquet")), name
+
+
 def test_example_data_is_varied_and_preprocesses(tmp_path):
     raw = write_example(tmp_path / "raw")
     assert run(raw, "--out", tmp_path / "out").exit_code == 0
