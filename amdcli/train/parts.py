@@ -27,7 +27,7 @@ class RunParts:
 
 
 def _sibling_val(name: str) -> str:
-    head, _, last = name.rpartition("/")
+    head = name.rpartition("/")[0]
     return f"{head}/val" if head else "val"
 
 
@@ -58,5 +58,6 @@ def select_parts(data_dir: Path, train_part: str = "", val_part: str = "") -> Ru
             raise AmdInputError(data_dir, f"no part '{val_part}' (parts: {', '.join(sorted(everything))})")
         val = val_part
     else:
-        val = _sibling_val(train) if _sibling_val(train) in everything and _sibling_val(train) != train else None
+        sibling = _sibling_val(train)
+        val = sibling if sibling in everything and sibling != train else None
     return RunParts(train, everything[train], val, everything[val] if val else None)
