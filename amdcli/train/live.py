@@ -5,8 +5,9 @@ from __future__ import annotations
 import math
 
 from amdcli.console import err_console, progress
+from amdcli.train.metrics_log import LOSS_TERMS
 
-SHOWN = ("total", "target", "reg", "cls", "moco", "dcl")
+SHOWN = LOSS_TERMS
 
 
 class LiveProgress:

@@ -33,6 +33,7 @@ from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean,
                                       wrap_ddp)
 from amdcli.train.labels import cluster_labels, initial_labels, label_agreement, read_init_labels
 from amdcli.train.live import LiveProgress
+from amdcli.train.metrics_log import LOSS_TERMS
 from amdcli.train.objective import compute_losses
 from amdcli.train.parts import select_parts
 from amdcli.train.run_folder import check_run, load_sets, prepare_run
@@ -40,7 +41,7 @@ from amdcli.train.schedule import make_scheduler
 from amdcli.train.state import RunState
 from amdcli.train.validation import validate
 
-TERMS = ("total", "target", "reg", "cls", "moco", "dcl")
+TERMS = LOSS_TERMS                                  # the loss terms summed per epoch, in metrics.csv order
 
 
 @dataclass
