@@ -13,6 +13,7 @@ from amdcli.errors import AmdInputError
 MANIFEST = "manifest.json"
 AGENTS = "agents.parquet"
 LANES = "lanes.parquet"
+TAILS = "tails.parquet"   # written beside agents.parquet by `amd label-tail`
 
 
 def write_manifest(out: Path, dataset: str, source: Path, layout: str, params: dict, parts: dict) -> None:

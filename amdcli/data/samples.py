@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import torch
 
 from amdcli.data.frames import to_local
@@ -92,11 +93,15 @@ class SampleSet:
 
     @classmethod
     def from_part(cls, part_dir: Path, max_neighbors: int | None = None, max_lanes: int | None = None,
-                  lanes: bool = True) -> "SampleSet":
-        """Load `part_dir/agents.parquet` (and `lanes.parquet` where present, unless `lanes` is False)."""
+                  lanes: bool = True, sample_ids=None) -> "SampleSet":
+        """Load `part_dir/agents.parquet` (and `lanes.parquet` where present, unless `lanes` is False);
+        with `sample_ids`, only those samples (in file order), so a few samples cost little to pad."""
         part_dir = Path(part_dir)
         path = part_dir / AGENTS if part_dir.is_dir() else part_dir
         table = read_checked(path, "agents", AGENT_COLUMNS)
+        if sample_ids is not None:
+            want = pa.array(sorted({str(i) for i in sample_ids}), pa.string())
+            table = table.filter(pc.is_in(table.column("sample_id"), value_set=want))
         arrays, ids, scenes, frames, agents = _agent_arrays(table, path, max_neighbors)
         lanes_path = path.with_name(LANES)
         if lanes and lanes_path.is_file():

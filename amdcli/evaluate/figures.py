@@ -11,12 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-import pyarrow as pa  # noqa: E402
-import pyarrow.compute as pc  # noqa: E402
-import pyarrow.parquet as pq  # noqa: E402
 
 from amdcli.atomic import atomic_path  # noqa: E402
-from amdcli.data.manifest import AGENTS, LANES  # noqa: E402
 from amdcli.data.samples import SampleSet  # noqa: E402
 
 LABELLED_MODES = 5   # probabilities written next to the 5 most likely modes
@@ -84,17 +80,7 @@ def plot_cases(samples: SampleSet, rows: np.ndarray, local: np.ndarray, prob: np
 
 def case_samples(agents_path: Path, ids: np.ndarray) -> SampleSet:
     """Only the plotted samples of a part as a SampleSet (padding a whole part's lanes takes seconds)."""
-    import tempfile
-
-    want = pa.array(sorted({str(i) for i in ids}), pa.string())
-    with tempfile.TemporaryDirectory(prefix="amd-figures-") as tmp:
-        for name in (AGENTS, LANES):
-            src = Path(agents_path).with_name(name)
-            if src.is_file():
-                table = pq.read_table(src)
-                sid = table.column("sample_id").cast(pa.string())
-                pq.write_table(table.filter(pc.is_in(sid, value_set=want)), Path(tmp) / name)
-        return SampleSet.from_part(Path(tmp))
+    return SampleSet.from_part(Path(agents_path), sample_ids=ids)
 
 
 def pick_cases(min_fde: np.ndarray, tail: np.ndarray | None, n: int, seed: int) -> tuple[np.ndarray, np.ndarray]:

@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
+from amdcli.data.manifest import TAILS
 from amdcli.data.schema import read_checked, string_column
 from amdcli.errors import AmdInputError
 from amdcli.evaluate.ground_truth import positions
 
-TAILS = "tails.parquet"
 ALL = "all"
 
 # (label shown in the tables, tails.parquet column)

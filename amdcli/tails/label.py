@@ -17,7 +17,7 @@ from rich.console import Group
 from amdcli.atomic import atomic_output_dir, write_parquet
 from amdcli.config import save_config, to_dict
 from amdcli.console import console, progress, summary_table
-from amdcli.data.manifest import part_dirs
+from amdcli.data.manifest import TAILS, part_dirs
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import AGENT_TYPES, with_metadata
 from amdcli.errors import AmdInputError
@@ -27,7 +27,6 @@ from amdcli.tails.time_to_collision import disc_radius, min_ttc_and_gap
 from amdcli.tails.top_k import RISK_K_PERCENT, TOP_K_PERCENT, top_k_flags
 from amdcli.tails.vehicle_state import TAGS, state_tags
 
-TAILS = "tails.parquet"
 TAILS_CONFIG = "tails.toml"
 TAILS_FIGURE = "tails.png"
 PEDESTRIAN = AGENT_TYPES.index("pedestrian")
