@@ -23,6 +23,8 @@ import numpy as np
 import torch
 import torch.distributed as dist
 
+from amdcli.contrastive.moco_dt import concat_all_gather
+
 
 @dataclass(frozen=True)
 class DistInfo:
@@ -77,11 +79,7 @@ def shard_indices(n_samples: int, seed: int, epoch: int, info: DistInfo) -> np.n
 
 def all_gather_cat(t: torch.Tensor, info: DistInfo) -> torch.Tensor:
     """Concatenate a tensor of equal shape from every rank along dim 0, in rank order (identity when alone)."""
-    if not info.is_distributed:
-        return t
-    parts = [torch.empty_like(t) for _ in range(info.world_size)]
-    dist.all_gather(parts, t.contiguous())
-    return torch.cat(parts, 0)
+    return concat_all_gather(t) if info.is_distributed else t
 
 
 def broadcast_(t: torch.Tensor, info: DistInfo, src: int = 0) -> torch.Tensor:
