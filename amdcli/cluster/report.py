@@ -13,10 +13,12 @@ import numpy as np
 import pyarrow as pa
 
 from amdcli.atomic import write_text
+from amdcli.tails.top_k import RISK_K_PERCENT, TOP_K_PERCENT
+from amdcli.tails.vehicle_state import TAGS
 
-TAG_COLUMNS = ("top_1pct", "top_2pct", "top_3pct", "top_4pct", "top_5pct", "rest", "risk_top_1pct",
-               "risk_top_2pct", "risk_top_3pct", "rapid_acceleration", "rapid_deceleration", "sharp_lane_change",
-               "sharp_turn", "normal")
+# The boolean columns `amd label-tail` writes (amdcli/tails/label.py COLUMNS), in its order.
+TAG_COLUMNS = (*[f"top_{k}pct" for k in TOP_K_PERCENT], "rest", *[f"risk_top_{k}pct" for k in RISK_K_PERCENT],
+               *TAGS, "normal")
 # The tags of the terminal summary, with short headers so the table fits 80 columns.
 SHOWN_TAGS = {"top_1pct": "top1%", "top_5pct": "top5%", "risk_top_3pct": "risk3%", "rapid_acceleration": "acc",
               "rapid_deceleration": "dec", "sharp_lane_change": "lane", "sharp_turn": "turn", "normal": "normal"}

@@ -12,8 +12,9 @@ import numpy as np  # noqa: E402
 from sklearn.manifold import TSNE  # noqa: E402
 
 from amdcli.atomic import atomic_path  # noqa: E402
+from amdcli.tails.top_k import TOP_K_PERCENT  # noqa: E402
 
-TAIL_TIERS = ("top_1pct", "top_2pct", "top_3pct", "top_4pct", "top_5pct")
+TAIL_TIERS = tuple(f"top_{k}pct" for k in TOP_K_PERCENT)   # the error tiers of `amd label-tail`
 
 
 def subsample(n: int, at_most: int) -> np.ndarray:
