@@ -21,8 +21,9 @@ def match_ids(known: np.ndarray, wanted: np.ndarray) -> tuple[np.ndarray, np.nda
     """(position of each wanted id in `known`, found mask), vectorised via a sorted search."""
     known, wanted = known.astype(str), wanted.astype(str)
     order = np.argsort(known, kind="stable")
-    pos = np.searchsorted(known[order], wanted).clip(max=max(len(known) - 1, 0))
-    found = known[order][pos] == wanted if len(known) else np.zeros(len(wanted), bool)
+    ordered = known[order]
+    pos = np.searchsorted(ordered, wanted).clip(max=max(len(known) - 1, 0))
+    found = ordered[pos] == wanted if len(known) else np.zeros(len(wanted), bool)
     return order[pos], found
 
 
