@@ -24,6 +24,7 @@ from tests.conftest import real_data
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
 import make_results
+import tail_stats
 
 
 def _env() -> dict:
@@ -91,6 +92,16 @@ def test_eth_ucy_smoke_cv_matches_the_raw_files(eth_smoke):
     ade, fde = _cv_from_raw(out / "raw-slice" / "zara1" / "test", sample_ids.to_pylist())
     assert cv["n"] == len(sample_ids)
     assert cv["minADE"] == pytest.approx(ade, abs=1e-4) and cv["minFDE"] == pytest.approx(fde, abs=1e-4)
+
+
+def test_tail_stats_of_the_smoke_tails(eth_smoke):
+    out, _ = eth_smoke
+    path = out / "data" / "zara1" / "test" / "tails.parquet"
+    t = pq.read_table(path, columns=["kalman_fde", "rest"])
+    fde, rest = t.column("kalman_fde").to_numpy(), t.column("rest").to_numpy(zero_copy_only=False)
+    line = tail_stats.part_stats(path)
+    assert line.startswith(f"samples {len(fde)}; mean Kalman FDE (m): all {np.nanmean(fde):.2f} ")
+    assert f" rest {np.nanmean(fde[rest]):.2f} " in line
 
 
 def test_ablations_smoke_reuses_the_full_run_and_builds_table6(eth_smoke, tmp_path):
