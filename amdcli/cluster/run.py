@@ -23,7 +23,7 @@ from amdcli.cluster.tsne import embed_2d, subsample, tsne_figure
 from amdcli.config import save_config
 from amdcli.console import console, summary_table
 from amdcli.contrastive.iterative_clustering import kmeans_labels
-from amdcli.data.manifest import AGENTS, find_root, part_dirs
+from amdcli.data.manifest import AGENTS, TAILS, find_root, part_dirs
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import read_checked, string_column, with_metadata
 from amdcli.errors import AmdInputError
@@ -32,7 +32,6 @@ from amdcli.train.config import sample_limits
 from amdcli.train.pseudo_labels import match_ids
 
 CLUSTERS = "clusters.parquet"
-TAILS = "tails.parquet"
 
 
 @dataclass
