@@ -5,22 +5,20 @@ from __future__ import annotations
 
 import torch
 
+from amdcli.evaluate.metrics import ade, fde
+
 
 def mode_errors(loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, metric: str = "ade") -> torch.Tensor:
     """loc [B, K, T_f, 2], gt [B, T_f, 2], mask [B, T_f] bool -> [B, K] error of every mode, metres.
 
-    metric "ade": mean L2 error over the valid steps; "fde": L2 error at the last valid step.
+    metric "ade": mean L2 error over the valid steps; "fde": L2 error at the last valid step (the
+    evaluation's own `ade` / `fde`, amdcli/evaluate/metrics.py).
     A sample without any valid future step gets 0 for every mode (the losses give it zero weight).
     """
-    err = torch.linalg.vector_norm(loc - gt[:, None], dim=-1)               # [B, K, T_f]
-    m = mask[:, None].to(err.dtype)                                         # [B, 1, T_f]
-    if metric == "ade":
-        return (err * m).sum(-1) / m.sum(-1).clamp(min=1.0)                 # [B, K]
-    if metric == "fde":
-        t = mask.shape[1]
-        last = (t - 1 - torch.flip(mask, dims=[1]).to(torch.int64).argmax(dim=1))  # [B] last valid step
-        return err.gather(2, last[:, None, None].expand(-1, err.shape[1], 1))[..., 0] * m.amax(-1)  # [B, K]
-    raise ValueError(f"winner metric must be 'ade' or 'fde', got {metric!r}")
+    if metric not in ("ade", "fde"):
+        raise ValueError(f"winner metric must be 'ade' or 'fde', got {metric!r}")
+    err = (ade if metric == "ade" else fde)(loc, gt, mask)                  # [B, K], NaN without a valid step
+    return torch.where(mask.any(-1, keepdim=True), err, torch.zeros_like(err))
 
 
 def winner_mode(loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, metric: str = "ade") -> torch.Tensor:
