@@ -16,7 +16,7 @@ if [[ -z "${PYTHON:-}" ]]; then
 fi
 
 # One intra-op thread per command: on a loaded 2-core machine torch's default (2 threads) ran training 8x and
-# prediction 3x slower (measured, see docs/results.md).
+# prediction 3x slower (measured: docs/benchmarks.md, sections train and predict).
 export OMP_NUM_THREADS="${OMP_NUM_THREADS:-1}"
 
 # The code version the results come from: the checkout's commit, or COMMIT of an exported snapshot (git archive).
