@@ -43,6 +43,11 @@ def _point_segment_distance(p: torch.Tensor, a: torch.Tensor, c: torch.Tensor) -
     return torch.linalg.vector_norm(p - proj, dim=-1)
 
 
+def _last_valid(mask: torch.Tensor) -> torch.Tensor:
+    """mask [B, T] bool -> [B] index of each row's last valid step (T - 1 for a row without one)."""
+    return mask.shape[1] - 1 - torch.flip(mask, dims=[1]).to(torch.int64).argmax(1)
+
+
 def simplify(xy: torch.Tensor, mask: torch.Tensor, epsilon_m: float) -> torch.Tensor:
     """Ramer-Douglas-Peucker over the valid points: -> the mask of the points kept [B, T].
 
@@ -53,7 +58,7 @@ def simplify(xy: torch.Tensor, mask: torch.Tensor, epsilon_m: float) -> torch.Te
     idx = torch.arange(t, device=mask.device).expand(bsz, t)                  # [B, T]
     has = mask.any(1)
     first = mask.to(torch.int64).argmax(1)
-    last = t - 1 - torch.flip(mask, dims=[1]).to(torch.int64).argmax(1)
+    last = _last_valid(mask)                                                  # [B]
     keep = torch.zeros_like(mask)
     rows = torch.arange(bsz, device=mask.device)
     keep[rows[has], first[has]] = True
@@ -84,10 +89,10 @@ def shift(xy: torch.Tensor, mask: torch.Tensor, sigma_m: float, generator: torch
 
 def mask_points(mask: torch.Tensor, ratio: float, generator: torch.Generator) -> torch.Tensor:
     """Drop floor(ratio * n) of the n valid points (never the last valid one; at least 2 stay): -> mask [B, T]."""
-    bsz, t = mask.shape
+    bsz = mask.shape[0]
     n = mask.sum(1)                                                           # [B]
     n_drop = torch.clamp(torch.minimum(torch.floor(n * ratio).to(torch.long), n - 2), min=0)  # [B]
-    last = t - 1 - torch.flip(mask, dims=[1]).to(torch.int64).argmax(1)
+    last = _last_valid(mask)                                                  # [B]
     droppable = mask.clone()
     droppable[torch.arange(bsz, device=mask.device), last] = False
     keys = torch.rand(mask.shape, generator=generator, device=mask.device)
