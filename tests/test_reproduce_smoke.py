@@ -152,3 +152,15 @@ def test_reproduce_refuses_an_unknown_data_set(tmp_path):
     res = subprocess.run(["bash", "examples/reproduce.sh", "argoverse", str(tmp_path), str(tmp_path / "o")],
                          check=False, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "unknown data set 'argoverse'" in res.stderr
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--bogus"], "unknown option: --bogus"),
+    (["--seed", "1", "--smoke"], "no such file or folder"),        # options parsed, then the missing RAW refused
+])
+def test_scripts_refuse_an_unknown_option_and_a_missing_raw(tmp_path, args, message):
+    for script, head in (("reproduce.sh", ["eth-ucy"]), ("ablations.sh", [])):
+        res = subprocess.run(["bash", f"examples/{script}", *head, str(tmp_path / "absent"), str(tmp_path / "o"),
+                              *args], check=False, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=60)
+        assert res.returncode == 2 and message in res.stderr, (script, res.stderr)
+        assert not (tmp_path / "o").exists()
