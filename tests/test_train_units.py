@@ -23,7 +23,8 @@ from amdcli.train.config import TABLE8_OPTIONS, TrainConfig, resolve_train_confi
 from amdcli.train.distributed import DistInfo, epoch_permutation, shard_indices
 from amdcli.train.metrics_log import read_metrics, write_metrics
 from amdcli.train.parts import select_parts
-from amdcli.train.pseudo_labels import match_ids, write_label_history
+from amdcli.data.ids import positions as match_ids
+from amdcli.train.pseudo_labels import write_label_history
 from amdcli.train.schedule import warmup_cosine
 
 

@@ -29,7 +29,7 @@ from amdcli.data.schema import read_checked, string_column, with_metadata
 from amdcli.errors import AmdInputError
 from amdcli.train.checkpoint import BEST, LAST, load_model
 from amdcli.train.config import sample_limits
-from amdcli.train.pseudo_labels import match_ids
+from amdcli.data.ids import positions
 
 CLUSTERS = "clusters.parquet"
 
@@ -73,7 +73,7 @@ def _tails_for(samples: SampleSet, part_dir: Path, given: str) -> tuple[dict[str
             raise AmdInputError(path, "tails file not found")
         return None, f"No {TAILS} beside {part_dir / AGENTS}: run `amd label-tail` for the tag report."
     table = read_checked(path, "tails", ("sample_id",))
-    pos, found = match_ids(string_column(table, "sample_id"), samples.sample_id)
+    pos, found = positions(string_column(table, "sample_id"), samples.sample_id)
     if not found.all():
         raise AmdInputError(path, f"has no row for {int((~found).sum())} of the {len(samples)} samples "
                                   f"(e.g. {samples.sample_id[~found][0]!r}); label this part with `amd label-tail`")

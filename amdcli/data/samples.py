@@ -15,9 +15,19 @@ import pyarrow.compute as pc
 import torch
 
 from amdcli.data.frames import to_local
+from amdcli.data.ids import positions
 from amdcli.data.manifest import AGENTS, LANES
-from amdcli.data.schema import (AGENT_COLUMNS, AGENT_TYPES, LANE_COLUMNS, LANE_TYPES, fixed_to_numpy,
-                                read_checked, string_column, table_metadata, vocab_index)
+from amdcli.data.schema import (
+    AGENT_COLUMNS,
+    AGENT_TYPES,
+    LANE_COLUMNS,
+    LANE_TYPES,
+    fixed_to_numpy,
+    read_checked,
+    string_column,
+    table_metadata,
+    vocab_index,
+)
 from amdcli.errors import AmdInputError
 
 
@@ -162,12 +172,9 @@ def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation:
                  max_lanes: int | None) -> dict[str, np.ndarray]:
     p = int(table_metadata(table)["nodes_per_lane"])
     s = len(ids)
-    lane_sid, ids = string_column(table, "sample_id").astype(str), ids.astype(str)
-    order = np.argsort(ids)
-    at = np.clip(np.searchsorted(ids[order], lane_sid), 0, s - 1)
-    known = ids[order][at] == lane_sid          # a scene file beside its part's lanes keeps only its own rows
+    rows, known = positions(ids, string_column(table, "sample_id"))  # a scene file keeps only its own lanes
     table = table.filter(pa.array(known))
-    si = order[at[known]]                                                     # [Q] sample of each lane row
+    si = rows[known]                                                          # [Q] sample of each lane row
     li = table.column("lane_index").to_numpy().astype(np.int64)               # [Q]
     n_l = max(int(li.max()) + 1 if len(li) else 1, 1) if max_lanes is None else max_lanes
     keep = li < n_l

@@ -9,8 +9,14 @@ import numpy as np
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
+from amdcli.data.ids import positions
 from amdcli.data.manifest import AGENTS
-from amdcli.data.schema import fixed_to_numpy, read_checked, string_column, table_metadata
+from amdcli.data.schema import (
+    fixed_to_numpy,
+    read_checked,
+    string_column,
+    table_metadata,
+)
 from amdcli.errors import AmdInputError
 
 
@@ -39,17 +45,6 @@ class GroundTruth:
             raise AmdInputError(source, f"{int(missing.sum())} of its {len(want)} samples are not in part "
                                         f"'{self.part}' ({self.path}), e.g. {want[missing][0]!r}")
         return rows
-
-
-def positions(haystack: np.ndarray, needles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(row of each needle in haystack, found [N] bool) by binary search; haystack ids must be unique."""
-    haystack, needles = np.asarray(haystack).astype(str), np.asarray(needles).astype(str)
-    if len(haystack) == 0:
-        return np.zeros(len(needles), np.int64), np.zeros(len(needles), bool)
-    order = np.argsort(haystack, kind="stable")
-    pos = np.minimum(np.searchsorted(haystack, needles, sorter=order), len(order) - 1)
-    rows = order[pos]
-    return rows, haystack[rows] == needles
 
 
 def target_ids(part_dir: Path) -> np.ndarray:

@@ -13,7 +13,8 @@ from amdcli.config import save_config
 from amdcli.console import console, err_console
 from amdcli.data.manifest import find_root, part_dirs, read_manifest
 from amdcli.errors import AmdInputError
-from amdcli.evaluate.ground_truth import GroundTruth, load_ground_truth, positions, target_ids
+from amdcli.data.ids import positions
+from amdcli.evaluate.ground_truth import GroundTruth, load_ground_truth, target_ids
 from amdcli.evaluate.report import print_tables, write_report
 from amdcli.evaluate.scores import SampleScores, aggregate, horizon_steps, ks_for, pool, score_samples
 from amdcli.evaluate.subsets import find_tails, read_tails, subset_masks

@@ -14,7 +14,7 @@ import pyarrow as pa
 from amdcli.data.manifest import TAILS
 from amdcli.data.schema import read_checked, string_column
 from amdcli.errors import AmdInputError
-from amdcli.evaluate.ground_truth import positions
+from amdcli.data.ids import positions
 
 ALL = "all"
 

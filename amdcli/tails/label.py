@@ -154,7 +154,7 @@ def _write_part(res: PartTails, folder: Path, cfg: TailConfig) -> None:
 
 def _scores_by(by: Path, sets: dict[str, SampleSet], cfg: TailConfig) -> tuple[dict[str, np.ndarray], str]:
     """minFDE of a predictions file per part; the file must cover exactly the samples of the parts."""
-    from amdcli.evaluate.ground_truth import positions
+    from amdcli.data.ids import positions
     from amdcli.predict.predictions_io import load_predictions
 
     pred = load_predictions(Path(by))

@@ -10,21 +10,12 @@ import numpy as np
 import pyarrow as pa
 
 from amdcli.atomic import write_parquet
+from amdcli.data.ids import positions
 from amdcli.data.schema import read_checked, string_column, with_metadata
 from amdcli.errors import AmdInputError
 
 PSEUDO_LABELS = "pseudo_labels.parquet"
 INITIAL_EPOCH = -1   # the history's epoch for labels in force before the first epoch's clustering
-
-
-def match_ids(known: np.ndarray, wanted: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(position of each wanted id in `known`, found mask), vectorised via a sorted search."""
-    known, wanted = known.astype(str), wanted.astype(str)
-    order = np.argsort(known, kind="stable")
-    ordered = known[order]
-    pos = np.searchsorted(ordered, wanted).clip(max=max(len(known) - 1, 0))
-    found = ordered[pos] == wanted if len(known) else np.zeros(len(wanted), bool)
-    return order[pos], found
 
 
 def labels_from_clusters(path: Path, sample_ids: np.ndarray, part: str | None = None) -> np.ndarray:
@@ -36,7 +27,7 @@ def labels_from_clusters(path: Path, sample_ids: np.ndarray, part: str | None = 
         keep = string_column(table, "part").astype(str) == part
         if keep.any():
             ids, cluster = ids[keep], cluster[keep]
-    pos, found = match_ids(ids, sample_ids)
+    pos, found = positions(ids, sample_ids)
     if not found.all():
         raise AmdInputError(path, f"has no cluster for {int((~found).sum())} of the {len(sample_ids)} training "
                                   f"samples (e.g. {sample_ids[~found][0]!r}); run `amd cluster` on the train part")
