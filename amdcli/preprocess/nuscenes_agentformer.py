@@ -19,7 +19,8 @@ import pyarrow.compute as pc
 from amdcli.data.schema import AgentRows, LaneRows
 from amdcli.errors import AmdInputError
 from amdcli.preprocess.lane_segments import concat_lanes, select_lanes
-from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, concat_agents, dense_grid, scene_samples
+from amdcli.preprocess.nuscenes_config import NuScenesConfig
+from amdcli.preprocess.nuscenes_samples import SceneTracks, concat_agents, dense_grid, scene_samples
 
 EGO_ID = 99
 MAX_FRAMES = 10_000  # guard for the dense grids: nuScenes scenes have ~40 keyframes

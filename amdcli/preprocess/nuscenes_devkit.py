@@ -22,7 +22,8 @@ import numpy as np
 from amdcli.errors import AmdInputError
 from amdcli.preprocess.lane_segments import (LanePool, concat_lanes, polylines_to_pool, scene_lanes, segment_pairs,
                                              side_pairs)
-from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, concat_agents, dense_grid, scene_samples
+from amdcli.preprocess.nuscenes_config import NuScenesConfig
+from amdcli.preprocess.nuscenes_samples import SceneTracks, concat_agents, dense_grid, scene_samples
 
 SPLITS = {"v1.0-mini": ("mini_train", "mini_val"), "v1.0-trainval": ("train", "train_val", "val")}
 CATEGORIES = (("vehicle.car", "car"), ("vehicle.bus", "bus"), ("vehicle.truck", "truck"),

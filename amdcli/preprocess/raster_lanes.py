@@ -27,7 +27,7 @@ from scipy.sparse import csgraph
 
 from amdcli.errors import AmdInputError
 from amdcli.preprocess.lane_segments import LanePool, polylines_to_pool, segment_pairs
-from amdcli.preprocess.nuscenes import NuScenesConfig
+from amdcli.preprocess.nuscenes_config import NuScenesConfig
 
 LAYERS = ("drivable_boundary", "road_divider", "lane_divider")  # channel order as read by cv2 (BGR)
 # 8-neighbourhood offsets P2..P9 of Zhang-Suen: N, NE, E, SE, S, SW, W, NW as (drow, dcol)
