@@ -23,15 +23,20 @@ class Ablation(str, Enum):
 
 @exits_on_input_error
 def train(
-    data_dir: Annotated[Path, typer.Argument(help="Preprocessed root (with manifest.json) or one part folder.")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="Run folder: config.toml, metrics.csv, last.pt, "
-                                      "best.pt, pseudo_labels.parquet, loss_curve.png.")],
+    data_dir: Annotated[Optional[Path], typer.Argument(metavar="[DATA]", help="Preprocessed root (with "
+                                                       "manifest.json) or one part folder (default: the one "
+                                                       "data set in data/).")] = None,
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder: config.toml, metrics.csv, "
+                                                "last.pt, best.pt, pseudo_labels.parquet, loss_curve.png, run.json "
+                                                "(default: runs/<dataset>-<ablation>, numbered -2, -3, ... when it "
+                                                "holds a run; with --resume the newest of them).")] = None,
     config: Annotated[Optional[Path], typer.Option(help="TOML file of TrainConfig keys (see config.toml of a run).")] = None,
     ablation: Annotated[Optional[Ablation], typer.Option(help="Paper Table 6: full (F), noTA (B), noMoCo (C), "
                                                          "noIC (D), noDCL (E), base (A).")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value "
                                                       "(e.g. epochs=5, model.hidden_dim=32).")] = None,
-    resume: Annotated[bool, typer.Option(help="Continue the interrupted run in --out exactly where last.pt left it.")] = False,
+    resume: Annotated[bool, typer.Option(help="Continue the interrupted run in --out (default: the newest "
+                                              "runs/<dataset>-<ablation>[-N]) exactly where last.pt left it.")] = False,
     overwrite: Annotated[bool, typer.Option(help="Start over in an --out that already holds a run.")] = False,
     init_labels: Annotated[Optional[Path], typer.Option(help="clusters.parquet from `amd cluster`: the initial "
                                                         "pseudo-labels (fixed for the run under noIC; unused by base).")] = None,
@@ -52,9 +57,10 @@ def train(
 ) -> None:
     """Train AMD (or one of its ablations) and write the run folder; under torchrun every rank trains.
 
-    Example: amd train data/eth-ucy --train-part eth/train --out runs/eth --ablation full --epochs 30
-    Resume:  amd train data/eth-ucy --train-part eth/train --out runs/eth --resume
-    Two processes: torchrun --nproc-per-node 2 -m amdcli.cli train data/eth-ucy --train-part eth/train --out runs/eth
+    Example: amd train --ablation noDCL   (the one data set in data/ -> runs/<dataset>-noDCL)
+    Resume:  amd train --ablation noDCL --resume
+    ETH/UCY: amd train data/eth-ucy --train-part zara1/train --epochs 30   (-> runs/eth-ucy-zara1-full)
+    Two processes: torchrun --nproc-per-node 2 -m amdcli.cli train data/eth-ucy --train-part zara1/train --out runs/zara1
     """
     from amdcli.train.config import TABLE8_OPTIONS
     from amdcli.train.run import run_training
@@ -71,5 +77,6 @@ def train(
         run_training(data_dir, out, config, overrides, resume=resume, overwrite=overwrite,
                      init_labels=init_labels, device=device, quiet=quiet)
     except KeyboardInterrupt:
-        err_console.print(f"interrupted; continue with: amd train ... --out {out} --resume")
+        where = f" --out {out}" if out is not None else ""
+        err_console.print(f"interrupted; continue with: amd train ...{where} --resume")
         raise typer.Exit(130) from None

@@ -6,25 +6,68 @@ from pathlib import Path
 
 import torch
 
-from amdcli.console import console, summary_table
+import pyarrow.parquet as pq
+
+from amdcli.console import console, err_console, summary_table
+from amdcli.data.manifest import AGENTS, find_root
+from amdcli.data.schema import table_metadata
 from amdcli.train.checkpoint import LAST, read_checkpoint
 from amdcli.train.config import TrainConfig, resolve_train_config
+from amdcli.train.dataset_defaults import train_defaults
 from amdcli.train.distributed import DistInfo, init_from_env, shutdown
 from amdcli.train.loop import FitResult, fit
+from amdcli.train.parts import RunParts, select_parts
+from amdcli.workspace.data_sets import default_data, manifest_dataset
+from amdcli.workspace.runs import RUN_MARKER, new_run_dir, resume_run_dir, run_base, write_run_marker
 
 
-def train_config_for(out: Path, config_path: Path | None, overrides: list[str], resume: bool) -> TrainConfig:
-    """The run's config: on --resume the checkpoint's resolved config, then --config and --set on top."""
-    base = None
+def train_config_for(out: Path, config_path: Path | None, overrides: list[str], resume: bool,
+                     dataset: str = "") -> TrainConfig:
+    """The run's config: on --resume the checkpoint's resolved config, else the data set's defaults
+    (train/dataset_defaults.py); then --config and --set on top."""
+    base = train_defaults(dataset)
     if resume and (Path(out) / LAST).is_file():
         base = read_checkpoint(Path(out) / LAST)["config"]
     return resolve_train_config(config_path, overrides, base=base)
 
 
-def run_training(data_dir: Path, out: Path, config_path: Path | None = None, overrides: list[str] | None = None,
-                 *, resume: bool = False, overwrite: bool = False, init_labels: Path | None = None,
-                 device: str = "cpu", quiet: bool = False) -> FitResult:
-    cfg = train_config_for(out, config_path, list(overrides or []), resume)
+def default_out(parts: RunParts, dataset: str, ablation: str, resume: bool, overwrite: bool) -> Path:
+    """runs/<dataset>[-<split>]-<ablation>: the newest such run on --resume, that folder on --overwrite,
+    else a new numbered one where it already holds a run (workspace/runs.py)."""
+    base = run_base(dataset, parts.train_name, ablation)
+    if resume:
+        return resume_run_dir(base)
+    return Path("runs") / base if overwrite else new_run_dir(base)
+
+
+def _mark_finished(out: Path, data_dir: Path, dataset: str, parts: RunParts, cfg: TrainConfig,
+                   result: FitResult) -> None:
+    meta = table_metadata(pq.read_schema(parts.train_dir / AGENTS))
+    write_run_marker(out, dataset=dataset, data=str(find_root(data_dir)), train_part=parts.train_name,
+                     val_part=parts.val_name, ablation=cfg.ablation, history_steps=meta.get("history_steps"),
+                     future_steps=meta.get("future_steps"), dt_s=meta.get("dt_s"), epochs=result.epochs,
+                     steps=result.steps)
+
+
+def run_training(data_dir: Path | None, out: Path | None, config_path: Path | None = None,
+                 overrides: list[str] | None = None, *, resume: bool = False, overwrite: bool = False,
+                 init_labels: Path | None = None, device: str = "cpu", quiet: bool = False) -> FitResult:
+    """Train on DATA (default: the one data set in data/) into OUT (default: runs/<dataset>-<ablation>)."""
+    data_dir = Path(data_dir) if data_dir is not None else default_data()
+    dataset = manifest_dataset(find_root(data_dir))
+    overrides = list(overrides or [])
+    if out is None:
+        first = train_config_for(Path("."), config_path, overrides, False, dataset)
+        parts = select_parts(data_dir, first.data.train_part, first.data.val_part)
+        out = default_out(parts, dataset, first.ablation, resume, overwrite)
+        if not quiet:
+            err_console.print(f"{'resuming' if resume else 'training'} {parts.train_name} of {data_dir} "
+                              f"-> {out}", highlight=False)
+    out = Path(out)
+    cfg = train_config_for(out, config_path, overrides, resume, dataset)
+    parts = select_parts(data_dir, cfg.data.train_part, cfg.data.val_part)
+    if overwrite and not resume:
+        (out / RUN_MARKER).unlink(missing_ok=True)      # not finished again until this run is
     dev = torch.device(device)
     info: DistInfo = init_from_env(dev)
     try:
@@ -32,6 +75,8 @@ def run_training(data_dir: Path, out: Path, config_path: Path | None = None, ove
                      device=dev, quiet=quiet)
     finally:
         shutdown(info)
+    if info.is_main:
+        _mark_finished(out, data_dir, dataset, parts, cfg, result)
     if info.is_main and not quiet:
         last = result.metrics[-1] if result.metrics else {}
         rows = [("ablation", cfg.ablation), ("epochs", result.epochs), ("steps", result.steps),
