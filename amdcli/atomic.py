@@ -7,17 +7,61 @@ import contextlib
 import json
 import os
 import shutil
+import signal
+import threading
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any, Iterable, Iterator
 
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from amdcli.errors import AmdInputError
+from amdcli.outputs import check_output_dir
 
 
 def _tmp_name(path: Path) -> Path:
     return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except (PermissionError, OverflowError, ValueError):
+        return True
+    return True
+
+
+def sweep_stale(path: Path) -> None:
+    """Remove the temporary siblings of `path` (`.NAME.tmp-PID`, `.NAME.old-PID`) left by dead processes."""
+    path = Path(path)
+    if not path.parent.is_dir():
+        return
+    for kind in ("tmp", "old"):
+        for stale in path.parent.glob(f".{path.name}.{kind}-*"):
+            pid = stale.name.rsplit("-", 1)[-1]
+            if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
+                if stale.is_dir() and not stale.is_symlink():
+                    shutil.rmtree(stale, ignore_errors=True)
+                else:
+                    stale.unlink(missing_ok=True)
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, SIGTERM raises KeyboardInterrupt (as Ctrl-C does), so the same clean-up runs."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 @contextlib.contextmanager
@@ -25,6 +69,7 @@ def atomic_path(path: Path) -> Iterator[Path]:
     """Yield a temporary sibling of `path`; rename it onto `path` only if the block succeeds."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    sweep_stale(path)
     tmp = _tmp_name(path)
     try:
         yield tmp
@@ -50,28 +95,34 @@ def write_text(text: str, path: Path) -> None:
 
 
 @contextlib.contextmanager
-def atomic_output_dir(out: Path, overwrite: bool = False) -> Iterator[Path]:
+def atomic_output_dir(out: Path, overwrite: bool = False, *, stage: str,
+                      inputs: Iterable[Path | str | None] = ()) -> Iterator[Path]:
     """Build a whole output folder under a temporary name; it replaces `out` only on success.
 
-    An existing `out` is refused unless `overwrite` is set, so a second run never mixes old and new files.
+    `out` may not be one of `inputs` (or above one); an existing `out` is refused unless `overwrite` is set
+    and it is an earlier output of `stage` (amdcli.outputs), so a run never mixes or deletes other files.
+    SIGTERM is handled as Ctrl-C, and temporary folders of dead processes are swept first.
     """
     out = Path(out)
-    if out.exists() and not overwrite:
-        raise AmdInputError(out, "output folder already exists; pass --overwrite to replace it")
+    inputs = list(inputs)
+    check_output_dir(out, overwrite, stage, inputs)
     out.parent.mkdir(parents=True, exist_ok=True)
+    sweep_stale(out)
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
     if tmp.exists():
         shutil.rmtree(tmp)
-    tmp.mkdir()
-    try:
-        yield tmp
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if out.exists():
-        old = out.with_name(f".{out.name}.old-{os.getpid()}")
-        os.replace(out, old)
-        os.replace(tmp, out)
-        shutil.rmtree(old, ignore_errors=True)
-    else:
-        os.replace(tmp, out)
+    with sigterm_as_interrupt():
+        tmp.mkdir()
+        try:
+            yield tmp
+            check_output_dir(out, overwrite, stage, inputs)   # still ours after the work
+        except BaseException:
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
+        if out.exists():
+            old = out.with_name(f".{out.name}.old-{os.getpid()}")
+            os.replace(out, old)
+            os.replace(tmp, out)
+            shutil.rmtree(old, ignore_errors=True)
+        else:
+            os.replace(tmp, out)

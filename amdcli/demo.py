@@ -13,8 +13,9 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from amdcli.console import console, summary_table
+from amdcli.console import console, print_summary
 from amdcli.errors import AmdInputError
+from amdcli.outputs import STAGE_OUTPUTS, refuse_inputs
 
 
 @dataclass
@@ -78,8 +79,12 @@ def _train_overrides(cfg: DemoConfig, n_train: int, dataset: str) -> list[str]:
 def run_demo(out: Path, cfg: DemoConfig, data: Path | None = None, overwrite: bool = False) -> list[Stage]:
     """Run every stage into `out`; returns each stage's output and time, and prints where everything is."""
     out = Path(out)
+    refuse_inputs(out, [data])
     if out.exists() and any(out.iterdir()) and not overwrite:
         raise AmdInputError(out, "already exists and is not empty; choose a new --out (or pass --overwrite)")
+    if out.exists() and any(out.iterdir()) and not STAGE_OUTPUTS["demo"](out):
+        raise AmdInputError(out, "is not empty and not an `amd demo` output (--overwrite only replaces one); "
+                                 "choose a new --out")
     dataset = detect_dataset(Path(data)) if data is not None else "eth-ucy"
     if out.exists():
         shutil.rmtree(out)
@@ -91,8 +96,7 @@ def run_demo(out: Path, cfg: DemoConfig, data: Path | None = None, overwrite: bo
         raise
     rows = [(s.name, f"{s.seconds:.1f}", str(s.output.relative_to(out)) if s.output.is_relative_to(out)
              else str(s.output)) for s in stages]
-    console.print(summary_table(f"amd demo -> {out} ({sum(s.seconds for s in stages):.0f} s)",
-                                ["stage", "seconds", "output"], rows))
+    print_summary(f"amd demo -> {out} ({sum(s.seconds for s in stages):.0f} s)", ["stage", "seconds", "output"], rows)
     return stages
 
 

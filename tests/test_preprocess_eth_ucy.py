@@ -195,13 +195,17 @@ def test_existing_out_needs_overwrite(tmp_path):
     out = tmp_path / "out"
     out.mkdir()
     (out / "keep.txt").write_text("mine")
+    res = run(raw, "--out", out, "--overwrite")        # not an earlier preprocess output: never replaced
+    assert res.exit_code == 2 and "is not an `amd preprocess` output" in res.stderr
+    assert (out / "keep.txt").read_text() == "mine"
+    (out / "keep.txt").unlink()
+    assert run(raw, "--out", out).exit_code == 0       # an empty folder may be used
     res = run(raw, "--out", out)
     assert res.exit_code == 2 and "output folder already exists; pass --overwrite" in res.stderr
-    assert (out / "keep.txt").read_text() == "mine"
     _corrupt(raw, GOOD + "x\n")
-    assert run(raw, "--out", out, "--overwrite").exit_code == 2 and (out / "keep.txt").exists()  # kept on failure
+    assert run(raw, "--out", out, "--overwrite").exit_code == 2 and (out / "manifest.json").exists()  # kept on failure
     split_folder(tmp_path / "raw")
     res = run(raw, "--out", out, "--overwrite")
     assert res.exit_code == 0, res.output
-    assert not (out / "keep.txt").exists() and (out / "s" / "test" / "agents.parquet").is_file()
+    assert (out / "s" / "test" / "agents.parquet").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["out", "raw"]   # no temporary folders left

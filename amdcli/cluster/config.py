@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from amdcli.errors import AmdInputError
+
 
 @dataclass
 class ClusterConfig:
@@ -16,3 +18,13 @@ class ClusterConfig:
     tsne_perplexity: float = 30.0
     batch_size: int = 512
     device: str = "cpu"
+
+    def check(self) -> None:
+        """Refuse out-of-range settings, naming every one."""
+        bad = [k for k, ok in (("n_clusters", self.n_clusters >= 0), ("seed", self.seed >= -1),
+                               ("tsne_samples", self.tsne_samples >= 1), ("tsne_perplexity", self.tsne_perplexity > 0),
+                               ("batch_size", self.batch_size >= 1)) if not ok]
+        if bad:
+            raise AmdInputError(None, f"config: {', '.join(f'{k}={getattr(self, k)!r}' for k in bad)} out of range "
+                                      "(n_clusters >= 0, seed >= -1, tsne_samples >= 1, tsne_perplexity > 0, "
+                                      "batch_size >= 1)")

@@ -21,12 +21,14 @@ from amdcli.cluster.encode import encode_all
 from amdcli.cluster.report import SHOWN_TAGS, cluster_rows, tag_matrix, tag_spread, write_report
 from amdcli.cluster.tsne import embed_2d, subsample, tsne_figure
 from amdcli.config import save_config
-from amdcli.console import console, summary_table
+from amdcli.console import console, print_summary
 from amdcli.contrastive.iterative_clustering import kmeans_labels
 from amdcli.data.manifest import AGENTS, TAILS, find_root, part_dirs
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import read_checked, string_column, with_metadata
+from amdcli.device import resolve_device
 from amdcli.errors import AmdInputError
+from amdcli.outputs import check_output_dir
 from amdcli.train.checkpoint import BEST, LAST, load_model
 from amdcli.train.config import sample_limits
 from amdcli.data.ids import positions
@@ -82,8 +84,12 @@ def _tails_for(samples: SampleSet, part_dir: Path, given: str) -> tuple[dict[str
 
 def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterConfig, overwrite: bool = False,
                 quiet: bool = False) -> ClusterResult:
-    device = torch.device(cfg.device)
+    cfg.check()
+    device = resolve_device(cfg.device)
     ckpt = _checkpoint_path(run_dir, cfg.checkpoint)
+    out = Path(out) if out is not None else Path(run_dir) / "clusters"
+    inputs = [Path(run_dir) / BEST, Path(run_dir) / LAST, ckpt, data_dir, cfg.tails or None]
+    check_output_dir(out, overwrite, "cluster", inputs)                        # before the work
     model, meta = load_model(ckpt, device)
     run_cfg = meta["config"]
     part, part_dir = _select_part(data_dir, cfg.part, meta.get("train_part"))
@@ -95,6 +101,9 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
                                       f"the run was trained on {(meta['history_steps'], meta['future_steps'])}")
     tags, tails_note = _tails_for(samples, part_dir, cfg.tails)
     k = cfg.n_clusters or int(run_cfg["contrastive"]["n_clusters"])
+    if k > len(samples):
+        raise AmdInputError(part_dir, f"has {len(samples)} samples, fewer than the {k} clusters asked for "
+                                      "(--n-clusters)")
     seed = cfg.seed if cfg.seed >= 0 else int(run_cfg["seed"])
     features = encode_all(model, samples, cfg.batch_size, device)                 # [S, D]
     labels, distances, _ = kmeans_labels(features, k, seed, int(run_cfg["contrastive"].get("kmeans_n_init", 1)))
@@ -102,7 +111,6 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
     spread = tag_spread(labels, tags) if tags else []
     pick = subsample(len(samples), cfg.tsne_samples)
     xy = embed_2d(features[pick], seed, cfg.tsne_perplexity) if len(pick) > 2 else np.zeros((len(pick), 2))
-    out = Path(out) if out is not None else Path(run_dir) / "clusters"
     table = with_metadata(pa.table({
         "sample_id": pa.array(samples.sample_id.astype(str), pa.string()),
         "part": pa.array([part] * len(samples), pa.string()).dictionary_encode(),
@@ -111,7 +119,7 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
         "clusters", "cluster", n_clusters=int(labels.max()) + 1, checkpoint=str(ckpt), part=part, seed=seed,
         ablation=meta.get("ablation"), epoch=meta.get("epoch"))
     title = f"amd cluster: {part} with {ckpt} ({meta.get('ablation')}, epoch {meta.get('epoch')})"
-    with atomic_output_dir(out, overwrite) as tmp:
+    with atomic_output_dir(out, overwrite, stage="cluster", inputs=[*inputs, part_dir]) as tmp:
         write_parquet(table, tmp / CLUSTERS)
         write_report(rows, spread, tmp, title, tails_note)
         tsne_figure(xy, labels[pick], {t: v[pick] for t, v in tags.items()} if tags else None, tmp / "tsne.png",
@@ -119,8 +127,9 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
         save_config(cfg, tmp / "cluster.toml")
     if not quiet:
         shown = [t for t in SHOWN_TAGS if tags and t in tags]
-        console.print(summary_table(title, ["cluster", "n", "dist", *[f"%{SHOWN_TAGS[t]}" for t in shown]],
-                                    [(r["cluster"], r["samples"], r["mean_distance"],
-                                      *[f"{100 * r[f'{t}_share']:.1f}" for t in shown]) for r in rows]))
+        print_summary(f"{title}; tags in % of each cluster" if shown else title,
+                      ["cluster", "n", "dist", *[SHOWN_TAGS[t] for t in shown]],
+                      [(r["cluster"], r["samples"], f"{r['mean_distance']:.3f}",
+                        *[f"{100 * r[f'{t}_share']:.1f}" for t in shown]) for r in rows])
         console.print(f"{tails_note} Wrote {out / CLUSTERS}, cluster_report.md, tsne.png")
     return ClusterResult(out, part, labels, distances, rows, spread)

@@ -8,6 +8,7 @@ from typing import Annotated, Optional
 import typer
 
 from amdcli.commands.common import exits_on_input_error
+from amdcli.errors import AmdInputError
 
 
 @exits_on_input_error
@@ -35,6 +36,8 @@ def cluster(
     from amdcli.cluster.run import cluster_run
     from amdcli.config import load_config
 
+    if n_clusters is not None and n_clusters < 1:
+        raise AmdInputError(None, f"--n-clusters must be at least 1, got {n_clusters}")
     overrides = list(set_ or [])
     for key, value in (("part", part), ("n_clusters", n_clusters), ("tails", tails)):
         if value is not None:

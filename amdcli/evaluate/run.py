@@ -187,7 +187,7 @@ def run_evaluate(pred_paths: list[Path], data: Path, out: Path, cfg: EvaluateCon
     tables = paper_tables(records, models, horizons, t1, ks, _ablation_flags())
     inputs = [{"path": str(s.path), "model": s.scores.model, "part": s.scores.part, "samples": len(s.rows),
                "num_modes": s.scores.num_modes, "meta": s.pred.meta} for s in scored]
-    with atomic_output_dir(Path(out), overwrite) as tmp:
+    with atomic_output_dir(Path(out), overwrite, stage="evaluate", inputs=[*pred_paths, data, tails]) as tmp:
         figures = _figures(scored, tmp / "figures", cfg, horizons[-1]) if cfg.figures and cfg.figure_cases else []
         write_report(tmp, tables, records, inputs, asdict(cfg) | {"horizons_s": horizons, "table1_horizon_s": t1},
                      figures)

@@ -10,9 +10,10 @@ import torch
 
 from amdcli.atomic import write_parquet
 from amdcli.config import save_config
-from amdcli.console import console, summary_table
+from amdcli.console import print_summary
 from amdcli.data.frames import to_global
 from amdcli.data.samples import SampleSet
+from amdcli.device import resolve_device
 from amdcli.errors import AmdInputError
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
@@ -31,18 +32,6 @@ def config_path_for(out: Path) -> Path:
     """predictions.parquet -> predictions.config.toml beside it."""
     out = Path(out)
     return out.with_name(f"{out.stem}.config.toml")
-
-
-def resolve_device(name: str) -> torch.device:
-    try:
-        device = torch.device(name)
-    except RuntimeError as exc:
-        raise AmdInputError(None, f"--device {name!r} is not a torch device ({exc})") from None
-    if device.type == "cuda" and not torch.cuda.is_available():
-        raise AmdInputError(None, f"--device {name!r}: CUDA is not available on this machine")
-    if device.type == "mps" and not torch.backends.mps.is_available():
-        raise AmdInputError(None, f"--device {name!r}: MPS is not available on this machine")
-    return device
 
 
 def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor | None:
@@ -101,7 +90,6 @@ def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Pat
     summary = {"model": name, "samples": len(samples), "modes": int(fc.prob.shape[1]),
                "future_steps": samples.future_steps, "seconds": time.perf_counter() - started, "out": str(out)}
     if not quiet:
-        console.print(summary_table(f"amd predict -> {out}", ["model", "samples", "modes", "future steps", "seconds"],
-                                    [(name, summary["samples"], summary["modes"], summary["future_steps"],
-                                      summary["seconds"])]))
+        print_summary(f"amd predict -> {out}", ["model", "samples", "modes", "future steps", "seconds"],
+                      [(name, summary["samples"], summary["modes"], summary["future_steps"], summary["seconds"])])
     return summary

@@ -21,6 +21,7 @@ from amdcli.console import err_console
 from amdcli.data.frames import heading_from_track
 from amdcli.data.schema import AgentRows
 from amdcli.errors import AmdInputError
+from amdcli.outputs import check_output_dir
 from amdcli.preprocess.eth_ucy_parse import read_raw_track
 from amdcli.preprocess.eth_ucy_windows import FileWindows, social_gan_windows
 from amdcli.preprocess.workers import map_tasks, transient_progress, worker_pool
@@ -154,8 +155,7 @@ def preprocess_eth_ucy(raw_dir: Path, out: Path, cfg: EthUcyConfig | None = None
     cfg = cfg or EthUcyConfig()
     cfg.check()
     out = Path(out)
-    if out.exists() and not overwrite:  # fail before the work, not after
-        raise AmdInputError(out, "output folder already exists; pass --overwrite to replace it")
+    check_output_dir(out, overwrite, "preprocess", [raw_dir])  # fail before the work, not after
     layout, parts = discover_parts(raw_dir)
     windows = window_files([p for files in parts.values() for p in files], cfg, quiet)
 

@@ -8,7 +8,7 @@ from typing import Any, Iterable
 
 from amdcli.atomic import atomic_output_dir, write_parquet
 from amdcli.config import save_config
-from amdcli.console import console, summary_table
+from amdcli.console import print_summary
 from amdcli.data.manifest import AGENTS, LANES, write_manifest
 from amdcli.data.schema import AgentRows, LaneRows, agents_table, lanes_table
 from amdcli.errors import AmdInputError
@@ -32,7 +32,7 @@ def write_preprocessed(out: Path, parts: Iterable[Part], *, dataset: str, source
     `parts` may be a generator, so adapters can stream one part at a time. Returns the manifest's parts.
     """
     counts: dict[str, dict] = {}
-    with atomic_output_dir(out, overwrite) as tmp:
+    with atomic_output_dir(out, overwrite, stage="preprocess", inputs=[source]) as tmp:
         for part in parts:
             n_samples = int(part.agents.is_target.sum())
             if n_samples == 0:
@@ -49,5 +49,5 @@ def write_preprocessed(out: Path, parts: Iterable[Part], *, dataset: str, source
             save_config(config, tmp / "config.toml")
     if not quiet:
         rows = [(name, c["samples"], c["agent_rows"], c.get("lane_rows", "-")) for name, c in counts.items()]
-        console.print(summary_table(f"amd preprocess {dataset} -> {out}", ["part", "samples", "agent rows", "lane rows"], rows))
+        print_summary(f"amd preprocess {dataset} -> {out}", ["part", "samples", "agent rows", "lane rows"], rows)
     return counts

@@ -16,7 +16,7 @@ from rich.console import Group
 
 from amdcli.atomic import atomic_output_dir, write_parquet
 from amdcli.config import save_config, to_dict
-from amdcli.console import console, progress, summary_table
+from amdcli.console import console, progress, summary_tables
 from amdcli.data.manifest import TAILS, part_dirs
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import AGENT_TYPES, with_metadata
@@ -135,7 +135,7 @@ def label_tail(path: Path, cfg: TailConfig, out: Path | None = None, by: Path | 
         for res in results.values():
             _write_part(res, res.source, cfg)
     else:
-        with atomic_output_dir(Path(out), overwrite) as tmp:
+        with atomic_output_dir(Path(out), overwrite, stage="label-tail", inputs=[path, by]) as tmp:
             for res in results.values():
                 _write_part(res, tmp / res.name, cfg)
     if not quiet:
@@ -185,19 +185,17 @@ SUMMARY_ROWS = (*[(f"top_{k}pct", f"Top {k}%") for k in TOP_K_PERCENT], ("rest",
                 ("sharp_lane_change", "SLC sharp lane change"), ("sharp_turn", "ST sharp turn"), ("normal", "Normal"))
 
 
-def summary(results: dict[str, PartTails], title: str, parts_per_table: int = 3) -> Group:
-    """Rich tables, one column per part (a few parts per table so they fit a terminal): samples,
+def summary(results: dict[str, PartTails], title: str) -> Group:
+    """Rich tables, one column per part (as many parts per table as fit the terminal): samples,
     mean Kalman FDE, then the count and share of every tag."""
-    names = list(results)
-    chunks = [names[i:i + parts_per_table] for i in range(0, len(names), parts_per_table)]
-    return Group(*[_summary_chunk({n: results[n] for n in chunk}, title) for chunk in chunks])
+    return Group(*_summary_tables(results, title))
 
 
-def _summary_chunk(results: dict[str, PartTails], title: str):
+def _summary_tables(results: dict[str, PartTails], title: str):
     rows = [("samples", *[str(r.table.num_rows) for r in results.values()]),
             ("mean Kalman FDE (m)", *[f"{np.nanmean(r.table.column('kalman_fde').to_numpy()):.2f}"
                                       for r in results.values()])]
     for col, label in SUMMARY_ROWS:
         rows.append((label, *[f"{r.count(col)} ({100 * r.count(col) / max(r.table.num_rows, 1):.1f}%)"
                               for r in results.values()]))
-    return summary_table(title, ("tag", *results), rows)
+    return summary_tables(title, ("tag", *results), rows, keep=1, width=console.width)
