@@ -19,9 +19,9 @@ from amdcli.tails.vehicle_state import TAGS
 # The boolean columns `amd label-tail` writes (amdcli/tails/label.py COLUMNS), in its order.
 TAG_COLUMNS = (*[f"top_{k}pct" for k in TOP_K_PERCENT], "rest", *[f"risk_top_{k}pct" for k in RISK_K_PERCENT],
                *TAGS, "normal")
-# The tags of the terminal summary, with short headers so the table fits 80 columns.
-SHOWN_TAGS = {"top_1pct": "top1%", "top_5pct": "top5%", "risk_top_3pct": "risk3%", "rapid_acceleration": "acc",
-              "rapid_deceleration": "dec", "sharp_lane_change": "lane", "sharp_turn": "turn", "normal": "normal"}
+# The tags of the terminal summary (% of each cluster's samples), with short headers so it fits 80 columns.
+SHOWN_TAGS = {"top_1pct": "top1", "top_5pct": "top5", "risk_top_3pct": "risk3", "rapid_acceleration": "RA",
+              "rapid_deceleration": "RD", "sharp_lane_change": "SLC", "sharp_turn": "ST", "normal": "norm"}
 
 
 def tag_matrix(tails: pa.Table, order: np.ndarray) -> dict[str, np.ndarray]:

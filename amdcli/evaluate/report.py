@@ -11,7 +11,7 @@ from pathlib import Path
 from rich import box
 
 from amdcli.atomic import write_json, write_text
-from amdcli.console import console, summary_table
+from amdcli.console import console, summary_tables
 from amdcli.evaluate.tables import PaperTable
 
 CSV_COLUMNS = ("model", "part", "horizon_s", "k", "subset", "n", "minADE", "minFDE", "MR")
@@ -60,10 +60,8 @@ def write_report(out_dir: Path, tables: list[PaperTable], records: list[dict], i
 
 
 def print_tables(tables: list[PaperTable]) -> None:
-    """Every table on the terminal; on a narrow terminal cells wrap instead of being cut off."""
+    """Every table on the terminal, split by columns where it is wider than the terminal (80 columns when
+    redirected); the row labels repeat in each piece and no "minADE/minFDE" cell is cut."""
     for t in tables:
-        table = summary_table(t.title, t.columns, t.rows)
-        table.box = box.SIMPLE_HEAD                           # no vertical rules: room for "minADE/minFDE"
-        for col in table.columns:
-            col.overflow = "fold"
-        console.print(table)
+        for table in summary_tables(t.title, t.columns, t.rows, t.keep, console.width, box.SIMPLE_HEAD):
+            console.print(table)

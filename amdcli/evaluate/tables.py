@@ -26,6 +26,7 @@ class PaperTable:
     columns: list[str]
     rows: list[list] = field(default_factory=list)
     note: str = ""
+    keep: int = 1            # leading columns that label a row (repeated when the terminal splits the table)
 
 
 @dataclass
@@ -64,7 +65,7 @@ def value(r: dict | None, metric: str) -> str:
 
 def _subset_table(key, title, subsets, recs, models, part_of, horizons, with_horizon, note=""):
     cols = ["model"] + (["horizon (s)"] if with_horizon else []) + [label for label, _ in subsets]
-    table = PaperTable(key, title, cols, note=note)
+    table = PaperTable(key, title, cols, note=note, keep=2 if with_horizon else 1)
     for m in models:
         for h in horizons:
             row = [m.name] + ([f"{h:g}"] if with_horizon else [])
@@ -117,7 +118,8 @@ def paper_tables(records: list[dict], models: list[ModelInfo], horizons: list[fl
     ablated = [m for m in models if m.ablation]
     if len({m.ablation for m in ablated}) >= 2 and recs.has_subset("top_1pct"):
         t6 = PaperTable("table6", f"Table 6: ablations, minADE/minFDE at {table1_horizon:g} s",
-                        ["model", "ablation", *ABLATION_COMPONENTS] + [label for label, _ in ERROR_SUBSETS], note=k_note)
+                        ["model", "ablation", *ABLATION_COMPONENTS] + [label for label, _ in ERROR_SUBSETS], note=k_note,
+                        keep=2)
         for m in sorted(ablated, key=lambda m: ABLATION_LETTERS.get(m.ablation, "Z")):
             flags = (ablation_flags or {}).get(m.ablation)
             marks = ["✓" if f else "×" for f in flags] if flags else ["?"] * len(ABLATION_COMPONENTS)
@@ -127,7 +129,7 @@ def paper_tables(records: list[dict], models: list[ModelInfo], horizons: list[fl
         tables.append(t6)
     overall = PaperTable("overall", f"All samples per part at {full:g} s", ["model", "part", "k", "n", "minADE",
                                                                              "minFDE", "MR"],
-                         note="k is clipped to a model's K")
+                         note="k is clipped to a model's K", keep=2)
     for m in models:
         for p in m.parts + ([POOLED] if len(m.parts) > 1 else []):
             for k in ks_for(m.num_modes, ks):

@@ -16,7 +16,7 @@ from rich.console import Group
 
 from amdcli.atomic import atomic_output_dir, write_parquet
 from amdcli.config import save_config, to_dict
-from amdcli.console import console, progress, summary_tables
+from amdcli.console import console, progress, summary_tabless
 from amdcli.data.manifest import TAILS, part_dirs
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import AGENT_TYPES, with_metadata

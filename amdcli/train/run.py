@@ -8,7 +8,7 @@ import torch
 
 import pyarrow.parquet as pq
 
-from amdcli.console import console, err_console, summary_table
+from amdcli.console import err_console, print_summary
 from amdcli.data.manifest import AGENTS, find_root
 from amdcli.data.schema import table_metadata
 from amdcli.train.checkpoint import LAST, read_checkpoint
@@ -85,5 +85,5 @@ def run_training(data_dir: Path | None, out: Path | None, config_path: Path | No
                 ("val minFDE (last)", last.get("val_min_fde", float("nan"))),
                 ("best score", result.best_score), ("samples/s (last epoch)", last.get("samples_per_s", 0.0)),
                 ("processes", info.world_size), ("weights", result.weights_hash), ("run folder", str(result.run_dir))]
-        console.print(summary_table(f"amd train -> {out}", ["", "value"], rows))
+        print_summary(f"amd train -> {out}", ["", "value"], rows)
     return result
