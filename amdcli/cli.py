@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import typer
 
-from amdcli.commands import cluster, demo, evaluate, label_tail, predict, preprocess, train
+from amdcli.commands import cluster, demo, evaluate, label_tail, models, predict, preprocess, train
 
 app = typer.Typer(
     name="amd",
@@ -28,6 +28,7 @@ app.command("cluster")(cluster.cluster)
 app.command("predict")(predict.predict)
 app.command("evaluate")(evaluate.evaluate)
 app.command("demo")(demo.demo)
+app.command("models")(models.models)
 
 
 def main() -> None:

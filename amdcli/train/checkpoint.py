@@ -124,17 +124,20 @@ def model_config_from(state: dict[str, Any], path: Path):
 
 
 def load_model(checkpoint_path: Path, device: torch.device | str = "cpu"):
-    """(AMDModel in eval mode on `device`, meta) from a run's last.pt / best.pt (or a run folder: best.pt).
+    """(AMDModel in eval mode on `device`, meta) from a run's last.pt / best.pt (or a run folder: best.pt),
+    a shipped `.amdw` file, or a shipped model's name (amdcli.zoo).
 
     meta: config (resolved dict), history_steps, future_steps, dt_s, ablation, epoch, step, train_part,
-    val_part, checkpoint (the path read).
+    val_part, checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint).
     """
     from amdcli.model.amd import AMDModel
+    from amdcli.zoo.index import resolve_checkpoint
+    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_shipped
 
-    path = Path(checkpoint_path)
+    path = resolve_checkpoint(checkpoint_path)
     if path.is_dir():
         path = path / BEST if (path / BEST).is_file() else path / LAST
-    state = read_checkpoint(path)
+    state = read_shipped(path) if path.suffix == SHIPPED_SUFFIX else read_checkpoint(path)
     for key in ("config", "model", "history_steps", "future_steps"):
         if key not in state:
             raise AmdInputError(path, f"checkpoint lacks '{key}' (not written by `amd train`)")
@@ -145,4 +148,5 @@ def load_model(checkpoint_path: Path, device: torch.device | str = "cpu"):
     meta = {k: state.get(k) for k in ("config", "history_steps", "future_steps", "dt_s", "ablation", "epoch",
                                       "step", "train_part", "val_part")}
     meta["checkpoint"] = str(path)
+    meta["shipped"] = state.get("name") if path.suffix == SHIPPED_SUFFIX else None
     return model, meta

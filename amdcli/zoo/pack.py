@@ -1,0 +1,158 @@
+"""Pack a finished `amd train` run into the zoo: strip its checkpoint to weights only, record the data
+contract, provenance and the test metrics of `amd evaluate`, write NAME.amdw and update index.json.
+
+    ship_run(Path("runs/zara1"), "eth-ucy-zara1", Path("reports/zara1/report.json"))
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+from datetime import datetime, timezone
+from pathlib import Path
+
+from amdcli import __version__
+from amdcli.data.manifest import AGENTS, LANES, find_root, read_manifest
+from amdcli.errors import AmdInputError
+from amdcli.train.checkpoint import BEST, LAST, read_checkpoint
+from amdcli.zoo.check import CHECK_SAMPLES, check_record
+from amdcli.zoo.index import ETH_UCY_SCENES, read_index, write_index, zoo_dir
+from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_shipped, shipped_state, write_shipped
+
+BASELINES = ("cv", "kalman")
+NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
+REPO = Path(__file__).resolve().parents[2]
+
+
+def git_commit(repo: Path = REPO) -> str:
+    """HEAD of the checkout (+ "-dirty" with uncommitted changes), or "unknown" outside a git checkout."""
+    try:
+        head = subprocess.run(["git", "-C", str(repo), "rev-parse", "HEAD"], capture_output=True, text=True,
+                              check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(repo), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return f"{head}-dirty" if dirty else head
+
+
+def _report_model(report: dict, path: Path, model: str | None) -> tuple[str, list[dict]]:
+    """The AMD model of the report (its one non-baseline model, or `model`) and its inputs."""
+    names = list(dict.fromkeys(i["model"] for i in report["inputs"] if i["model"] not in BASELINES))
+    if model is None:
+        if len(names) != 1:
+            raise AmdInputError(path, f"holds {len(names)} AMD models ({', '.join(names) or 'none'}); "
+                                      "choose one with --report-model")
+        model = names[0]
+    inputs = [i for i in report["inputs"] if i["model"] == model]
+    if not inputs:
+        raise AmdInputError(path, f"has no predictions of model {model!r} (models: {', '.join(names)})")
+    return model, inputs
+
+
+def _checkpoint_file(run_dir: Path, inputs: list[dict], report_path: Path) -> Path:
+    """The run's checkpoint the test predictions were made with (best.pt, else last.pt, when not recorded)."""
+    used = {Path(i.get("meta", {}).get("checkpoint") or "").name for i in inputs} - {""}
+    if len(used) > 1:
+        raise AmdInputError(report_path, f"its predictions come from several checkpoints ({', '.join(sorted(used))})")
+    name = used.pop() if used else (BEST if (run_dir / BEST).is_file() else LAST)
+    if name not in (BEST, LAST) or not (run_dir / name).is_file():
+        raise AmdInputError(report_path, f"its predictions come from {name!r}, which is not a checkpoint of {run_dir}")
+    return run_dir / name
+
+
+def _test_dir(inputs: list[dict], test_data: Path | None, report_path: Path) -> Path:
+    if test_data is not None:
+        path = Path(test_data)
+    else:
+        source = Path(inputs[0].get("meta", {}).get("source") or "")
+        path = source.parent if source.name == AGENTS else source
+    if not (path / AGENTS).is_file():
+        raise AmdInputError(report_path, f"cannot find the test part of its predictions ({path}); "
+                                         "give it with --test-data PART_DIR")
+    return path
+
+
+def _scene(dataset: str, train_part: str, scene: str | None) -> str | None:
+    if scene is not None:
+        return None if scene in ("", "none") else scene
+    head = (train_part or "").split("/")[0]
+    return head if dataset == "eth-ucy" and head in ETH_UCY_SCENES else None
+
+
+def contract_for(state: dict, test_dir: Path, scene: str | None) -> dict:
+    """What data the model expects: shape and limits, the data set, and how it was preprocessed."""
+    manifest = read_manifest(find_root(test_dir))
+    data = state["config"].get("data", {})
+    dataset = str(manifest.get("dataset", ""))
+    return {"dataset": dataset, "scene": _scene(dataset, state.get("train_part"), scene),
+            "history_steps": int(state["history_steps"]), "future_steps": int(state["future_steps"]),
+            "dt_s": float(state["dt_s"]), "max_neighbors": int(data.get("max_neighbors", -1)),
+            "max_lanes": int(data.get("max_lanes", -1)), "lanes": (test_dir / LANES).is_file(),
+            "num_modes": int(state["config"].get("model", {}).get("num_modes", 0)),
+            "preprocess": {"layout": manifest.get("source", {}).get("layout"), "params": manifest.get("params", {}),
+                           "raw": Path(manifest.get("source", {}).get("path", "")).name,
+                           "schema_version": manifest.get("schema_version")}}
+
+
+def provenance_for(state: dict, run_dir: Path, ckpt: Path, commit: str | None) -> dict:
+    """Code commit, data parts, schedule and seed of the run (relative names only, no machine paths)."""
+    cfg = state["config"]
+    data, optim = cfg.get("data", {}), cfg.get("optim", {})
+    return {"commit": commit or git_commit(), "amdcli_version": __version__,
+            "packed_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
+            "run": run_dir.name, "checkpoint": ckpt.name, "train_part": state.get("train_part"),
+            "val_part": state.get("val_part"), "limit_train": data.get("limit_train", 0),
+            "limit_val": data.get("limit_val", 0), "ablation": state.get("ablation"), "seed": cfg.get("seed"),
+            "schedule": {"epochs": int(state.get("epoch") or 0), "planned_epochs": cfg.get("epochs"),
+                         "batch_size": cfg.get("batch_size"), "steps": int(state.get("step") or 0),
+                         "max_steps": cfg.get("max_steps"), "lr": optim.get("lr"),
+                         "warmup_steps": optim.get("warmup_steps")},
+            "best_val_score": state.get("best_score")}
+
+
+def metrics_for(report: dict, model: str, inputs: list[dict]) -> dict:
+    """The report's records of `model` (every part, horizon, k and subset), without the model column."""
+    records = [{k: v for k, v in r.items() if k != "model"} for r in report["records"] if r["model"] == model]
+    return {"parts": list(dict.fromkeys(i["part"] for i in inputs)),
+            "samples": {i["part"]: int(i["samples"]) for i in inputs},
+            "evaluate": {k: report.get("config", {}).get(k) for k in ("ks", "miss_threshold_m", "horizons_s",
+                                                                     "table1_horizon_s")},
+            "records": records}
+
+
+def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
+             scene: str | None = None, report_model: str | None = None, commit: str | None = None,
+             check_samples: int = CHECK_SAMPLES, overwrite: bool = False) -> dict:
+    """Write zoo/NAME.amdw from RUN_DIR's checkpoint and the report.json of its test predictions; returns
+    the index entry. The file is read back through the zoo (weights_only, checksum) before this returns."""
+    from amdcli.predict.predictors import AMDPredictor
+
+    run_dir, test_report, folder = Path(run_dir), Path(test_report), zoo_dir(zoo)
+    if not NAME_PATTERN.match(name):
+        raise AmdInputError(None, f"model name {name!r}: use lower-case letters, digits, '.', '_' and '-'")
+    entries = read_index(folder)
+    if any(e["name"] == name for e in entries) and not overwrite:
+        raise AmdInputError(folder, f"already ships a model named {name!r} (pass --overwrite to replace it)")
+    if not test_report.is_file():
+        raise AmdInputError(test_report, "no such report (run `amd evaluate` on the run's test predictions)")
+    report = json.loads(test_report.read_text())
+    model, inputs = _report_model(report, test_report, report_model)
+    ckpt = _checkpoint_file(run_dir, inputs, test_report)
+    state = read_checkpoint(ckpt)
+    test_dir = _test_dir(inputs, test_data, test_report)
+    contract = contract_for(state, test_dir, scene)
+    metrics = metrics_for(report, model, inputs)
+    predictor = AMDPredictor(ckpt)
+    metrics["check"] = check_record(predictor, test_dir, inputs[0]["part"], check_samples)
+    shipped = shipped_state(state, name, contract, provenance_for(state, run_dir, ckpt, commit), metrics)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{name}{SHIPPED_SUFFIX}"
+    sha = write_shipped(shipped, path)
+    entry = {"name": name, "file": path.name, "sha256": sha, "bytes": path.stat().st_size,
+             "dataset": contract["dataset"], "scene": contract["scene"], "contract": contract,
+             "provenance": shipped["provenance"], "metrics": metrics}
+    write_index([e for e in entries if e["name"] != name] + [entry], folder)
+    read_shipped(path)                                  # through the index: checksum and contract
+    return entry

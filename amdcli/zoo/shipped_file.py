@@ -1,0 +1,108 @@
+"""The shipped-model file (`.amdw`): weights only, readable with `torch.load(path, weights_only=True)`.
+
+A dict of tensors, str, int, float, bool, None, lists and dicts (no pickled class, no optimiser, no MoCo
+queue, no RNG state):
+
+    format, version      "amdcli-shipped-model", SHIPPED_VERSION
+    name                 the zoo name, e.g. "eth-ucy-zara1"
+    model                the AMDModel state_dict (float32 tensors)
+    weights_sha256       sha256 over the state_dict's names, dtypes, shapes and bytes (checked on every load)
+    config               the run's resolved TrainConfig as a dict (model sizes, data limits, schedule)
+    history_steps, future_steps, dt_s, ablation, epoch, step, train_part, val_part   as in a checkpoint
+    contract             the data the model expects: dataset, scene (held out), history/future steps, dt_s,
+                         max_neighbors / max_lanes, lanes, and the preprocessing (layout, params, raw folder)
+    provenance           commit, data parts trained / validated on, schedule (epochs, batch, steps), seed
+    metrics              the `amd evaluate` records of its test predictions (+ the slice check, see check.py)
+
+The file's own sha256 is listed in the zoo's index.json and checked when a listed file is loaded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from amdcli.atomic import atomic_path
+from amdcli.errors import AmdInputError
+
+SHIPPED_FORMAT = "amdcli-shipped-model"
+SHIPPED_VERSION = 1
+SHIPPED_SUFFIX = ".amdw"
+CHECKPOINT_KEYS = ("config", "history_steps", "future_steps", "dt_s", "ablation", "epoch", "step", "train_part",
+                   "val_part")
+REQUIRED = ("name", "model", "weights_sha256", "config", "history_steps", "future_steps", "contract",
+            "provenance", "metrics")
+
+
+def file_sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def weights_sha256(state_dict: dict[str, torch.Tensor]) -> str:
+    """A digest of the weights themselves (names, dtypes, shapes, bytes), independent of torch's zip layout."""
+    h = hashlib.sha256()
+    for name in sorted(state_dict):
+        t = state_dict[name].detach().cpu().contiguous()
+        h.update(f"{name}|{t.dtype}|{tuple(t.shape)}|".encode())
+        h.update(t.view(torch.uint8).numpy().tobytes() if t.numel() else b"")
+    return h.hexdigest()
+
+
+def shipped_state(checkpoint: dict[str, Any], name: str, contract: dict, provenance: dict,
+                  metrics: dict) -> dict[str, Any]:
+    """A training checkpoint (last.pt / best.pt) stripped to what inference needs, plus the zoo records."""
+    model = {k: v.detach().cpu().clone() for k, v in checkpoint["model"].items()}
+    state = {k: checkpoint.get(k) for k in CHECKPOINT_KEYS}
+    return {"format": SHIPPED_FORMAT, "version": SHIPPED_VERSION, "name": name, "model": model,
+            "weights_sha256": weights_sha256(model), **state, "contract": contract, "provenance": provenance,
+            "metrics": metrics}
+
+
+def write_shipped(state: dict[str, Any], path: Path) -> str:
+    """Write `state` atomically and return the file's sha256 (refusing anything weights_only cannot read)."""
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        torch.save(state, tmp)
+        torch.load(tmp, map_location="cpu", weights_only=True)      # fails here, not at a user's load
+    return file_sha256(path)
+
+
+def read_shipped(path: Path, sha256: str | None = None) -> dict[str, Any]:
+    """Load a shipped file with weights_only=True; refuse a wrong file checksum (when `sha256` is given or
+    an index.json beside the file lists it), a foreign or newer format, missing keys or altered weights."""
+    path = Path(path)
+    if not path.is_file():
+        raise AmdInputError(path, "shipped model file not found")
+    if sha256 is None:
+        from amdcli.zoo.index import listed_sha256
+
+        sha256 = listed_sha256(path)
+    if sha256 is not None and file_sha256(path) != sha256:
+        raise AmdInputError(path, "checksum does not match the zoo index (file altered or truncated); "
+                                  "reinstall amdcli or re-ship the model")
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # pickle, zip and runtime errors of a foreign or damaged file
+        raise AmdInputError(path, f"not an amdcli shipped model ({type(exc).__name__})") from None
+    if not isinstance(state, dict) or state.get("format") != SHIPPED_FORMAT:
+        raise AmdInputError(path, "not an amdcli shipped model (no amdcli-shipped-model format marker)")
+    if state.get("version") != SHIPPED_VERSION:
+        raise AmdInputError(path, f"shipped model version {state.get('version')} is not supported "
+                                  f"(this amdcli reads version {SHIPPED_VERSION})")
+    missing = [k for k in REQUIRED if k not in state]
+    if missing:
+        raise AmdInputError(path, f"shipped model lacks {', '.join(missing)} (contract of version {SHIPPED_VERSION})")
+    if weights_sha256(state["model"]) != state["weights_sha256"]:
+        raise AmdInputError(path, "weights do not match their recorded sha256 (file altered)")
+    contract = state["contract"]
+    for key in ("history_steps", "future_steps"):
+        if contract.get(key) != state[key]:
+            raise AmdInputError(path, f"contract {key} {contract.get(key)!r} differs from the model's {state[key]!r}")
+    return state
