@@ -31,8 +31,11 @@ def read_manifest(root: Path) -> dict:
         manifest = json.loads(path.read_text())
     except json.JSONDecodeError as exc:
         raise AmdInputError(path, f"not valid JSON ({exc.msg})") from None
-    if manifest.get("schema_version") != SCHEMA_VERSION:
-        raise AmdInputError(path, f"schema version {manifest.get('schema_version')} is not supported "
+    if not isinstance(manifest, dict):
+        raise AmdInputError(path, "not a manifest (not a JSON object)")
+    version = manifest.get("schema_version")
+    if type(version) is not int or version != SCHEMA_VERSION:
+        raise AmdInputError(path, f"schema version {version!r} is not supported "
                                   f"(this amdcli reads version {SCHEMA_VERSION}); re-run `amd preprocess`")
     return manifest
 
@@ -55,8 +58,21 @@ def part_dirs(path: Path) -> dict[str, Path]:
         root = find_root(path)
         return {path.resolve().relative_to(root).as_posix(): path}
     manifest = read_manifest(path)
+    if not isinstance(manifest.get("parts"), dict) or not manifest["parts"]:
+        raise AmdInputError(path / MANIFEST, "lists no parts (nothing to read); re-run `amd preprocess`")
     parts = {name: path / name for name in manifest["parts"]}
     for name, d in parts.items():
         if not (d / AGENTS).is_file():
             raise AmdInputError(d / AGENTS, f"part '{name}' listed in {MANIFEST} is missing")
     return parts
+
+
+def lanes_listed(agents_path: Path) -> bool:
+    """Whether the manifest above `agents_path` lists lane rows for its part (False outside a root)."""
+    agents_path = Path(agents_path).resolve()
+    try:
+        root = find_root(agents_path.parent)
+        info = read_manifest(root).get("parts", {}).get(agents_path.parent.relative_to(root).as_posix())
+    except (AmdInputError, ValueError):
+        return False
+    return isinstance(info, dict) and bool(info.get("lane_rows"))

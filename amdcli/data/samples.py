@@ -16,7 +16,7 @@ import torch
 
 from amdcli.data.frames import to_local
 from amdcli.data.ids import positions
-from amdcli.data.manifest import AGENTS, LANES
+from amdcli.data.manifest import AGENTS, LANES, lanes_listed
 from amdcli.data.schema import (
     AGENT_COLUMNS,
     AGENT_TYPES,
@@ -114,9 +114,12 @@ class SampleSet:
             table = table.filter(pc.is_in(table.column("sample_id"), value_set=want))
         arrays, ids, scenes, frames, agents = _agent_arrays(table, path, max_neighbors)
         lanes_path = path.with_name(LANES)
+        if lanes and not lanes_path.is_file() and lanes_listed(path):
+            raise AmdInputError(lanes_path, "missing, but manifest.json lists lanes for this part "
+                                            "(re-run `amd preprocess`, or restore the file)")
         if lanes and lanes_path.is_file():
             arrays.update(_lane_arrays(read_checked(lanes_path, "lanes", LANE_COLUMNS), ids, arrays["origin"],
-                                       arrays["rotation"], max_lanes))
+                                       arrays["rotation"], max_lanes, lanes_path))
         else:
             s = len(ids)
             arrays.update(lane_nodes=np.zeros((s, 1, 1, 2), np.float32), lane_node_mask=np.zeros((s, 1, 1), bool),
@@ -131,7 +134,8 @@ def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
     if table.num_rows == 0:
         raise AmdInputError(path, "has no rows (an empty part)")
     sid = string_column(table, "sample_id")
-    is_target = table.column("is_target").to_numpy()
+    is_target = table.column("is_target").to_numpy(zero_copy_only=False).astype(bool)
+    refuse_duplicates(sid[is_target], path)
     starts = np.flatnonzero(np.r_[True, sid[1:] != sid[:-1]])              # [S] first row of each sample
     if not is_target[starts].all() or is_target.sum() != len(starts):
         raise AmdInputError(path, "each sample must be contiguous rows with exactly one target row, first")
@@ -149,6 +153,9 @@ def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
     atype = vocab_index(string_column(table, "agent_type"), AGENT_TYPES)
     size = np.stack([table.column(c).to_numpy(zero_copy_only=False) for c in ("length", "width")], -1)
     size = np.asarray(size, np.float32)                                       # [R, 2], NaN = unknown
+    refuse_non_finite(path, sid, ("hist_x/hist_y", hist, hmask), ("fut_x/fut_y", fut, fmask),
+                      ("origin_x/origin_y", origin, None), ("rotation", rotation, None),
+                      ("length/width", np.where(np.isnan(size), 0.0, size), None))
 
     n = max(int(counts.max()) - 1, 1) if max_neighbors is None else max_neighbors
     s = len(starts)
@@ -169,10 +176,13 @@ def _agent_arrays(table: pa.Table, path: Path, max_neighbors: int | None):
 
 
 def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation: np.ndarray,
-                 max_lanes: int | None) -> dict[str, np.ndarray]:
+                 max_lanes: int | None, path: Path) -> dict[str, np.ndarray]:
     p = int(table_metadata(table)["nodes_per_lane"])
     s = len(ids)
     rows, known = positions(ids, string_column(table, "sample_id"))  # a scene file keeps only its own lanes
+    if table.num_rows and not known.any():
+        raise AmdInputError(path, f"holds no lane of the {s} samples beside it (e.g. {ids[0]!r}); "
+                                  "is it the lanes file of another part?")
     table = table.filter(pa.array(known))
     si = rows[known]                                                          # [Q] sample of each lane row
     li = table.column("lane_index").to_numpy().astype(np.int64)               # [Q]
@@ -180,6 +190,7 @@ def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation:
     keep = li < n_l
     nodes = np.stack([fixed_to_numpy(table.column("node_x"), p), fixed_to_numpy(table.column("node_y"), p)], -1)
     nmask = fixed_to_numpy(table.column("node_mask"), p, bool)
+    refuse_non_finite(path, string_column(table, "sample_id"), ("node_x/node_y", nodes, nmask))
     nodes = to_local(nodes, origin[si][:, None], rotation[si][:, None])       # [Q, P, 2] target frame
     nodes = np.where(nmask[..., None], nodes, 0.0).astype(np.float32)
     lane_nodes = np.zeros((s, n_l, p, 2), np.float32)
@@ -199,3 +210,23 @@ def _lane_arrays(table: pa.Table, ids: np.ndarray, origin: np.ndarray, rotation:
     lane_adj[si[row[ok]], li[row[ok]], values[ok]] = True
     return dict(lane_nodes=lane_nodes, lane_node_mask=lane_node_mask, lane_mask=lane_mask,
                 lane_adj=lane_adj, lane_type=lane_type)
+
+
+def refuse_duplicates(target_ids: np.ndarray, path: Path) -> None:
+    """Refuse a table in which two samples share a sample_id (every later stage keys on it)."""
+    uniq, counts = np.unique(np.asarray(target_ids).astype(str), return_counts=True)
+    if (counts > 1).any():
+        raise AmdInputError(path, f"sample_id {uniq[counts > 1][0]!r} appears {counts[counts > 1][0]} times "
+                                  f"({int((counts > 1).sum())} duplicated ids); sample ids must be unique")
+
+
+def refuse_non_finite(path: Path, row_ids: np.ndarray, *columns: tuple[str, np.ndarray, np.ndarray | None]) -> None:
+    """Refuse NaN/inf in (name, values [R, ...], valid mask [R, ...] or None) at valid entries, naming the row."""
+    for name, values, mask in columns:
+        bad = ~np.isfinite(values)
+        if mask is not None:
+            bad &= mask.reshape(mask.shape + (1,) * (bad.ndim - mask.ndim))
+        rows = bad.reshape(len(bad), -1).any(1)
+        if rows.any():
+            raise AmdInputError(path, f"{name} holds NaN or inf in {int(rows.sum())} rows (first: sample "
+                                      f"{row_ids[np.argmax(rows)]!r}); re-run the stage that wrote it")

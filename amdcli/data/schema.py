@@ -147,6 +147,31 @@ def table_metadata(table_or_schema: pa.Table | pa.Schema) -> dict:
     return json.loads(raw) if raw else {}
 
 
+# Metadata keys each kind must carry, and {column: metadata key giving its list width}.
+REQUIRED_METADATA = {"agents": ("history_steps", "future_steps", "dt_s"), "lanes": ("nodes_per_lane",),
+                     "predictions": ("future_steps",)}
+LIST_WIDTHS = {"agents": {**{c: "history_steps" for c in ("hist_x", "hist_y", "hist_mask", "hist_heading")},
+                          **{c: "future_steps" for c in ("fut_x", "fut_y", "fut_mask")}},
+               "lanes": {c: "nodes_per_lane" for c in ("node_x", "node_y", "node_mask")},
+               "predictions": {c: "future_steps" for c in ("pred_x", "pred_y", "local_x", "local_y",
+                                                           "scale_x", "scale_y")}}
+
+
+def _check_layout(path: Path, kind: str, meta: dict, schema: pa.Schema) -> None:
+    """Refuse metadata without the keys of its kind, or list columns whose width disagrees with it."""
+    missing = [k for k in REQUIRED_METADATA.get(kind, ()) if k not in meta]
+    if missing:
+        raise AmdInputError(path, f"amdcli metadata lacks {', '.join(missing)}; re-run the stage that wrote it")
+    for col, key in LIST_WIDTHS.get(kind, {}).items():
+        if col not in schema.names:
+            continue
+        field = schema.field(col)
+        try:
+            width = int(meta[key])
+        except (TypeError, ValueError):
+            raise AmdInputError(path, f"metadata {key}={meta[key]!r} is not an integer") from None
+        if not pa.types.is_fixed_size_list(field.type) or field.type.list_size != width:
+            raise AmdInputError(path, f"column {col} is {field.type}, but the metadata says {key}={width}")
 def with_metadata(table: pa.Table, kind: str, stage: str, **extra) -> pa.Table:
     """Stamp a table of any later stage (tails, predictions, clusters) with its kind and schema version."""
     return table.replace_schema_metadata(_metadata(kind, stage, extra))
@@ -161,19 +186,30 @@ def read_checked(path: Path, kind: str, columns: tuple[str, ...] = ()) -> pa.Tab
         schema = pq.read_schema(path)
     except Exception as exc:  # pyarrow raises several types for a non-Parquet file
         raise AmdInputError(path, f"not a Parquet file ({type(exc).__name__})") from None
-    meta = table_metadata(schema)
+    try:
+        meta = table_metadata(schema)
+    except ValueError:
+        raise AmdInputError(path, "amdcli metadata is not valid JSON") from None
+    if not isinstance(meta, dict):
+        raise AmdInputError(path, "amdcli metadata is not a JSON object")
     if not meta:
         raise AmdInputError(path, f"not an amdcli {kind} table (no amdcli metadata)")
     if meta.get("kind") != kind:
         raise AmdInputError(path, f"is a '{meta.get('kind')}' table from stage '{meta.get('stage')}', "
                                   f"expected '{kind}'")
-    if meta.get("schema_version") != SCHEMA_VERSION:
-        raise AmdInputError(path, f"schema version {meta.get('schema_version')} is not supported "
+    version = meta.get("schema_version")
+    if type(version) is not int or version != SCHEMA_VERSION:
+        raise AmdInputError(path, f"schema version {version!r} is not supported "
                                   f"(this amdcli reads version {SCHEMA_VERSION}); re-run the stage that wrote it")
     missing = [c for c in columns if c not in schema.names]
     if missing:
         raise AmdInputError(path, f"missing columns: {', '.join(missing)}")
-    return pq.read_table(path)
+    _check_layout(path, kind, meta, schema)
+    try:
+        return pq.read_table(path)
+    except Exception as exc:  # corrupt pages behind a valid footer: OSError, ArrowInvalid, ...
+        raise AmdInputError(path, f"unreadable Parquet content ({type(exc).__name__}: "
+                                  f"{str(exc).splitlines()[0] if str(exc) else 'no detail'})") from None
 
 
 def fixed_to_numpy(col: pa.ChunkedArray | pa.Array, width: int, dtype=np.float64) -> np.ndarray:

@@ -17,6 +17,7 @@ from amdcli.data.schema import (
     string_column,
     table_metadata,
 )
+from amdcli.data.samples import refuse_duplicates, refuse_non_finite
 from amdcli.errors import AmdInputError
 
 
@@ -65,5 +66,8 @@ def load_ground_truth(part: str, part_dir: Path) -> GroundTruth:
     if table.num_rows == 0:
         raise AmdInputError(path, "has no target rows")
     fut = np.stack([fixed_to_numpy(table.column("fut_x"), t_f), fixed_to_numpy(table.column("fut_y"), t_f)], -1)
-    return GroundTruth(part, path, string_column(table, "sample_id").astype(str), fut,
-                       fixed_to_numpy(table.column("fut_mask"), t_f, bool), float(meta["dt_s"]), meta)
+    sid = string_column(table, "sample_id").astype(str)
+    mask = fixed_to_numpy(table.column("fut_mask"), t_f, bool)
+    refuse_duplicates(sid, path)
+    refuse_non_finite(path, sid, ("fut_x/fut_y", fut, mask))
+    return GroundTruth(part, path, sid, fut, mask, float(meta["dt_s"]), meta)

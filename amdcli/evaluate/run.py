@@ -86,6 +86,11 @@ def score_files(pred_paths: list[Path], data: Path, cfg: EvaluateConfig, tails: 
     """Load, match and score every prediction file: (list of Scored, horizons, table-1 horizon, parts)."""
     if not pred_paths:
         raise AmdInputError(None, "give at least one predictions.parquet")
+    seen: dict[Path, Path] = {}
+    for p in map(Path, pred_paths):
+        if p.resolve() in seen:
+            raise AmdInputError(p, f"is given twice (as {seen[p.resolve()]} too); each file counts as one model")
+        seen[p.resolve()] = p
     parts = part_dirs(Path(data))
     ids = {name: target_ids(d) for name, d in parts.items()}
     dataset = _dataset(parts)

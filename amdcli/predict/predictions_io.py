@@ -120,11 +120,21 @@ def load_predictions(path: Path) -> Predictions:
     def dense(name: str) -> np.ndarray:
         return fixed_to_numpy(table.column(name), t_f)[rows].reshape(len(uniq), k, t_f)
 
-    prob = table.column("prob").to_numpy()[rows].reshape(len(uniq), k)
-    if not np.all(np.isfinite(prob)) or not np.allclose(prob.sum(1), 1.0, atol=1e-4):
-        raise AmdInputError(path, "mode probabilities do not sum to 1 per sample")
+    prob = table.column("prob").to_numpy(zero_copy_only=False)[rows].reshape(len(uniq), k)
+    ids = uniq[order]
+    if not np.all(np.isfinite(prob)) or not np.allclose(prob.sum(1), 1.0, atol=1e-4) or (prob < 0).any():
+        bad = ~np.isfinite(prob).all(1) | ~np.isclose(prob.sum(1), 1.0, atol=1e-4) | (prob < 0).any(1)
+        raise AmdInputError(path, f"mode probabilities must be non-negative and sum to 1 per sample "
+                                  f"(not so for {int(bad.sum())} samples, first {ids[np.argmax(bad)]!r})")
     xy = np.stack([dense("pred_x"), dense("pred_y")], -1)
     local = np.stack([dense("local_x"), dense("local_y")], -1)
     scale = np.stack([dense("scale_x"), dense("scale_y")], -1)
+    for name, values in (("pred_x/pred_y", xy), ("local_x/local_y", local), ("scale_x/scale_y", scale)):
+        bad = ~np.isfinite(values).reshape(len(uniq), -1).all(1)
+        if name.startswith("scale"):
+            bad |= (values < 0).reshape(len(uniq), -1).any(1)
+        if bad.any():
+            raise AmdInputError(path, f"{name} holds NaN, inf{' or negative scales' if name.startswith('scale') else ''}"
+                                      f" for {int(bad.sum())} samples (first {ids[np.argmax(bad)]!r})")
     prob, xy, local, scale = sort_modes(prob, xy, local, scale)
     return Predictions(uniq[order].astype(object), prob, xy, local, scale, meta)
