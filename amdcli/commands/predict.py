@@ -13,28 +13,39 @@ from amdcli.config import load_config
 
 @exits_on_input_error
 def predict(
-    input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="A part folder or any agents.parquet "
-                                               "(a whole part or one scene).")],
-    out: Annotated[Path, typer.Option("--out", "-o", help="predictions.parquet to write.")] = Path("predictions.parquet"),
-    checkpoint: Annotated[Optional[Path], typer.Option(help="AMD checkpoint (RUN_DIR/best.pt) for --model amd.")] = None,
-    model: Annotated[Optional[str], typer.Option(help="amd (needs --checkpoint), cv or kalman.")] = None,
+    input_path: Annotated[Path, typer.Argument(metavar="INPUT", help="A raw track file (Parquet or CSV, one row per "
+                                               "(time, agent): timestamp or frame, agent_id, x, y; optional "
+                                               "agent_type, heading, length, width), a part folder or an "
+                                               "agents.parquet.")],
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="predictions.parquet to write (default: "
+                                                "<scene>.predictions.parquet beside a track file; "
+                                                "preds/<part>-<model>.parquet for a part).")] = None,
+    checkpoint: Annotated[Optional[Path], typer.Option(help="AMD checkpoint (RUN_DIR/best.pt) for --model amd "
+                                                       "(default: the newest finished run in runs/ that fits the "
+                                                       "input, else the shipped model).")] = None,
+    model: Annotated[Optional[str], typer.Option(help="amd (default), cv or kalman.")] = None,
+    fps: Annotated[Optional[float], typer.Option(help="Frames per second of a track file that has `frame` "
+                                                 "instead of `timestamp`.")] = None,
+    plot: Annotated[bool, typer.Option("--plot", help="Also write <out>.png: the scene's tracks and every "
+                                       "agent's modes (track files).")] = False,
     device: Annotated[Optional[str], typer.Option(help="torch device for the AMD model, e.g. cpu, cuda:0.")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Samples per forward pass.")] = None,
     config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, batch_size, device.")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value.")] = None,
 ) -> None:
-    """Predict K trajectories with probabilities per sample (global and target frame, Laplace scales).
+    """Predict K trajectories with probabilities per agent (global and target frame, Laplace scales).
 
-    Example: amd predict data/eth/test --checkpoint runs/eth/best.pt --out preds/eth-amd.parquet
-    Baselines: amd predict data/eth/test --model cv --out preds/eth-cv.parquet
+    A track file: every agent present at its last time stamp with enough history, in the file's frame.
+    Example: amd predict scene.parquet --plot   (-> scene.predictions.parquet, scene.predictions.png)
+    A part: amd predict data/nuscenes/val   (the newest fitting run -> preds/val-<run>.parquet)
+    Baselines: amd predict data/eth-ucy/zara1/test --model cv
     """
-    from amdcli.predict.run import PredictConfig, run_predict
+    from amdcli.predict.auto import predict_input
+    from amdcli.predict.run import PredictConfig
 
     overrides = list(set_ or [])
-    if model is None and checkpoint is None and not overrides and config is None:
-        raise typer.BadParameter("give --checkpoint RUN_DIR/best.pt, or --model cv|kalman")
     for key, value in (("model", model), ("device", device), ("batch_size", batch_size)):
         if value is not None:
             overrides.append(f"{key}={value}" if key == "batch_size" else f'{key}="{value}"')
     cfg = load_config(PredictConfig, config, overrides)
-    run_predict(input_path, out, cfg, checkpoint)
+    predict_input(input_path, out, cfg, checkpoint, fps=fps, plot=plot)

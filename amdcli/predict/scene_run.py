@@ -1,0 +1,92 @@
+"""`amd predict SCENE` on raw tracks: track file -> samples at the model's rate -> <scene>.predictions.parquet.
+
+The predictions file is the documented format (predictions_io.py) plus, per row, `agent_id`, `timestamp`
+(the time stamp predicted from, seconds, the input's clock) and `pred_timestamp` [T_f] (the time of every
+predicted step); positions are in the input's frame.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+
+from amdcli.atomic import write_parquet
+from amdcli.console import err_console, print_summary
+from amdcli.data.frames import to_global
+from amdcli.data.manifest import AGENTS
+from amdcli.data.samples import SampleSet
+from amdcli.data.schema import agents_table
+from amdcli.predict.predictions_io import predictions_table
+from amdcli.predict.raw_tracks import DATASET_WINDOWS, VEHICLE_TYPES, RawTracks, SceneWindow, read_tracks, scene_rows
+
+
+def scene_out_path(scene: Path) -> Path:
+    """scene.parquet -> scene.predictions.parquet beside it."""
+    return Path(scene).with_name(f"{Path(scene).stem}.predictions.parquet")
+
+
+def model_window(tracks: RawTracks, meta: dict | None) -> SceneWindow:
+    """The window of the checkpoint (`meta`), with the neighbour rule of its data set; a baseline's: the data
+    set's own (DATASET_WINDOWS) for these agents."""
+    base = DATASET_WINDOWS[tracks.dataset]
+    if not meta:
+        return base
+    data = (meta.get("config") or {}).get("data", {})
+    cap = int(data.get("max_neighbors", -1))
+    return SceneWindow(int(meta["history_steps"]), int(meta["future_steps"]), float(meta.get("dt_s") or base.dt_s),
+                       cap if cap >= 0 else base.max_neighbors, base.current_only, base.radius_m)
+
+
+def scene_samples(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[SampleSet, float]:
+    """The scene's samples as a SampleSet (no lanes), through the internal agents table; and the time predicted from."""
+    rows, now = scene_rows(tracks, window, scene)
+    with tempfile.TemporaryDirectory(prefix="amd-scene-") as tmp:
+        path = Path(tmp) / AGENTS
+        write_parquet(agents_table(rows, window.dt_s), path)
+        samples = SampleSet.from_part(path, max_neighbors=window.max_neighbors or None, lanes=False)
+    samples.source = tracks.source
+    return samples, now
+
+
+def run_predict_scene(scene: Path, out: Path | None, cfg, choose, fps: float | None = None, plot: bool = False,
+                      quiet: bool = False) -> dict:
+    """Predict every agent of a raw track file; `choose(dataset, scene)` gives the AMD predictor (None: baseline)."""
+    from amdcli.predict.run import forecast
+
+    started = time.perf_counter()
+    scene = Path(scene)
+    tracks = read_tracks(scene, fps)
+    predictor = choose(tracks.dataset, None)
+    window = model_window(tracks, predictor.meta if predictor is not None else None)
+    samples, now = scene_samples(tracks, window, scene.stem)
+    target_types = {str(t) for t in tracks.agent_type} & VEHICLE_TYPES
+    if target_types and not quiet:
+        err_console.print("note: no map for a raw scene: vehicles are predicted with no lanes", highlight=False)
+    fc, name, extra = forecast(samples, cfg, predictor, show_progress=not quiet)
+    origin = samples.arrays["origin"][:, None, None]                         # [S, 1, 1, 2]
+    rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
+    xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
+    table = predictions_table(samples.sample_id, fc.prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
+                              source=str(scene), history_steps=samples.history_steps, **extra)
+    k, t_f = fc.prob.shape[1], samples.future_steps
+    future_t = now + window.dt_s * np.arange(1, t_f + 1)                     # [T_f]
+    table = (table.append_column("agent_id", pa.array(np.repeat(samples.target_agent_id.astype(str), k)))
+                  .append_column("timestamp", pa.array(np.full(len(samples) * k, now)))
+                  .append_column("pred_timestamp", pa.FixedSizeListArray.from_arrays(
+                      pa.array(np.tile(future_t, len(samples) * k)), t_f)))
+    out = Path(out) if out is not None else scene_out_path(scene)
+    write_parquet(table, out)
+    if plot:
+        from amdcli.predict.scene_plot import plot_scene
+
+        plot_scene(tracks, xy, fc.prob, samples.target_agent_id, out.with_suffix(".png"), name)
+    summary = {"model": name, "agents": len(samples), "modes": k, "future_steps": t_f, "timestamp": now,
+               "seconds": time.perf_counter() - started, "out": str(out)}
+    if not quiet:
+        print_summary(f"amd predict -> {out}", ["model", "agents", "modes", "at (s)", "seconds"],
+                      [(name, len(samples), k, f"{now:g}", summary["seconds"])])
+    return summary
