@@ -21,7 +21,7 @@ from amdcli.cluster.encode import encode_all
 from amdcli.cluster.report import SHOWN_TAGS, cluster_rows, tag_matrix, tag_spread, write_report
 from amdcli.cluster.tsne import embed_2d, subsample, tsne_figure
 from amdcli.config import save_config
-from amdcli.console import console, print_summary
+from amdcli.console import console, phase, print_summary, progress
 from amdcli.contrastive.iterative_clustering import kmeans_labels
 from amdcli.data.manifest import AGENTS, TAILS, find_root, part_dirs
 from amdcli.data.samples import SampleSet
@@ -90,12 +90,14 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
     out = Path(out) if out is not None else Path(run_dir) / "clusters"
     inputs = [Path(run_dir) / BEST, Path(run_dir) / LAST, ckpt, data_dir, cfg.tails or None]
     check_output_dir(out, overwrite, "cluster", inputs)                        # before the work
-    model, meta = load_model(ckpt, device)
+    with phase(f"loading {ckpt}", not quiet):
+        model, meta = load_model(ckpt, device)
     run_cfg = meta["config"]
     part, part_dir = _select_part(data_dir, cfg.part, meta.get("train_part"))
     data = run_cfg.get("data", {})
     limits = sample_limits(data.get("max_neighbors", -1), data.get("max_lanes", -1))
-    samples = SampleSet.from_part(part_dir, **limits)
+    with phase(f"loading and padding {part_dir}", not quiet):
+        samples = SampleSet.from_part(part_dir, **limits)
     if (samples.history_steps, samples.future_steps) != (meta["history_steps"], meta["future_steps"]):
         raise AmdInputError(part_dir, f"has history/future steps {(samples.history_steps, samples.future_steps)}, "
                                       f"the run was trained on {(meta['history_steps'], meta['future_steps'])}")
@@ -105,12 +107,17 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
         raise AmdInputError(part_dir, f"has {len(samples)} samples, fewer than the {k} clusters asked for "
                                       "(--n-clusters)")
     seed = cfg.seed if cfg.seed >= 0 else int(run_cfg["seed"])
-    features = encode_all(model, samples, cfg.batch_size, device)                 # [S, D]
-    labels, distances, _ = kmeans_labels(features, k, seed, int(run_cfg["contrastive"].get("kmeans_n_init", 1)))
+    with progress(transient=True) as bar:
+        task = bar.add_task("encoding", total=len(samples), info=part, visible=not quiet)
+        features = encode_all(model, samples, cfg.batch_size, device,
+                              on_batch=lambda n: bar.advance(task, n))                # [S, D]
+    with phase(f"k-means, k = {k}", not quiet):
+        labels, distances, _ = kmeans_labels(features, k, seed, int(run_cfg["contrastive"].get("kmeans_n_init", 1)))
     rows = cluster_rows(labels, distances, tags or {})
     spread = tag_spread(labels, tags) if tags else []
     pick = subsample(len(samples), cfg.tsne_samples)
-    xy = embed_2d(features[pick], seed, cfg.tsne_perplexity) if len(pick) > 2 else np.zeros((len(pick), 2))
+    with phase(f"t-SNE of {len(pick)} samples", not quiet):
+        xy = embed_2d(features[pick], seed, cfg.tsne_perplexity) if len(pick) > 2 else np.zeros((len(pick), 2))
     table = with_metadata(pa.table({
         "sample_id": pa.array(samples.sample_id.astype(str), pa.string()),
         "part": pa.array([part] * len(samples), pa.string()).dictionary_encode(),
@@ -122,8 +129,9 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
     with atomic_output_dir(out, overwrite, stage="cluster", inputs=[*inputs, part_dir]) as tmp:
         write_parquet(table, tmp / CLUSTERS)
         write_report(rows, spread, tmp, title, tails_note)
-        tsne_figure(xy, labels[pick], {t: v[pick] for t, v in tags.items()} if tags else None, tmp / "tsne.png",
-                    f"t-SNE of {len(pick)} of {len(samples)} samples ({part})")
+        with phase("drawing tsne.png", not quiet):
+            tsne_figure(xy, labels[pick], {t: v[pick] for t, v in tags.items()} if tags else None,
+                        tmp / "tsne.png", f"t-SNE of {len(pick)} of {len(samples)} samples ({part})")
         save_config(cfg, tmp / "cluster.toml")
     if not quiet:
         shown = [t for t in SHOWN_TAGS if tags and t in tags]

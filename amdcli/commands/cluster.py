@@ -32,8 +32,11 @@ def cluster(
     Writes clusters.parquet (seeds `amd train --init-labels`), cluster_report.md/.csv, tag_spread.csv, tsne.png.
     Example: amd cluster runs/eth --data data/eth-ucy/eth/train
     """
-    from amdcli.cluster.config import ClusterConfig
-    from amdcli.cluster.run import cluster_run
+    from amdcli.console import phase
+
+    with phase("starting (loading torch)", not quiet):
+        from amdcli.cluster.config import ClusterConfig
+        from amdcli.cluster.run import cluster_run
     from amdcli.config import load_config
 
     if n_clusters is not None and n_clusters < 1:

@@ -62,8 +62,11 @@ def train(
     ETH/UCY: amd train data/eth-ucy --train-part zara1/train --epochs 30   (-> runs/eth-ucy-zara1-full)
     Two processes: torchrun --nproc-per-node 2 -m amdcli.cli train data/eth-ucy --train-part zara1/train --out runs/zara1
     """
-    from amdcli.train.config import TABLE8_OPTIONS
-    from amdcli.train.run import run_training
+    from amdcli.console import phase
+
+    with phase("starting (loading torch)", not quiet):
+        from amdcli.train.config import TABLE8_OPTIONS
+        from amdcli.train.run import run_training
 
     overrides = list(set_ or [])
     direct = {"ablation": ablation.value if ablation else None, "data.train_part": train_part,

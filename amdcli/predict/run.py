@@ -10,7 +10,7 @@ import torch
 
 from amdcli.atomic import write_parquet
 from amdcli.config import save_config
-from amdcli.console import print_summary
+from amdcli.console import phase, print_summary
 from amdcli.data.frames import to_global
 from amdcli.data.samples import SampleSet
 from amdcli.device import resolve_device
@@ -77,8 +77,9 @@ def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Pat
     if cfg.batch_size < 1:
         raise AmdInputError(None, f"batch_size must be >= 1, got {cfg.batch_size}")
     started = time.perf_counter()
-    predictor = make_predictor(cfg, checkpoint)
-    samples = load_samples(input_path, predictor)
+    with phase(f"loading {checkpoint or cfg.model} and {input_path}", not quiet):
+        predictor = make_predictor(cfg, checkpoint)
+        samples = load_samples(input_path, predictor)
     fc, name, extra = forecast(samples, cfg, predictor, show_progress=not quiet)
     origin = samples.arrays["origin"][:, None, None]                         # [S, 1, 1, 2]
     rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]

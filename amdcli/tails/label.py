@@ -16,7 +16,7 @@ from rich.console import Group
 
 from amdcli.atomic import atomic_output_dir, write_parquet
 from amdcli.config import save_config, to_dict
-from amdcli.console import console, progress, summary_tabless
+from amdcli.console import console, phase, progress, summary_tables
 from amdcli.data.manifest import TAILS, part_dirs
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import AGENT_TYPES, with_metadata
@@ -121,26 +121,41 @@ def label_tail(path: Path, cfg: TailConfig, out: Path | None = None, by: Path | 
         existing = [d / TAILS for d in parts.values() if (d / TAILS).exists()]
         if existing:
             raise AmdInputError(existing[0], "already labelled; pass --overwrite to replace it (or --out DIR)")
-    sets = {name: load_agents(d) for name, d in parts.items()}
-    scores, source = _scores_by(by, sets, cfg) if by is not None else ({}, "kalman")
+    sets = {}
+    with progress(transient=True) as bar:
+        task = bar.add_task("loading", total=len(parts), info="", visible=not quiet)
+        for name, d in parts.items():
+            bar.update(task, info=name)
+            sets[name] = load_agents(d)
+            bar.advance(task)
+    with phase(f"ranking by {by}", not quiet and by is not None):
+        scores, source = _scores_by(by, sets, cfg) if by is not None else ({}, "kalman")
     results: dict[str, PartTails] = {}
     with progress(transient=True) as bar:
-        task = bar.add_task("label-tail", total=sum(len(s) for s in sets.values()), info="")
+        task = bar.add_task("label-tail", total=sum(len(s) for s in sets.values()), info="", visible=not quiet)
         for name, samples in sets.items():
             bar.update(task, info=name)
             cols = label_samples(samples, cfg, scores.get(name), bar, task)
             table = tails_table(samples.sample_id, cols, cfg, name, samples.dt_s, source)
             results[name] = PartTails(name, parts[name], table)
     if out is None:
-        for res in results.values():
-            _write_part(res, res.source, cfg)
+        _write_all(results, lambda r: r.source, cfg, quiet)
     else:
         with atomic_output_dir(Path(out), overwrite, stage="label-tail", inputs=[path, by]) as tmp:
-            for res in results.values():
-                _write_part(res, tmp / res.name, cfg)
+            _write_all(results, lambda r: tmp / r.name, cfg, quiet)
     if not quiet:
         console.print(summary(results, f"amd label-tail ({source}) -> {out or 'beside agents.parquet'}"))
     return results
+
+
+def _write_all(results: dict[str, PartTails], folder_of, cfg: TailConfig, quiet: bool) -> None:
+    """Every part's files, with a bar (the figures take a while on many parts)."""
+    with progress(transient=True) as bar:
+        task = bar.add_task("writing", total=len(results), info="", visible=not quiet)
+        for res in results.values():
+            bar.update(task, info=f"{res.name}: {TAILS}" + (f", {TAILS_FIGURE}" if cfg.figures else ""))
+            _write_part(res, folder_of(res), cfg)
+            bar.advance(task)
 
 
 def _write_part(res: PartTails, folder: Path, cfg: TailConfig) -> None:

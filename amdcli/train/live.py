@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import math
+from contextlib import contextmanager
+from typing import Iterator
 
-from amdcli.console import err_console, progress
+from amdcli.console import err_console, phase, progress
 from amdcli.train.metrics_log import LOSS_TERMS
 
 SHOWN = LOSS_TERMS
+
+
+def start_up(description: str, enabled: bool = True):
+    """A spinner with elapsed time for one start-up step of the run (loading, padding, pseudo-labels)."""
+    return phase(description, enabled)
 
 
 class LiveProgress:
@@ -43,6 +50,18 @@ class LiveProgress:
         losses = " ".join(f"{k} {terms[k]:.2f}" for k in SHOWN if k in terms and not math.isnan(terms[k]))
         self.bar.update(self.task, completed=step_in_epoch, info=f"{samples_per_s:,.0f} samples/s")
         self.bar.update(self.run_task, advance=1, info=losses)
+
+    @contextmanager
+    def phase(self, description: str) -> Iterator[None]:
+        """An extra line on the bars while the epoch's end runs (clustering, validation), gone after."""
+        if self.bar is None:
+            yield
+            return
+        task = self.bar.add_task(description, total=None, info="")
+        try:
+            yield
+        finally:
+            self.bar.remove_task(task)
 
     def end_epoch(self, row: dict) -> None:
         if self.bar is None:

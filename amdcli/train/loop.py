@@ -32,7 +32,7 @@ from amdcli.train.config import TrainConfig
 from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean, init_from_env, shard_indices,
                                       wrap_ddp)
 from amdcli.train.labels import cluster_labels, initial_labels, label_agreement, read_init_labels
-from amdcli.train.live import LiveProgress
+from amdcli.train.live import LiveProgress, start_up
 from amdcli.train.metrics_log import LOSS_TERMS
 from amdcli.train.objective import compute_losses
 from amdcli.train.parts import select_parts
@@ -79,7 +79,9 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     info = init_from_env(device)
     flags = ablation_flags(cfg.ablation)
     parts = select_parts(data_dir, cfg.data.train_part, cfg.data.val_part)
-    train, val = load_sets(parts, cfg.data)
+    show = info.is_main and not quiet
+    with start_up("loading and padding the samples", show):
+        train, val = load_sets(parts, cfg.data)
     saved = check_run(Path(out), cfg, train, parts, resume=resume, overwrite=overwrite)
     needs_labels = flags.dcl or flags.ic                 # pseudo-labels feed DCL; IC keeps them current
     _check_sizes(cfg, flags, len(train), parts.train_dir, needs_labels)
@@ -103,7 +105,8 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     else:
         state = RunState(bank=FeatureBank(len(train), cfg.model.embedding_dim))
         if needs_labels:
-            state.record_labels(-1, initial_labels(model, train, cfg, info, device, preset))
+            with start_up("initial pseudo-labels: encoding + k-means", show and preset is None):
+                state.record_labels(-1, initial_labels(model, train, cfg, info, device, preset))
         torch.manual_seed(cfg.seed * 7919 + 1 + info.rank)   # per-rank streams for dropout / augmentation
         generator.manual_seed(cfg.seed * 7919 + 2 + info.rank)
     net = wrap_ddp(model, info, device)
@@ -148,7 +151,8 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
                 if on_step is not None:
                     on_step(state.step)
             epoch_s = time.perf_counter() - t_epoch
-            row = _end_epoch(state, cfg, flags, model, train, val, info, device, epochs, needs_labels)
+            with live.phase("clustering / validating"):
+                row = _end_epoch(state, cfg, flags, model, train, val, info, device, epochs, needs_labels)
             labels_dev = state.pseudo_labels.to(device)
             row.update(step=state.step, lr=scheduler.get_last_lr()[0],
                        momentum=moco.momentum_at(min(state.step / total_steps, 1.0)),
