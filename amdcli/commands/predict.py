@@ -32,6 +32,7 @@ def predict(
     batch_size: Annotated[Optional[int], typer.Option(help="Samples per forward pass.")] = None,
     config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, batch_size, device.")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value.")] = None,
+    overwrite: Annotated[bool, typer.Option(help="Replace an existing --out (an earlier predictions file).")] = False,
 ) -> None:
     """Predict K trajectories with probabilities per agent (global and target frame, Laplace scales).
 
@@ -48,4 +49,4 @@ def predict(
         if value is not None:
             overrides.append(f"{key}={value}" if key == "batch_size" else f'{key}="{value}"')
     cfg = load_config(PredictConfig, config, overrides)
-    predict_input(input_path, out, cfg, checkpoint, fps=fps, plot=plot)
+    predict_input(input_path, out, cfg, checkpoint, fps=fps, plot=plot, overwrite=overwrite)

@@ -18,11 +18,10 @@ from amdcli.data.manifest import AGENTS, find_root, part_dirs
 from amdcli.data.schema import table_metadata
 from amdcli.errors import AmdInputError
 from amdcli.predict.raw_tracks import is_raw_tracks
-from amdcli.predict.run import PredictConfig, make_predictor, run_predict
+from amdcli.predict.run import PredictConfig, check_out, make_predictor, run_predict
 from amdcli.workspace.data_sets import manifest_dataset
 from amdcli.workspace.models import choose_checkpoint
-
-PREDS_DIR = Path("preds")
+from amdcli.workspace.predictions import PREDS_DIR
 
 
 def resolve_checkpoint(cfg: PredictConfig, checkpoint: Path | None, dataset: str | None, scene: str | None,
@@ -68,10 +67,12 @@ def default_out(input_path: Path, part: str, model_tag: str) -> Path:
 
 
 def predict_input(input_path: Path, out: Path | None, cfg: PredictConfig, checkpoint: Path | None = None,
-                  fps: float | None = None, plot: bool = False, quiet: bool = False) -> dict:
+                  fps: float | None = None, plot: bool = False, quiet: bool = False, overwrite: bool = False) -> dict:
     """`amd predict`: a raw scene or a preprocessed part, with the defaults above."""
     input_path = Path(input_path)
     if is_raw_tracks(input_path):
+        if out is not None:
+            check_out(out, overwrite)
         from amdcli.predict.scene_run import run_predict_scene
 
         def choose(dataset: str, scene: str | None):
@@ -85,4 +86,4 @@ def predict_input(input_path: Path, out: Path | None, cfg: PredictConfig, checkp
     if out is None:
         tag = Path(ckpt).resolve().parent.name if ckpt is not None else cfg.model
         out = default_out(input_path, part, tag)
-    return run_predict(input_path, out, cfg, ckpt, quiet=quiet)
+    return run_predict(input_path, out, cfg, ckpt, quiet=quiet, overwrite=overwrite)

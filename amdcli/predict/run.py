@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import pyarrow.parquet as pq
 import torch
 
 from amdcli.atomic import write_parquet
@@ -13,6 +14,7 @@ from amdcli.config import save_config
 from amdcli.console import phase, print_summary
 from amdcli.data.frames import to_global
 from amdcli.data.samples import SampleSet
+from amdcli.data.schema import table_metadata
 from amdcli.device import resolve_device
 from amdcli.errors import AmdInputError
 from amdcli.predict.predictions_io import predictions_table
@@ -71,11 +73,30 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
     return predict_baseline(cfg.model, samples), cfg.model, {"checkpoint": "", "baseline_scale_m": BASELINE_SCALE_M}
 
 
+def check_out(out: Path, overwrite: bool) -> None:
+    """Refuse an --out that is a folder, exists without --overwrite, or is not an earlier predictions file."""
+    out = Path(out)
+    if out.is_dir():
+        raise AmdInputError(out, "is a folder; give the predictions.parquet file to write")
+    if not out.exists():
+        return
+    if not overwrite:
+        raise AmdInputError(out, "already exists; pass --overwrite to replace it")
+    try:
+        kind = table_metadata(pq.read_schema(out)).get("kind")
+    except Exception:  # not Parquet, or metadata that is not JSON
+        kind = None
+    if kind != "predictions":
+        raise AmdInputError(out, "is not a predictions file of `amd predict` (--overwrite only replaces one); "
+                                 "choose another --out")
+
+
 def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Path | None = None,
-                quiet: bool = False) -> dict:
+                quiet: bool = False, overwrite: bool = False) -> dict:
     """Predict every sample of `input_path` (a part folder or any agents.parquet) and write `out`."""
     if cfg.batch_size < 1:
         raise AmdInputError(None, f"batch_size must be >= 1, got {cfg.batch_size}")
+    check_out(out, overwrite)
     started = time.perf_counter()
     with phase(f"loading {checkpoint or cfg.model} and {input_path}", not quiet):
         predictor = make_predictor(cfg, checkpoint)

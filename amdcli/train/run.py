@@ -4,19 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import torch
-
 import pyarrow.parquet as pq
 
 from amdcli.console import err_console, print_summary
 from amdcli.data.manifest import AGENTS, find_root
 from amdcli.data.schema import table_metadata
+from amdcli.device import resolve_device
 from amdcli.train.checkpoint import LAST, read_checkpoint
 from amdcli.train.config import TrainConfig, resolve_train_config
 from amdcli.train.dataset_defaults import train_defaults
 from amdcli.train.distributed import DistInfo, init_from_env, shutdown
 from amdcli.train.loop import FitResult, fit
 from amdcli.train.parts import RunParts, select_parts
+from amdcli.train.run_folder import discard_unstarted, run_files_state
 from amdcli.workspace.data_sets import default_data, manifest_dataset
 from amdcli.workspace.runs import RUN_MARKER, new_run_dir, resume_run_dir, run_base, write_run_marker
 
@@ -68,11 +68,16 @@ def run_training(data_dir: Path | None, out: Path | None, config_path: Path | No
     parts = select_parts(data_dir, cfg.data.train_part, cfg.data.val_part)
     if overwrite and not resume:
         (out / RUN_MARKER).unlink(missing_ok=True)      # not finished again until this run is
-    dev = torch.device(device)
+    dev = resolve_device(device)
     info: DistInfo = init_from_env(dev)
+    created, before = not out.exists(), run_files_state(out)
     try:
         result = fit(data_dir, out, cfg, resume=resume, overwrite=overwrite, init_labels=init_labels,
                      device=dev, quiet=quiet)
+    except BaseException:
+        if info.is_main:
+            discard_unstarted(out, before, created)    # no run folder left that cannot be resumed
+        raise
     finally:
         shutdown(info)
     if info.is_main:

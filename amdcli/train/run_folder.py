@@ -12,8 +12,10 @@ import numpy as np
 import torch
 
 from amdcli.config import save_config, to_dict
+from amdcli.data.manifest import AGENTS, MANIFEST
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
+from amdcli.outputs import refuse_inputs
 from amdcli.train.checkpoint import (BEST, LAST, architecture_mismatch, load_state_checked, read_checkpoint,
                                      restore_rng, save_checkpoint)
 from amdcli.train.config import DataConfig, TrainConfig, sample_limits
@@ -86,6 +88,9 @@ def check_run(out: Path, cfg: TrainConfig, train: SampleSet, parts: RunParts, *,
               overwrite: bool) -> dict | None:
     """Read-only checks of the run folder (every rank); returns the checkpoint to resume from."""
     out = Path(out)
+    refuse_inputs(out, [parts.train_dir, parts.val_dir])
+    if (out / MANIFEST).is_file() or (out / AGENTS).is_file():
+        raise AmdInputError(out, "is a preprocessed data folder, not a run folder; choose another --out")
     if not resume:
         if out.exists() and any((out / f).exists() for f in RUN_FILES) and not overwrite:
             raise AmdInputError(out, "already holds a run; pass --resume to continue it or --overwrite to start over")
@@ -118,3 +123,28 @@ def prepare_run(out: Path, cfg: TrainConfig, *, resume: bool, info: DistInfo) ->
         save_config(cfg, out / CONFIG)
     barrier(info)
     return RunFolder(out, info.is_main)
+
+
+def run_files_state(out: Path) -> dict[str, tuple[int, int]]:
+    """(inode, mtime) of each run file in `out`, to tell later which of them this process wrote."""
+    state = {}
+    for name in RUN_FILES:
+        try:
+            st = (Path(out) / name).stat()
+        except OSError:
+            continue
+        state[name] = (st.st_ino, st.st_mtime_ns)
+    return state
+
+
+def discard_unstarted(out: Path, before: dict[str, tuple[int, int]], created: bool) -> None:
+    """After a failure before the first last.pt: remove the run files this process wrote (so the folder
+    is not "already holding a run" with "nothing to resume"), and `out` itself if it made it and it is empty."""
+    out = Path(out)
+    if (out / LAST).is_file():
+        return                                     # training started: --resume continues it
+    for name, st in run_files_state(out).items():
+        if before.get(name) != st:
+            (out / name).unlink(missing_ok=True)
+    if created and out.is_dir() and not any(out.iterdir()):
+        out.rmdir()
