@@ -74,7 +74,12 @@ def discover_parts(raw_dir: Path) -> tuple[str, dict[str, list[Path]]]:
         for s in SUBSETS:
             if not (d / s).is_dir():
                 raise AmdInputError(d, f"split '{name}' has no {s}/ folder (a split holds train/, val/ and test/)")
-            files = sorted(p for p in (d / s).glob("*.txt") if p.is_file())
+            entries = sorted((d / s).glob("*.txt"))
+            odd = next((p for p in entries if not p.is_file()), None)
+            if odd is not None:
+                raise AmdInputError(odd, "is a dangling link" if odd.is_symlink() and not odd.exists()
+                                    else "is not a regular file (a folder named *.txt?)")
+            files = entries
             if not files:
                 raise AmdInputError(d / s, "no *.txt files (expected `frame ped x y` rows)")
             parts[f"{name}/{s}"] = files

@@ -182,6 +182,10 @@ def agentformer_parts(root: Path) -> dict[str, tuple[list[Path], Path]]:
     root = Path(root)
     found = {}
     for prefix, base in (("", root), ("mini_", root / "mini")):
+        have = [s for s in ("train", "val") if (base / "label" / s).is_dir()]
+        if len(have) == 1:                   # not a silent train-only (or val-only) output
+            missing = base / "label" / ("val" if have == ["train"] else "train")
+            raise AmdInputError(missing, "folder not found (the AgentFormer layout has label/train/ and label/val/)")
         for subset in ("train", "val"):
             d = base / "label" / subset
             if d.is_dir():

@@ -57,6 +57,8 @@ def read_raster_map(png: Path, meta: Path) -> RasterMap:
         raise AmdInputError(meta, "expected three finite numbers: x_min, y_min, scale (> 0)")
     try:
         with Image.open(png) as im:
+            if im.mode not in ("RGB", "RGBA"):
+                raise AmdInputError(png, f"is a {im.mode} image; expected an RGB raster of three layers")
             bands = (im if im.mode == "RGB" else im.convert("RGB")).split()     # R, G, B
             layers = np.stack([np.asarray(b) > 127 for b in bands[::-1]])      # cv2 order: B, G, R
     except (UnidentifiedImageError, OSError) as exc:

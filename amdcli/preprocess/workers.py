@@ -25,6 +25,14 @@ def _guarded(args):
         return False, (exc.path, exc.message)
 
 
+def _quiet_signals() -> None:
+    """In a worker: Ctrl-C is the parent's to handle, SIGTERM (pool.terminate) ends it without a traceback."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 @contextlib.contextmanager
 def worker_pool(workers: int):
     """A process pool (fork where the platform has it: no re-import), or None for workers <= 1."""
@@ -34,7 +42,7 @@ def worker_pool(workers: int):
     import multiprocessing as mp
 
     ctx = mp.get_context("fork" if "fork" in mp.get_all_start_methods() else "spawn")
-    pool = ctx.Pool(workers)
+    pool = ctx.Pool(workers, initializer=_quiet_signals)
     try:
         yield pool
     finally:
