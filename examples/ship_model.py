@@ -1,0 +1,56 @@
+"""Ship a finished training run with amdcli: write amdcli/zoo/models/NAME.amdw (weights only) and its index entry.
+
+The run folder gives the weights (the checkpoint the test predictions were made with: best.pt, else last.pt),
+its config and schedule; the `amd evaluate` report of its test predictions gives the test metrics and the test
+part (for the data contract and the slice check). Afterwards commit the two files:
+
+    .venv/bin/python examples/ship_model.py runs/zara1 eth-ucy-zara1 --test-report reports/zara1/report.json
+    git add amdcli/zoo/models/eth-ucy-zara1.amdw amdcli/zoo/models/index.json
+
+Names in use: eth-ucy-<scene> (the leave-one-out model that held <scene> out), eth-ucy-all (every scene),
+nuscenes. The held-out scene is read from the run's train part ("zara1/train" -> zara1); --scene overrides it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from amdcli.errors import AmdInputError
+from amdcli.zoo.pack import ship_run
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                 formatter_class=argparse.RawDescriptionHelpFormatter,
+                                 epilog=__doc__.split("\n\n", 1)[1])
+    ap.add_argument("run_dir", type=Path, help="the `amd train --out` folder (best.pt / last.pt, config.toml)")
+    ap.add_argument("name", help="the zoo name, e.g. eth-ucy-zara1, eth-ucy-all, nuscenes")
+    ap.add_argument("--test-report", type=Path, required=True,
+                    help="report.json of `amd evaluate` on this run's test predictions")
+    ap.add_argument("--test-data", type=Path, default=None,
+                    help="the test part folder (default: the source recorded in the predictions)")
+    ap.add_argument("--scene", default=None, help="held-out ETH/UCY scene; 'none' for an all-scenes or "
+                                                  "nuScenes model (default: from the train part)")
+    ap.add_argument("--report-model", default=None, help="the model's name in the report when it holds several")
+    ap.add_argument("--commit", default=None, help="code commit the run was trained at (default: this "
+                                                   "checkout's HEAD, '-dirty' with local changes)")
+    ap.add_argument("--zoo", type=Path, default=None, help="zoo folder (default: amdcli/zoo/models, or $AMD_ZOO_DIR)")
+    ap.add_argument("--overwrite", action="store_true", help="replace a shipped model of the same name")
+    args = ap.parse_args(argv)
+    try:
+        entry = ship_run(args.run_dir, args.name, args.test_report, zoo=args.zoo, test_data=args.test_data,
+                         scene=args.scene, report_model=args.report_model, commit=args.commit,
+                         overwrite=args.overwrite)
+    except AmdInputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    print(f"shipped {entry['name']}: {entry['file']} ({entry['bytes'] / 1e6:.2f} MB, sha256 {entry['sha256'][:12]}…), "
+          f"{entry['dataset']} {entry['scene'] or ''}, trained on {entry['provenance']['train_part']}, "
+          f"validated on {entry['provenance']['val_part']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

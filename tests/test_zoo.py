@@ -1,0 +1,203 @@
+"""The shipped-model machinery (amdcli/zoo): pack a tiny run trained here into a temporary zoo, list it, load it
+with weights_only and its checksum, refuse a tampered file, resolve `--checkpoint NAME`, pick a model for_data,
+and reproduce the recorded slice check from the raw data (the example ETH/UCY set)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from typer.testing import CliRunner
+
+from amdcli.cli import app
+from amdcli.errors import AmdInputError
+from amdcli.evaluate.run import EvaluateConfig, run_evaluate
+from amdcli.predict.predictions_io import load_predictions
+from amdcli.predict.predictors import AMDPredictor
+from amdcli.predict.run import PredictConfig, run_predict
+from amdcli.preprocess.eth_ucy import EthUcyConfig, preprocess_eth_ucy
+from amdcli.preprocess.example import write_example
+from amdcli.train.run import run_training
+from amdcli.zoo import for_data, get, list_models
+from amdcli.zoo.check import preprocess_slice, rescore
+from amdcli.zoo.index import ZOO_ENV, write_index
+from amdcli.zoo.pack import ship_run
+from amdcli.zoo.shipped_file import file_sha256, read_shipped
+from test_train_fixtures import TINY
+
+runner = CliRunner()
+REPO = Path(__file__).resolve().parents[1]
+NAME = "tiny-plaza"
+
+
+def _ship_model_script():
+    spec = importlib.util.spec_from_file_location("ship_model", REPO / "examples" / "ship_model.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def packed(tmp_path_factory):
+    """A tiny run on the example ETH/UCY data (split plaza), its test report, and the zoo it was shipped into."""
+    tmp = tmp_path_factory.mktemp("zoo")
+    raw = write_example(tmp / "raw")
+    data = tmp / "data"
+    preprocess_eth_ucy(raw, data, EthUcyConfig(workers=1), quiet=True)
+    run = tmp / "runs" / "plaza"
+    run_training(data, run, overrides=TINY + ["epochs=1", "data.limit_train=96", "data.limit_val=32",
+                                              "data.train_part='plaza/train'", "seed=3"], quiet=True)
+    test = data / "plaza" / "test"
+    preds = tmp / "preds" / "amd.parquet"
+    run_predict(test, preds, PredictConfig(), run / "best.pt", quiet=True)
+    run_predict(test, tmp / "preds" / "cv.parquet", PredictConfig(model="cv"), quiet=True)
+    run_evaluate([preds, tmp / "preds" / "cv.parquet"], test, tmp / "report", EvaluateConfig(figures=False),
+                 quiet=True)
+    zoo = tmp / "zoo"
+    rc = _ship_model_script().main([str(run), NAME, "--test-report", str(tmp / "report" / "report.json"),
+                                    "--zoo", str(zoo), "--scene", "plaza", "--commit", "abc123"])
+    assert rc == 0
+    return {"tmp": tmp, "raw": raw, "data": data, "run": run, "test": test, "preds": preds, "zoo": zoo}
+
+
+def test_listed_with_checksum_provenance_and_metrics(packed):
+    (m,) = list_models(packed["zoo"])
+    assert (m.name, m.dataset, m.scene, m.path.name) == (NAME, "eth-ucy", "plaza", f"{NAME}.amdw")
+    assert m.sha256 == file_sha256(m.path)
+    p = m.provenance
+    assert (p["commit"], p["train_part"], p["val_part"], p["seed"]) == ("abc123", "plaza/train", "plaza/val", 3)
+    assert p["schedule"]["epochs"] == 1 and p["schedule"]["batch_size"] == 32 and p["schedule"]["steps"] == 3
+    assert "/" not in p["run"] and p["checkpoint"] == "best.pt"
+    assert m.test_parts == ["plaza/test"] and m.metrics["samples"] == {"plaza/test": 551}
+    report = json.loads((packed["tmp"] / "report" / "report.json").read_text())
+    want = [{k: v for k, v in r.items() if k != "model"} for r in report["records"] if r["model"] == "amd"]
+    assert m.metrics["records"] == want and want
+    assert m.contract["history_steps"] == 8 and m.contract["preprocess"]["params"]["max_neighbors"] == 16
+
+
+def test_weights_only_file_holds_no_training_state(packed):
+    state = torch.load(get(NAME, packed["zoo"]).path, map_location="cpu", weights_only=True)
+    assert not {"optimizer", "scheduler", "moco", "rng", "pseudo_labels", "feature_bank"} & set(state)
+    assert state["format"] == "amdcli-shipped-model" and state["name"] == NAME
+    best = torch.load(packed["run"] / "best.pt", map_location="cpu", weights_only=True)
+    assert state["model"].keys() == best["model"].keys()
+    assert all(torch.equal(state["model"][k], best["model"][k]) for k in best["model"])
+
+
+def test_shipped_file_predicts_as_its_run(packed, tmp_path, monkeypatch):
+    monkeypatch.setenv(ZOO_ENV, str(packed["zoo"]))
+    out = tmp_path / "named.parquet"
+    res = runner.invoke(app, ["predict", str(packed["test"]), "--checkpoint", NAME, "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    a, b = load_predictions(out), load_predictions(packed["preds"])
+    np.testing.assert_array_equal(a.sample_id, b.sample_id)
+    np.testing.assert_allclose(a.prob, b.prob, atol=1e-12)
+    np.testing.assert_allclose(a.xy, b.xy, atol=1e-9)
+    assert a.meta["checkpoint"].endswith(f"{NAME}.amdw")
+
+
+def test_name_resolution_refuses_unknown_names(packed, tmp_path, monkeypatch):
+    monkeypatch.setenv(ZOO_ENV, str(packed["zoo"]))
+    res = runner.invoke(app, ["predict", str(packed["test"]), "--checkpoint", "nope", "--out", str(tmp_path / "p.parquet")])
+    assert res.exit_code == 2 and "not a shipped model name" in res.output and NAME in res.output
+    assert not (tmp_path / "p.parquet").exists()
+    with pytest.raises(AmdInputError, match=f"no shipped model named 'nope'.*{NAME}"):
+        get("nope", packed["zoo"])
+
+
+def test_amd_models_lists_the_zoo(packed, monkeypatch):
+    monkeypatch.setenv(ZOO_ENV, str(packed["zoo"]))
+    res = runner.invoke(app, ["models"], env={"COLUMNS": "80"})
+    assert res.exit_code == 0 and NAME in res.output and "plaza/test" in res.output, res.output
+    assert max(len(line) for line in res.output.splitlines()) <= 80
+    res = runner.invoke(app, ["models", "--json"])
+    assert json.loads(res.output)[0]["name"] == NAME
+    monkeypatch.setenv(ZOO_ENV, str(packed["tmp"] / "empty"))
+    res = runner.invoke(app, ["models"])
+    assert res.exit_code == 0 and "no models shipped yet" in res.output
+
+
+def _one_error(res, needle):
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert res.exit_code == 2 and len(lines) == 1 and needle in lines[0], res.output
+
+
+def test_tampered_file_refused(packed, tmp_path):
+    zoo = tmp_path / "zoo"
+    shutil.copytree(packed["zoo"], zoo)
+    path = zoo / f"{NAME}.amdw"
+    raw = bytearray(path.read_bytes())
+    raw[len(raw) // 2] ^= 0xFF
+    path.write_bytes(bytes(raw))
+    args = ["predict", str(packed["test"]), "--out", str(tmp_path / "p.parquet"), "--checkpoint"]
+    _one_error(runner.invoke(app, args + [str(path)]), "checksum does not match")
+    # weights changed and re-saved consistently for torch, outside any index: the weight digest catches it
+    state = torch.load(packed["zoo"] / f"{NAME}.amdw", weights_only=True)
+    first = next(iter(state["model"]))
+    state["model"][first] = state["model"][first] + 1
+    alone = tmp_path / "alone" / f"{NAME}.amdw"
+    alone.parent.mkdir()
+    torch.save(state, alone)
+    _one_error(runner.invoke(app, args + [str(alone)]), "weights do not match")
+    state["format"] = "something-else"
+    torch.save(state, alone)
+    _one_error(runner.invoke(app, args + [str(alone)]), "not an amdcli shipped model")
+
+
+def test_contract_mismatch_refused(packed, tmp_path):
+    state = torch.load(packed["zoo"] / f"{NAME}.amdw", weights_only=True)
+    state["contract"]["future_steps"] = 99
+    path = tmp_path / f"{NAME}.amdw"
+    torch.save(state, path)
+    with pytest.raises(AmdInputError, match="contract future_steps 99"):
+        read_shipped(path)
+    del state["metrics"]
+    torch.save(state, path)
+    with pytest.raises(AmdInputError, match="lacks metrics"):
+        read_shipped(path)
+
+
+def test_ship_refuses_an_existing_name_and_a_missing_report(packed, tmp_path):
+    report = packed["tmp"] / "report" / "report.json"
+    with pytest.raises(AmdInputError, match="already ships a model named"):
+        ship_run(packed["run"], NAME, report, zoo=packed["zoo"])
+    with pytest.raises(AmdInputError, match="no such report"):
+        ship_run(packed["run"], "other", tmp_path / "none.json", zoo=packed["zoo"])
+    with pytest.raises(AmdInputError, match="model name"):
+        ship_run(packed["run"], "../up", report, zoo=packed["zoo"])
+
+
+def test_slice_check_reproduced_from_the_raw_data(packed, tmp_path):
+    """The shipped model's recorded check: preprocess only its scenes again, predict, score -> same figures."""
+    m = get(NAME, packed["zoo"])
+    check = m.metrics["check"]
+    assert len(check["sample_ids"]) == 64 and check["scenes"] == ["plaza"]
+    part = preprocess_slice(m.contract, check, packed["raw"], tmp_path)
+    got = rescore(AMDPredictor(m.path), part, check)
+    for metric, by_k in check["scores"].items():
+        for k, value in by_k.items():
+            assert abs(got[metric][k] - value) <= check["tolerance_m"], (metric, k)
+
+
+def _entry(name, dataset, scene):
+    return {"name": name, "file": f"{name}.amdw", "sha256": "0" * 64, "dataset": dataset, "scene": scene}
+
+
+def test_for_data_picks_the_model_that_fits(tmp_path):
+    write_index([_entry("nuscenes", "nuscenes", None), _entry("eth-ucy-zara1", "eth-ucy", "zara1"),
+                 _entry("eth-ucy-eth", "eth-ucy", "eth"), _entry("eth-ucy-all", "eth-ucy", None)], tmp_path)
+    pick = lambda *a: (for_data(*a, root=tmp_path) or None) and for_data(*a, root=tmp_path).name  # noqa: E731
+    assert pick("nuscenes", None) == "nuscenes"
+    assert pick("eth-ucy", "zara1") == "eth-ucy-zara1" and pick("eth-ucy", "zara1/test") == "eth-ucy-zara1"
+    assert pick("eth-ucy", "eth") == "eth-ucy-eth"
+    assert pick("eth-ucy", None) == "eth-ucy-all" and pick("eth-ucy", "plaza/test") == "eth-ucy-all"
+    assert pick("synthetic", None) == "eth-ucy-all"                  # new pedestrian data: the all-scenes model
+    assert pick("eth-ucy", "hotel") is None                          # never the all-scenes model on its own test
+    assert [m.name for m in list_models(tmp_path)][0] == "eth-ucy-eth"
+    write_index([], tmp_path)
+    assert for_data("nuscenes", None, root=tmp_path) is None and for_data("eth-ucy", "zara1", root=tmp_path) is None
