@@ -13,8 +13,11 @@ from amdcli.errors import AmdInputError
 
 @exits_on_input_error
 def cluster(
-    run_dir: Annotated[Path, typer.Argument(help="Run folder of `amd train` (its best.pt unless --set checkpoint=last).")],
-    data: Annotated[Path, typer.Option("--data", help="Preprocessed root or part folder to encode.")],
+    run_dir: Annotated[Optional[Path], typer.Argument(metavar="[RUN_DIR]", help="Run folder of `amd train` (its "
+                                                      "best.pt unless --set checkpoint=last; default: the newest "
+                                                      "finished run in runs/).")] = None,
+    data: Annotated[Optional[Path], typer.Option("--data", help="Preprocessed root or part folder to encode "
+                                                 "(default: the data the run trained on).")] = None,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Output folder (default RUN_DIR/clusters).")] = None,
     part: Annotated[Optional[str], typer.Option(help="Part to encode (default: the part --data is, else the "
                                                 "part the run trained on).")] = None,
@@ -30,7 +33,8 @@ def cluster(
     """Encode every sample of a part, cluster the features, report how tail tags spread over the clusters.
 
     Writes clusters.parquet (seeds `amd train --init-labels`), cluster_report.md/.csv, tag_spread.csv, tsne.png.
-    Example: amd cluster runs/eth --data data/eth-ucy/eth/train
+    Example: amd cluster   (the newest run in runs/, on the part it trained on)
+    A run and part: amd cluster runs/nuscenes-full --data data/nuscenes/val
     """
     from amdcli.console import phase
 
@@ -45,4 +49,8 @@ def cluster(
     for key, value in (("part", part), ("n_clusters", n_clusters), ("tails", tails)):
         if value is not None:
             overrides.append(f"{key}={value}" if isinstance(value, int) else f'{key}="{value}"')
+    from amdcli.workspace.runs import default_run, run_data
+
+    run_dir = run_dir if run_dir is not None else default_run().path
+    data = data if data is not None else run_data(run_dir)
     cluster_run(run_dir, data, out, load_config(ClusterConfig, config, overrides), overwrite=overwrite, quiet=quiet)

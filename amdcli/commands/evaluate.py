@@ -13,9 +13,12 @@ from amdcli.config import load_config
 
 @exits_on_input_error
 def evaluate(
-    predictions: Annotated[list[Path], typer.Argument(metavar="PRED.parquet", help="Prediction files "
-                                                      "(one per model and part; several give one row per model).")],
-    data: Annotated[Path, typer.Option(help="The preprocessed part folder (or the root holding several parts).")],
+    predictions: Annotated[Optional[list[Path]], typer.Argument(metavar="[PRED.parquet]...", help="Prediction "
+                                                                "files (one per model and part; several give one "
+                                                                "row per model; default: those in preds/ of the "
+                                                                "data set of the newest one).")] = None,
+    data: Annotated[Optional[Path], typer.Option(help="The preprocessed part folder (or the root holding several "
+                                                 "parts; default: the data the predictions were made on).")] = None,
     out: Annotated[Path, typer.Option("--out", "-o", help="Report folder to create.")] = Path("report"),
     tails: Annotated[Optional[Path], typer.Option(help="tails.parquet, or a folder mirroring the parts "
                                                   "(default: tails.parquet beside each agents.parquet).")] = None,
@@ -28,9 +31,14 @@ def evaluate(
 
     Writes report.md, report.csv, report.json and figures/ (Fig. 3 style) to --out.
 
-    Example: amd evaluate preds/eth-amd.parquet preds/eth-cv.parquet --data data/eth/test --out reports/eth
+    Example: amd evaluate   (preds/*.parquet of one data set, against the data they were made on)
+    Files: amd evaluate preds/val-nuscenes-full.parquet preds/val-cv.parquet --data data/nuscenes
     """
     from amdcli.evaluate.run import EvaluateConfig, run_evaluate
 
     cfg = load_config(EvaluateConfig, config, list(set_ or []))
+    from amdcli.workspace.predictions import default_predictions, predictions_data
+
+    predictions = list(predictions or []) or default_predictions()
+    data = data if data is not None else predictions_data(predictions[0])
     run_evaluate(predictions, data, out, cfg, tails, overwrite)

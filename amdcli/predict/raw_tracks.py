@@ -215,8 +215,8 @@ def scene_rows(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[Agen
     if not len(targets):
         observed = mask[:, -1] * np.cumprod(mask[:, ::-1], 1).sum(1)          # steps back from now, unbroken
         raise AmdInputError(tracks.source, f"no agent present at the last time stamp ({now:g} s) has "
-                                           f"{(t_h - 1) * window.dt_s:g} s of history ({t_h} steps of "
-                                           f"{window.dt_s:g} s); the longest has {int(observed.max())} step(s)")
+                                           f"{t_h} observed steps of {window.dt_s:g} s ({t_h * window.dt_s:g} s "
+                                           f"of history); the longest has {int(observed.max())}")
     tgt, nbr = _neighbours(xy, mask, targets, window)                         # [M] pairs, nearest first
     counts = np.bincount(tgt, minlength=len(targets)) + 1                     # [S] rows per sample
     row_sample = np.repeat(np.arange(len(targets)), counts)                   # [R]

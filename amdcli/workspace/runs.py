@@ -117,3 +117,26 @@ def newest_run(dataset: str | None = None, scene: str | None = None, window: tup
                runs: Path = RUNS_DIR) -> RunInfo | None:
     """The newest finished run that fits (see `fits`), or None."""
     return next((i for i in finished_runs(runs) if fits(i, dataset, scene, window)), None)
+
+
+def default_run(runs: Path = RUNS_DIR) -> RunInfo:
+    """The newest finished run (what `amd cluster` uses with no RUN_DIR); refuses when there is none."""
+    found = finished_runs(runs)
+    if not found:
+        raise AmdInputError(None, f"no finished run in {runs}/: train one with `amd train`, or give RUN_DIR")
+    return found[0]
+
+
+
+def run_data(run_dir: Path) -> Path:
+    """The preprocessed data a run trained on: the root its run.json names where it still exists, else the
+    one data set of its kind (else of any kind) in data/."""
+    from amdcli.workspace.data_sets import default_data
+
+    try:
+        meta = json.loads((Path(run_dir) / RUN_MARKER).read_text())
+    except (OSError, ValueError):
+        meta = {}
+    if meta.get("data") and Path(meta["data"]).is_dir():
+        return Path(meta["data"])
+    return default_data(meta.get("dataset") or None)
