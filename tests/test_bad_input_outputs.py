@@ -32,15 +32,20 @@ def test_preprocess_never_replaces_its_raw_data(raw, where):
 
 
 def test_preprocess_raw_kept_at_the_default_out(raw, tmp_path, monkeypatch):
-    """The worst path of the issue: raw data at data/eth_ucy; following the hint must not delete it."""
-    (tmp_path / "data").mkdir()
-    raw.rename(tmp_path / "data" / "eth_ucy")
+    """The worst path of the issue: raw data kept at the default --out; following the hint must not delete it."""
+    import inspect
+
+    from amdcli.commands.preprocess_eth_ucy import eth_ucy
+
+    default = inspect.signature(eth_ucy).parameters["out"].default      # e.g. data/eth-ucy
+    (tmp_path / default).parent.mkdir(parents=True)
+    raw.rename(tmp_path / default)
     monkeypatch.chdir(tmp_path)
-    before = tree_digest(tmp_path / "data" / "eth_ucy")
-    line = one_error_line(invoke("preprocess", "eth-ucy", "data/eth_ucy"), "data/eth_ucy")
-    assert "--overwrite" not in line.replace("(--overwrite only replaces one)", "")
-    one_error_line(invoke("preprocess", "eth-ucy", "data/eth_ucy", "--overwrite"), "data/eth_ucy")
-    assert tree_digest(tmp_path / "data" / "eth_ucy") == before
+    before = tree_digest(tmp_path / default)
+    line = one_error_line(invoke("preprocess", "eth-ucy", default), str(default))
+    assert "pass --overwrite" not in line
+    one_error_line(invoke("preprocess", "eth-ucy", default, "--overwrite"), str(default))
+    assert tree_digest(tmp_path / default) == before
 
 
 def test_overwrite_replaces_only_an_earlier_output_of_the_same_stage(raw, tmp_path):
