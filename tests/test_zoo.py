@@ -201,3 +201,26 @@ def test_for_data_picks_the_model_that_fits(tmp_path):
     assert [m.name for m in list_models(tmp_path)][0] == "eth-ucy-eth"
     write_index([], tmp_path)
     assert for_data("nuscenes", None, root=tmp_path) is None and for_data("eth-ucy", "zara1", root=tmp_path) is None
+
+
+def test_nuscenes_slice_preprocessing_matches_the_whole_part(tmp_path):
+    """The check re-preprocesses only the slice's scenes: on nuScenes (neighbours and lanes are per scene)
+    that gives the samples of the whole part bit for bit."""
+    from dataclasses import asdict
+
+    from amdcli.data.samples import SampleSet
+    from amdcli.preprocess.nuscenes import NuScenesConfig, preprocess_nuscenes
+    from conftest import real_data
+
+    raw = real_data("nuscenes_pred_agentformer", "mini")
+    preprocess_nuscenes(raw, tmp_path / "full", NuScenesConfig(workers=1), quiet=True)
+    full = SampleSet.from_part(tmp_path / "full" / "val", lanes=False)
+    ids = full.sample_id[:40]
+    check = {"part": "val", "scenes": sorted({str(s) for s in full.scene_id[:40]}), "sample_ids": list(ids)}
+    contract = {"dataset": "nuscenes", "preprocess": {"layout": "agentformer",
+                                                      "params": {**asdict(NuScenesConfig()), "dt_s": 0.5}}}
+    part = preprocess_slice(contract, check, raw, tmp_path / "slice")
+    a, b = (SampleSet.from_part(p, sample_ids=ids) for p in (tmp_path / "full" / "val", part))
+    assert list(a.sample_id) == list(b.sample_id) and len(b) == 40
+    for key, value in a.arrays.items():
+        np.testing.assert_array_equal(value, b.arrays[key], err_msg=key)

@@ -91,12 +91,13 @@ def preprocess_slice(contract: dict, check: dict, raw_root: Path, work: Path) ->
 
         prefix, base = ("mini_", raw_root / "mini") if part.startswith("mini_") else ("", raw_root)
         subset = part[len(prefix):]
-        label = work / "raw" / (prefix and "mini") / "label" / subset
-        label.mkdir(parents=True)
-        for scene in check["scenes"]:
-            shutil.copy(base / "label" / subset / f"{scene}.txt", label)
+        top = work / "raw" / (prefix and "mini")
+        for sub in ("train", "val"):                             # the layout needs both; the same scenes do
+            (top / "label" / sub).mkdir(parents=True)
+            for scene in check["scenes"]:
+                shutil.copy(base / "label" / subset / f"{scene}.txt", top / "label" / sub)
         if (base / "map_0.1").is_dir():
-            (label.parent.parent / "map_0.1").symlink_to((base / "map_0.1").resolve())
+            (top / "map_0.1").symlink_to((base / "map_0.1").resolve())
         cfg = NuScenesConfig(**{f.name: params[f.name] for f in fields(NuScenesConfig) if f.name in params})
         cfg.workers = 1
         preprocess_nuscenes(work / "raw", work / "data", cfg, quiet=True)
