@@ -28,8 +28,8 @@ def label_tail(
 
     Writes tails.parquet (one row per sample), tails.toml (the resolved thresholds) and tails.png per part.
 
-    Example: amd label-tail data/eth_ucy --set risk.radius_rule="half_width"
-    By a model's error: amd label-tail data/eth_ucy/eth/test --by preds/eth-cv.parquet --out tails/eth-cv
+    Example: amd label-tail data/nuscenes --set risk.radius_rule="half_width"
+    By a model's error: amd label-tail data/nuscenes/val --by preds/val-cv.parquet --out tails/val-cv
     """
     from amdcli.config import load_config
     from amdcli.tails.config import TailConfig
