@@ -33,6 +33,9 @@ def predict(
     config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, batch_size, device.")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value.")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out (an earlier predictions file).")] = False,
+    format_: Annotated[str, typer.Option("--format", help="parquet, or nuscenes-challenge: also write the "
+                                         "prediction challenge's JSON beside --out (<out>.json; official devkit "
+                                         "layout only).")] = "parquet",
 ) -> None:
     """Predict K trajectories with probabilities per agent (global and target frame, Laplace scales).
 
@@ -42,11 +45,21 @@ def predict(
     Baselines: amd predict data/eth-ucy/zara1/test --model cv
     """
     from amdcli.predict.auto import predict_input
+    from amdcli.predict.challenge import check_challenge_input, write_challenge_json
     from amdcli.predict.run import PredictConfig
+
+    if format_ not in ("parquet", "nuscenes-challenge"):
+        raise typer.BadParameter(f"{format_!r}: choose parquet or nuscenes-challenge", param_hint="--format")
+    if format_ == "nuscenes-challenge":
+        check_challenge_input(input_path)
 
     overrides = list(set_ or [])
     for key, value in (("model", model), ("device", device), ("batch_size", batch_size)):
         if value is not None:
             overrides.append(f"{key}={value}" if key == "batch_size" else f'{key}="{value}"')
     cfg = load_config(PredictConfig, config, overrides)
-    predict_input(input_path, out, cfg, checkpoint, fps=fps, plot=plot, overwrite=overwrite)
+    result = predict_input(input_path, out, cfg, checkpoint, fps=fps, plot=plot, overwrite=overwrite)
+    if format_ == "nuscenes-challenge":
+        from amdcli.console import console
+
+        console.print(f"challenge JSON: {write_challenge_json(Path(result['out']))}", highlight=False)

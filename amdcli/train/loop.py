@@ -84,7 +84,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
         train, val = load_sets(parts, cfg.data)
     saved = check_run(Path(out), cfg, train, parts, resume=resume, overwrite=overwrite)
     needs_labels = flags.dcl or flags.ic                 # pseudo-labels feed DCL; IC keeps them current
-    _check_sizes(cfg, flags, len(train), parts.train_dir, needs_labels)
+    _check_sizes(cfg, flags, len(train), parts.train_dir, needs_labels, show)
     steps_per_epoch = _steps_per_epoch(len(train), cfg.batch_size, info, parts.train_dir)
     preset = read_init_labels(init_labels, train, parts.train_name) if needs_labels and not resume else None
     folder = prepare_run(Path(out), cfg, resume=resume, info=info)   # the first write, after every check
@@ -183,10 +183,17 @@ def _steps_per_epoch(n: int, batch_size: int, info: DistInfo, path: Path) -> int
     return per_rank // batch_size
 
 
-def _check_sizes(cfg: TrainConfig, flags, n: int, path: Path, needs_labels: bool) -> None:
+def _check_sizes(cfg: TrainConfig, flags, n: int, path: Path, needs_labels: bool, show: bool = False) -> None:
+    """Refuse a training set too small for the clustering; a MoCo queue as large as the set (a tiny run)
+    is clamped to half the set, with a one-line note, and the run's config records the clamped size."""
     if flags.contrastive and cfg.contrastive.queue_size >= n:
-        raise AmdInputError(path, f"has {n} training samples; contrastive.queue_size "
-                                  f"({cfg.contrastive.queue_size}) must be smaller")
+        clamped = max(1, n // 2)
+        if show:
+            from amdcli.console import err_console
+
+            err_console.print(f"note: {n} training samples: contrastive.queue_size {cfg.contrastive.queue_size} "
+                              f"-> {clamped}", highlight=False)
+        cfg.contrastive.queue_size = clamped
     if needs_labels and cfg.contrastive.n_clusters > n:
         raise AmdInputError(path, f"has {n} training samples, fewer than contrastive.n_clusters "
                                   f"({cfg.contrastive.n_clusters})")

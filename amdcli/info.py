@@ -1,0 +1,175 @@
+"""`amd info PATH`: what a file or folder of the pipeline is, from its own metadata (nothing is computed).
+
+Knows the preprocessed root (manifest.json), a part folder, any amdcli Parquet file (its kind, stage,
+schema version, rows and metadata), a run folder (config, epochs, the last metrics row), a checkpoint,
+a cluster folder and an evaluation report.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pyarrow.parquet as pq
+
+from amdcli.data.manifest import AGENTS, LANES, MANIFEST, TAILS, find_root, read_manifest
+from amdcli.data.schema import table_metadata
+from amdcli.errors import AmdInputError
+
+RUN_CONFIG = "config.toml"
+METRICS = "metrics.csv"
+RUN_FILES = ("best.pt", "last.pt", METRICS)
+# The config keys a run summary shows (the whole config is in RUN_DIR/config.toml).
+RUN_KEYS = ("ablation", "epochs", "batch_size", "seed", "data.train_part", "data.val_part", "model.hidden_dim",
+            "model.num_modes", "contrastive.queue_size", "contrastive.n_clusters", "loss.lambda1", "loss.lambda2")
+METRIC_KEYS = ("epoch", "step", "total", "val_min_ade", "val_min_fde", "samples_per_s", "wall_s")
+
+
+@dataclass
+class Info:
+    """What a path is: a one-line kind, then (key, value) rows, then optional tables (title, columns, rows)."""
+
+    path: Path
+    kind: str
+    rows: list[tuple[str, str]] = field(default_factory=list)
+    tables: list[tuple[str, list[str], list[list]]] = field(default_factory=list)
+
+
+def describe(path: Path) -> Info:
+    """The Info of `path`; a path that is none of the pipeline's files or folders is refused."""
+    path = Path(path)
+    if not path.exists():
+        raise AmdInputError(path, "no such file or folder")
+    if path.is_dir():
+        if (path / MANIFEST).is_file():
+            return _dataset(path)
+        if (path / AGENTS).is_file():
+            return _part(path)
+        if (path / RUN_CONFIG).is_file() and any((path / f).is_file() for f in RUN_FILES):
+            return _run(path)
+        if (path / "clusters.parquet").is_file():
+            info = _parquet(path / "clusters.parquet")
+            return Info(path, "cluster folder (amd cluster)", info.rows, info.tables)
+        if (path / "report.json").is_file():
+            return _report(path)
+        raise AmdInputError(path, "not a folder amdcli wrote (no manifest.json, agents.parquet, run config.toml, "
+                                  "clusters.parquet or report.json)")
+    if path.name == MANIFEST:
+        return _dataset(path.parent)
+    if path.suffix == ".parquet":
+        return _parquet(path)
+    if path.suffix == ".pt":
+        return _checkpoint(path)
+    if path.name == METRICS:
+        return Info(path, "training metrics (metrics.csv)", tables=[_metrics_table(path)])
+    raise AmdInputError(path, "not a file amdcli reads (.parquet, .pt, manifest.json, metrics.csv)")
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (dict, list)):
+        return json.dumps(v)
+    return str(v)
+
+
+def _dataset(root: Path) -> Info:
+    m = read_manifest(root)
+    source = m.get("source", {})
+    rows = [("dataset", m.get("dataset", "?")), ("stage", m.get("stage", "preprocess")),
+            ("schema version", str(m.get("schema_version"))), ("written by amdcli", str(m.get("amdcli_version"))),
+            ("source", f"{source.get('path', '?')} ({source.get('layout', '?')} layout)")]
+    parts = [[name, p.get("samples", "?"), p.get("agent_rows", "?"), p.get("lane_rows", "-"),
+              "yes" if (root / name / TAILS).is_file() else "no"] for name, p in m.get("parts", {}).items()]
+    return Info(root, "preprocessed data set", rows,
+                [("parts", ["part", "samples", "agent rows", "lane rows", "tails"], parts)])
+
+
+def _part(part: Path) -> Info:
+    root = find_root(part)
+    name = part.resolve().relative_to(root).as_posix()
+    counts = read_manifest(root).get("parts", {}).get(name, {})
+    meta = table_metadata(pq.read_schema(part / AGENTS))
+    rows = [("data set", str(root)), ("part", name), ("schema version", str(meta.get("schema_version"))),
+            ("samples", str(counts.get("samples", "?"))), ("agent rows", str(pq.read_metadata(part / AGENTS).num_rows)),
+            ("history / future steps", f"{meta.get('history_steps')} / {meta.get('future_steps')}"),
+            ("dt (s)", str(meta.get("dt_s")))]
+    rows += [(f, "yes" if (part / f).is_file() else "no") for f in (LANES, TAILS)]
+    return Info(part, "part of a preprocessed data set", rows)
+
+
+def _parquet(path: Path) -> Info:
+    try:
+        schema = pq.read_schema(path)
+        n = pq.read_metadata(path).num_rows
+    except Exception as exc:  # pyarrow raises several kinds for a file that is not Parquet
+        raise AmdInputError(path, f"not a Parquet file ({type(exc).__name__})") from None
+    meta = table_metadata(schema)
+    if not meta:
+        raise AmdInputError(path, "a Parquet file without amdcli metadata (not written by amdcli)")
+    rows = [("kind", str(meta.pop("kind", "?"))), ("stage", str(meta.pop("stage", "?"))),
+            ("schema version", str(meta.pop("schema_version", "?"))), ("rows", str(n)),
+            ("columns", ", ".join(schema.names))]
+    rows += [(k, _fmt(v)) for k, v in meta.items() if k != "thresholds"]
+    return Info(path, f"{rows[0][1]} table (Parquet)", rows)
+
+
+def _flat(d: dict, prefix: str = "") -> dict[str, object]:
+    out = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def _metrics_table(path: Path) -> tuple[str, list[str], list[list]]:
+    with open(path, newline="") as f:
+        rows = list(csv.DictReader(f))
+    shown = [k for k in METRIC_KEYS if rows and k in rows[0]]
+    cells = [[_fmt(float(r[k])) if r[k] not in ("", None) else "-" for k in shown] for r in rows[-5:]]
+    return (f"metrics.csv: last {len(cells)} of {len(rows)} epochs", shown, cells)
+
+
+def _run(run: Path) -> Info:
+    try:
+        cfg = _flat(tomllib.loads((run / RUN_CONFIG).read_text()))
+    except tomllib.TOMLDecodeError as exc:
+        raise AmdInputError(run / RUN_CONFIG, f"not valid TOML ({exc})") from None
+    rows = [(k, _fmt(cfg[k])) for k in RUN_KEYS if k in cfg]
+    marker = run / "run.json"
+    if marker.is_file():
+        try:
+            rows += [(f"run.json {k}", _fmt(v)) for k, v in json.loads(marker.read_text()).items()]
+        except json.JSONDecodeError:
+            rows.append(("run.json", "unreadable"))
+    rows += [(f, "yes" if (run / f).is_file() else "no") for f in ("best.pt", "last.pt", "pseudo_labels.parquet")]
+    tables = [_metrics_table(run / METRICS)] if (run / METRICS).is_file() else []
+    return Info(run, "training run folder (amd train)", rows, tables)
+
+
+def _checkpoint(path: Path) -> Info:
+    from amdcli.train.checkpoint import read_checkpoint
+
+    ckpt = read_checkpoint(path)
+    rows = [(k, _fmt(ckpt.get(k))) for k in ("ablation", "train_part", "val_part", "epoch", "step", "best_score",
+                                              "history_steps", "future_steps", "dt_s") if k in ckpt]
+    model = ckpt.get("config", {}).get("model", {})
+    rows += [(f"model.{k}", _fmt(v)) for k, v in model.items()]
+    return Info(path, "AMD checkpoint", rows)
+
+
+def _report(folder: Path) -> Info:
+    try:
+        report = json.loads((folder / "report.json").read_text())
+    except json.JSONDecodeError as exc:
+        raise AmdInputError(folder / "report.json", f"not valid JSON ({exc.msg})") from None
+    inputs = [[i.get("model"), i.get("part"), i.get("samples"), i.get("num_modes")] for i in report.get("inputs", [])]
+    rows = [("tables", ", ".join(t.get("key", "?") for t in report.get("tables", []))),
+            ("figures", str(len(report.get("figures", []))))]
+    return Info(folder, "evaluation report (amd evaluate)", rows,
+                [("inputs", ["model", "part", "samples", "K"], inputs)])
