@@ -80,7 +80,7 @@ def test_bad_inputs_exit_2_and_write_nothing(part, tmp_path):
         (["predict", str(tmp_path / "cv.parquet"), "--model", "cv"], "expected 'agents'"),
         (["predict", str(part), "--checkpoint", str(tmp_path / "junk.pt")], "not an amdcli checkpoint"),
         (["predict", str(part), "--checkpoint", str(tmp_path / "missing.pt")], "checkpoint not found"),
-        (["predict", str(part), "--model", "amd"], "needs --checkpoint"),
+        (["predict", str(part), "--model", "amd"], "no model fits this input"),   # no run in runs/, none shipped
         (["predict", str(part), "--model", "cv", "--checkpoint", str(tmp_path / "junk.pt")], "only applies"),
         (["predict", str(part), "--model", "lstm"], "unknown model"),
         (["predict", str(part), "--model", "cv", "--batch-size", "0"], "batch_size"),

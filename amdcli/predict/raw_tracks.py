@@ -82,14 +82,15 @@ class RawTracks:
 
 
 def is_raw_tracks(path: Path) -> bool:
-    """A CSV, or a Parquet file that is not an amdcli table (an agents.parquet goes the part way)."""
+    """A CSV, or a Parquet file that is not an amdcli table (an agents.parquet goes the part way, and a table
+    of another stage is refused there)."""
     path = Path(path)
     if path.is_dir() or path.suffix.lower() not in (".csv", ".parquet", ".pq"):
         return False
     if path.suffix.lower() == ".csv":
         return True
     try:
-        return table_metadata(pq.read_schema(path)).get("kind") != "agents"
+        return not table_metadata(pq.read_schema(path))
     except Exception:  # pyarrow raises several types for a non-Parquet file; read_tracks reports it
         return True
 
