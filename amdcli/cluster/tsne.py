@@ -15,6 +15,7 @@ from amdcli.atomic import atomic_path  # noqa: E402
 from amdcli.tails.top_k import TOP_K_PERCENT  # noqa: E402
 
 TAIL_TIERS = tuple(f"top_{k}pct" for k in TOP_K_PERCENT)   # the error tiers of `amd label-tail`
+LEGEND_CLUSTERS = 40                                          # clusters named in the legend (the largest)
 
 
 def subsample(n: int, at_most: int) -> np.ndarray:
@@ -43,11 +44,22 @@ def tail_tier(tags: dict[str, np.ndarray]) -> tuple[np.ndarray, list[str]]:
 def tsne_figure(xy: np.ndarray, labels: np.ndarray, tags: dict[str, np.ndarray] | None, path: Path,
                 title: str) -> None:
     panels = 2 if tags else 1
-    fig, axes = plt.subplots(1, panels, figsize=(6.2 * panels, 5.6), squeeze=False)
+    fig, axes = plt.subplots(1, panels, figsize=(7.4 * panels, 5.6), squeeze=False)
     ax = axes[0, 0]
     cmap = plt.get_cmap("tab20")
-    ax.scatter(xy[:, 0], xy[:, 1], c=[cmap(int(c) % 20) for c in labels], s=6, linewidths=0)
-    ax.set(title=f"coloured by cluster ({int(labels.max()) + 1} clusters)", xticks=[], yticks=[])
+    k = int(labels.max()) + 1 if len(labels) else 0
+    sizes = np.bincount(labels, minlength=k)
+    shown = np.argsort(-sizes, kind="stable")[:LEGEND_CLUSTERS]               # the largest clusters
+    for c in range(k):
+        m = labels == c
+        ax.scatter(xy[m, 0], xy[m, 1], color=cmap(c % 20), s=6, linewidths=0,
+                   label=f"{c} ({int(sizes[c])})" if c in shown else None)
+    ax.set(title=f"coloured by cluster ({k} clusters)", xticks=[], yticks=[],
+           xlabel="t-SNE 1 (no unit)", ylabel="t-SNE 2")
+    if k:
+        more = f", {len(shown)} largest" if k > len(shown) else ""
+        ax.legend(title=f"cluster (samples){more}", fontsize=6, title_fontsize=7, markerscale=2,
+                  ncol=max(1, -(-len(shown) // 20)), loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     if tags:
         tier, names = tail_tier(tags)
         ax = axes[0, 1]
@@ -58,7 +70,8 @@ def tsne_figure(xy: np.ndarray, labels: np.ndarray, tags: dict[str, np.ndarray] 
             m = tier == i
             if m.any():
                 ax.scatter(xy[m, 0], xy[m, 1], s=14, color=colors[i], linewidths=0, label=f"{names[i]} ({int(m.sum())})")
-        ax.set(title="coloured by tightest long-tail tier (Top k%)", xticks=[], yticks=[])
+        ax.set(title="coloured by tightest long-tail tier (Top k%)", xticks=[], yticks=[],
+               xlabel="t-SNE 1 (no unit)", ylabel="t-SNE 2")
         ax.legend(fontsize=8, markerscale=1.5, loc="best")
     fig.suptitle(title)
     fig.tight_layout()

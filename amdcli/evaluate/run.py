@@ -142,7 +142,7 @@ def _ablation_flags() -> dict[str, tuple[bool, ...]]:
 
 def _figures(scored: list[Scored], fig_dir: Path, cfg: EvaluateConfig, full_s: float) -> list[str]:
     """Worst and a sample of tail cases, per model on its first part."""
-    from amdcli.evaluate.figures import case_samples, pick_cases, plot_cases
+    from amdcli.evaluate.figures import case_samples, pick_cases, plot_cases, target_agents
 
     picks, done = [], set()
     for s in scored:
@@ -155,7 +155,8 @@ def _figures(scored: list[Scored], fig_dir: Path, cfg: EvaluateConfig, full_s: f
         if tail is None:
             cols = [c for c in sub if c not in ("all", "normal", "rest")]
             tail = np.any([sub[c] for c in cols], axis=0) if cols else None
-        picks.append((s, fde, *pick_cases(fde, tail, cfg.figure_cases, cfg.seed)))
+        agents = target_agents(s.gt.path, s.pred.sample_id)
+        picks.append((s, fde, *pick_cases(fde, tail, cfg.figure_cases, cfg.seed, agents)))
     wanted: dict[str, list] = {}
     for s, _, worst, tails in picks:
         wanted.setdefault(s.gt.part, []).extend(s.pred.sample_id[np.r_[worst, tails].astype(np.int64)])

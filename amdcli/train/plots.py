@@ -9,6 +9,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.ticker import MaxNLocator  # noqa: E402
 
 from amdcli.atomic import atomic_path  # noqa: E402
 from amdcli.train.metrics_log import LOSS_TERMS  # noqa: E402
@@ -35,11 +36,13 @@ def plot_loss_curve(rows: list[dict], path: Path, title: str = "") -> None:
         ys = [r.get(key, math.nan) for r in rows]
         if not all(math.isnan(y) for y in ys):
             ax_val.plot(epochs, ys, marker="o", ms=3, label=label)
-    ax_val.set(xlabel="epoch", ylabel="metres", title="validation (all modes)")
+    ax_val.set(xlabel="epoch", ylabel="error (m)", title="validation minADE / minFDE (all modes)")
     if ax_val.has_data():
         ax_val.legend(fontsize=8)
     else:
         ax_val.text(0.5, 0.5, "no validation part", ha="center", va="center", transform=ax_val.transAxes)
+    for ax in (ax_loss, ax_val):
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))     # epochs are whole numbers
     fig.suptitle(title)
     fig.tight_layout()
     with atomic_path(Path(path)) as tmp:
