@@ -1,4 +1,5 @@
-"""Build docs/results.md from what examples/reproduce.sh and examples/ablations.sh wrote.
+"""Build docs/results.md from what examples/reproduce.sh and examples/ablations.sh wrote, or (--zoo) from the
+scores of the shipped models that examples/results_from_zoo.sh wrote.
 
 Every measured figure comes from a file those scripts wrote: the report.json of `amd evaluate`, the metrics.csv
 and config.toml of `amd train`, timings.tsv (each command and its wall time) and the output of
@@ -7,12 +8,18 @@ and always sit in their own, labelled column. A part that has not been run yet i
 
     .venv/bin/python examples/make_results.py --eth-ucy /tmp/amd-results/eth-ucy \
         --nuscenes /tmp/amd-results/nuscenes --out docs/results.md
+    examples/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer /tmp/zoo-results
+    .venv/bin/python examples/make_results.py --zoo /tmp/zoo-results --out docs/results.md --readme README.md
+
+Paths in the output are relative: the repository is ".", raw data under its parent "../...", and the results
+folders RESULTS/... (they live outside the repository).
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import platform
 import sys
 from pathlib import Path
@@ -22,19 +29,25 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from results_inputs import NOT_RUN, Report, pair, ppair, read_json, table, val
 from results_tables import PaperTables
 from results_text import Narrative
+from results_zoo import ZooSections
 
 HERE = Path(__file__).resolve().parent
 
 
-class Builder(PaperTables, Narrative):
-    """docs/results.md from the run folders: the tables (PaperTables) and the text (Narrative)."""
+class Builder(PaperTables, Narrative, ZooSections):
+    """docs/results.md from the run folders: the tables (PaperTables) and the text (Narrative); with --zoo
+    from the shipped models' predictions (ZooSections: head and model list)."""
 
     def __init__(self, args):
         self.paper = json.loads(Path(args.paper).read_text())
+        self.zoo_out = Path(args.zoo) if args.zoo else None
+        if self.zoo_out:
+            args.eth_ucy, args.nuscenes = str(self.zoo_out / "eth-ucy"), str(self.zoo_out / "nuscenes")
+            args.ablations = args.ablations or None
         self.eth_dir = Path(args.eth_ucy) if args.eth_ucy else None
         self.nus_dir = Path(args.nuscenes) if args.nuscenes else None
         self.abl_dir = Path(args.ablations) if args.ablations else (
-            self.eth_dir / "ablations" / args.ablation_split if self.eth_dir else None)
+            self.eth_dir / "ablations" / args.ablation_split if self.eth_dir and args.ablations is not None else None)
         self.eth = Report.load(self.eth_dir / "report" / "report.json") if self.eth_dir else None
         self.nus = Report.load(self.nus_dir / "report" / "report.json") if self.nus_dir else None
         self.abl = Report.load(self.abl_dir / "report" / "report.json") if self.abl_dir else None
@@ -56,6 +69,19 @@ class Builder(PaperTables, Narrative):
         return sorted(d for d in self.abl_dir.parent.glob(f"{self.abl_dir.name}-seed*") if d.is_dir())
 
     def build(self) -> str:
+        return relative_paths(self.build_zoo() if self.zoo_out else self.build_runs(), self._result_dirs())
+
+    def build_zoo(self) -> str:
+        sections = [self.zoo_head(), self.summary(), self.shipped_models(), self.table5(), self.table1(),
+                    self.table2(), self.table3(), self.table4()]
+        if self.abl_dir:
+            sections.append(self.table6())
+        return "\n".join(sections)
+
+    def _result_dirs(self) -> list[Path]:
+        return [d for d in (self.zoo_out, self.eth_dir, self.nus_dir) if d]
+
+    def build_runs(self) -> str:
         cmds = []
         for d, data_set in ((self.eth_dir, "eth-ucy"), (self.nus_dir, "nuscenes")):
             script = f"examples/reproduce.sh {data_set}"
@@ -87,7 +113,7 @@ class Builder(PaperTables, Narrative):
                 "*(ours)* comes from the commands below (their report.json, metrics.csv, timings.tsv and "
                 "benchmark output); the columns marked *(paper)* are the paper's own figures, transcribed in "
                 "`examples/paper_tables.json`. Cells marked *not yet run* are parts of the schedule that had not "
-                "finished when this file was generated. The results folders live outside the repository.\n\n"
+                "finished when this file was generated. The results folders live outside the repository (RESULTS below; ../ is the repository's parent folder).\n\n"
                 f"Machine: {platform.machine()} CPU, 2 cores shared with other jobs, Python "
                 f"{platform.python_version()}; no GPU. Code: {commits} (every run used an exported snapshot, "
                 "`git archive`, so changes in the shared working tree could not mix into a series). Each later "
@@ -113,13 +139,39 @@ def _schedule_cmds(head: str, tail: str, epochs: list[int]) -> list[str]:
     return [f"{head} --epochs {n} {tail}" for n in epochs]
 
 
+REPO = HERE.parent
+
+
+def relative_paths(text: str, result_dirs: list[Path]) -> str:
+    """Absolute paths of this machine -> relative ones: the repository's own -> ".", its parent -> "..",
+    the results folders (outside the repository) -> RESULTS/<name>; `.venv/bin/amd` -> `amd`."""
+    swaps = [(f"{REPO}/.venv/bin/amd ", "amd "), (f"{REPO}/", ""), (str(REPO), ".")]
+    for d in result_dirs:
+        d = d.resolve()
+        if d.is_relative_to(REPO):
+            continue
+        root = d if d.name not in ("eth-ucy", "nuscenes") else d.parent
+        swaps.insert(0, (str(root), "RESULTS"))
+    swaps.append((f"{REPO.parent}/", "../"))
+    for old, new in sorted(swaps, key=lambda s: -len(s[0])):
+        text = text.replace(old, new)
+    return text
+
+
 README_START, README_END = "<!-- results:start (examples/make_results.py) -->", "<!-- results:end -->"
 
 
 def readme_block(b: Builder) -> str:
     """The README's short results section: the headline figures and the link to docs/results.md."""
     h = b.headline()
-    intro = ("Measured on a shared 2-core CPU with a short schedule (far shorter than the paper's GPU "
+    if b.zoo_out:
+        intro = ("Scored by `amd evaluate` from the models shipped with amdcli (`amd models` lists them; "
+                 "`amd predict INPUT --checkpoint NAME` uses one); all tables, the models' schedules and the "
+                 "commands that retrain them are in [docs/results.md](docs/results.md). Regenerate with "
+                 "`examples/results_from_zoo.sh RAW_ETH_UCY RAW_NUSCENES OUT` and "
+                 "`python examples/make_results.py --zoo OUT --readme README.md`.")
+    else:
+        intro = ("Measured on a shared 2-core CPU with a short schedule (far shorter than the paper's GPU "
              "training); all tables, the schedule, the learning curve and what limits the figures are in "
              "[docs/results.md](docs/results.md). Reproduce with `examples/reproduce.sh eth-ucy|nuscenes RAW OUT` "
              "and `examples/ablations.sh RAW OUT`, then "
@@ -161,6 +213,8 @@ def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--eth-ucy", default="/tmp/amd-results/eth-ucy", help="OUT of examples/reproduce.sh eth-ucy")
     ap.add_argument("--nuscenes", default="/tmp/amd-results/nuscenes", help="OUT of examples/reproduce.sh nuscenes")
+    ap.add_argument("--zoo", default="", help="OUT of examples/results_from_zoo.sh: results of the shipped "
+                                              "models (sets --eth-ucy OUT/eth-ucy, --nuscenes OUT/nuscenes)")
     ap.add_argument("--ablations", default="", help="OUT/ablations/<split> of examples/ablations.sh "
                                                     "(default: under --eth-ucy)")
     ap.add_argument("--ablation-split", default="zara1")

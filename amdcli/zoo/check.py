@@ -104,3 +104,19 @@ def preprocess_slice(contract: dict, check: dict, raw_root: Path, work: Path) ->
         return work / "data" / part
     raise AmdInputError(None, f"no slice check for dataset {contract['dataset']!r} "
                               f"(layout {pre.get('layout')!r})")
+
+
+IGNORED_PARAMS = ("workers", "files", "distinct_files")       # how fast / how many files, not what a sample is
+
+
+def preprocess_mismatch(contract: dict, data_root: Path) -> str | None:
+    """How the preprocessed folder `data_root` differs from the model's recorded preprocessing (None: it fits)."""
+    from amdcli.data.manifest import read_manifest
+
+    manifest = read_manifest(Path(data_root))
+    want, have = contract["preprocess"]["params"], manifest.get("params", {})
+    diffs = [f"{k}: model {want.get(k)!r} vs data {have.get(k)!r}" for k in sorted(set(want) | set(have))
+             if k not in IGNORED_PARAMS and want.get(k) != have.get(k)]
+    if manifest.get("dataset") != contract["dataset"]:
+        diffs.insert(0, f"dataset: model {contract['dataset']!r} vs data {manifest.get('dataset')!r}")
+    return "; ".join(diffs) or None

@@ -96,10 +96,29 @@ def contract_for(state: dict, test_dir: Path, scene: str | None) -> dict:
                            "schema_version": manifest.get("schema_version")}}
 
 
+def config_overrides(config: dict) -> list[str]:
+    """The run's config keys that differ from this amdcli's TrainConfig defaults, as `--set key=value` values."""
+    from amdcli.config import to_dict
+    from amdcli.train.config import TrainConfig
+
+    def flat(d: dict, prefix: str = "") -> dict:
+        out = {}
+        for k, v in d.items():
+            out.update(flat(v, f"{prefix}{k}.") if isinstance(v, dict) else {f"{prefix}{k}": v})
+        return out
+
+    default, run = flat(to_dict(TrainConfig())), flat(config)
+    skip = {"data.train_part", "data.val_part", "seed", "epochs", "ablation"}   # options of their own
+    return [f"{k}={json.dumps(v)}" for k, v in run.items() if k not in skip and default.get(k, object()) != v]
+
+
 def provenance_for(state: dict, run_dir: Path, ckpt: Path, commit: str | None) -> dict:
     """Code commit, data parts, schedule and seed of the run (relative names only, no machine paths)."""
     cfg = state["config"]
     data, optim = cfg.get("data", {}), cfg.get("optim", {})
+    recorded = run_dir / "run.json"                       # written by `amd train` where it records its commit
+    if commit is None and recorded.is_file():
+        commit = json.loads(recorded.read_text()).get("commit")
     return {"commit": commit or git_commit(), "amdcli_version": __version__,
             "packed_utc": datetime.now(timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"),
             "run": run_dir.name, "checkpoint": ckpt.name, "train_part": state.get("train_part"),
@@ -109,7 +128,7 @@ def provenance_for(state: dict, run_dir: Path, ckpt: Path, commit: str | None) -
                          "batch_size": cfg.get("batch_size"), "steps": int(state.get("step") or 0),
                          "max_steps": cfg.get("max_steps"), "lr": optim.get("lr"),
                          "warmup_steps": optim.get("warmup_steps")},
-            "best_val_score": state.get("best_score")}
+            "best_val_score": state.get("best_score"), "config_overrides": config_overrides(cfg)}
 
 
 def metrics_for(report: dict, model: str, inputs: list[dict]) -> dict:
