@@ -13,7 +13,7 @@ from amdcli.errors import AmdInputError
 
 @exits_on_input_error
 def cluster(
-    run_dir: Annotated[Optional[Path], typer.Argument(metavar="[RUN_DIR]", help="Run folder of `amd train` (its "
+    run_dir: Annotated[Optional[Path], typer.Argument(metavar="RUN_DIR", help="Run folder of `amd train` (its "
                                                       "best.pt unless --set checkpoint=last; default: the newest "
                                                       "finished run in runs/).")] = None,
     data: Annotated[Optional[Path], typer.Option("--data", help="Preprocessed root or part folder to encode "

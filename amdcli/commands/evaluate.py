@@ -13,7 +13,7 @@ from amdcli.config import load_config
 
 @exits_on_input_error
 def evaluate(
-    predictions: Annotated[Optional[list[Path]], typer.Argument(metavar="[PRED.parquet]...", help="Prediction "
+    predictions: Annotated[Optional[list[Path]], typer.Argument(metavar="PRED.parquet", help="Prediction "
                                                                 "files (one per model and part; several give one "
                                                                 "row per model; default: those in preds/ of the "
                                                                 "data set of the newest one).")] = None,

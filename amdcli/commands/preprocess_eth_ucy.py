@@ -12,7 +12,7 @@ from amdcli.commands.common import exits_on_input_error
 
 @exits_on_input_error
 def eth_ucy(
-    raw_dir: Annotated[Optional[Path], typer.Argument(metavar="[RAW_DIR]", help="Social-GAN layout: "
+    raw_dir: Annotated[Optional[Path], typer.Argument(metavar="RAW_DIR", help="Social-GAN layout: "
                                                       "<split>/{train,val,test}/*.txt (tab- or space-separated "
                                                       "`frame ped x y`), or one split folder (default: "
                                                       "$ETH_UCY_ROOT, else ./datasets, ~/datasets/eth_ucy, ...).")] = None,

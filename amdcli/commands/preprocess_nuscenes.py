@@ -12,7 +12,7 @@ from amdcli.commands.common import exits_on_input_error
 
 @exits_on_input_error
 def nuscenes(
-    dataroot: Annotated[Optional[Path], typer.Argument(metavar="[DATAROOT]", help="The data set's root: label/ + "
+    dataroot: Annotated[Optional[Path], typer.Argument(metavar="DATAROOT", help="The data set's root: label/ + "
                                                        "map_0.1/ (AgentFormer layout) or v1.0-*/ + maps/ (official "
                                                        "devkit layout), detected automatically (default: "
                                                        "$NUSCENES_DATAROOT, else /data/sets/nuscenes, "

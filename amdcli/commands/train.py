@@ -23,7 +23,7 @@ class Ablation(str, Enum):
 
 @exits_on_input_error
 def train(
-    data_dir: Annotated[Optional[Path], typer.Argument(metavar="[DATA]", help="Preprocessed root (with "
+    data_dir: Annotated[Optional[Path], typer.Argument(metavar="DATA", help="Preprocessed root (with "
                                                        "manifest.json) or one part folder (default: the one "
                                                        "data set in data/).")] = None,
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder: config.toml, metrics.csv, "
