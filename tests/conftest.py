@@ -32,3 +32,10 @@ def eth_ucy_raw() -> Path:
 @pytest.fixture
 def nuscenes_pred_raw() -> Path:
     return real_data("nuscenes_pred_agentformer")
+
+
+@pytest.fixture(autouse=True)
+def _empty_zoo(tmp_path_factory, monkeypatch):
+    """Every test sees an empty zoo (AMD_ZOO_DIR) unless it sets its own, so the models the package ships
+    never change which model a test's `amd predict` picks; tests/test_zoo_shipped.py reads the real one."""
+    monkeypatch.setenv("AMD_ZOO_DIR", str(tmp_path_factory.getbasetemp() / "empty-zoo"))

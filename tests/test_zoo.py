@@ -224,3 +224,40 @@ def test_nuscenes_slice_preprocessing_matches_the_whole_part(tmp_path):
     assert list(a.sample_id) == list(b.sample_id) and len(b) == 40
     for key, value in a.arrays.items():
         np.testing.assert_array_equal(value, b.arrays[key], err_msg=key)
+
+
+def test_default_out_is_named_after_the_shipped_model(packed, tmp_path, monkeypatch):
+    monkeypatch.setenv(ZOO_ENV, str(packed["zoo"]))
+    monkeypatch.chdir(tmp_path)
+    res = runner.invoke(app, ["predict", str(packed["test"]), "--checkpoint", NAME])
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "preds" / f"plaza-test-{NAME}.parquet").is_file()
+
+
+def test_retrain_command_and_results_page_from_the_zoo(packed, tmp_path, monkeypatch):
+    """make_results.py --zoo over a results folder as results_from_zoo.sh leaves it: relative paths only."""
+    import sys
+
+    from amdcli.zoo.retrain import retrain_command
+
+    m = get(NAME, packed["zoo"])
+    cmd = retrain_command(m, "data/eth-ucy")
+    assert cmd.startswith("amd train data/eth-ucy --train-part plaza/train --val-part plaza/val --ablation full "
+                          "--seed 3 --epochs 1 ") and "--set 'model.hidden_dim=16'" in cmd, cmd
+    out = tmp_path / "results"
+    shutil.copytree(packed["tmp"] / "report", out / "eth-ucy" / "report")
+    monkeypatch.setenv(ZOO_ENV, str(packed["zoo"]))
+    res = runner.invoke(app, ["models", "--json"])
+    (out / "zoo.json").write_text(res.output)
+    sys.path.insert(0, str(REPO / "examples"))
+    import make_results
+
+    (tmp_path / "README.md").write_text("# readme\n")
+    page = make_results.main(["--zoo", str(out), "--out", str(tmp_path / "results.md"),
+                              "--readme", str(tmp_path / "README.md")])
+    text = page.read_text()
+    assert f"`{NAME}`" in text and "results_from_zoo.sh ../shared/data/eth_ucy" in text
+    assert "amd train RESULTS/eth-ucy/data --train-part plaza/train" in text
+    assert str(tmp_path) not in text and str(REPO) not in text
+    assert "mean over the five scenes" in text
+    assert "examples/results_from_zoo.sh" in (tmp_path / "README.md").read_text()

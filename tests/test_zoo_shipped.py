@@ -14,7 +14,7 @@ import pytest
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.train.checkpoint import load_model
 from amdcli.zoo.check import preprocess_slice, rescore
-from amdcli.zoo.index import INDEX, INDEX_FORMAT, PACKAGE_ZOO, list_models
+from amdcli.zoo.index import INDEX, INDEX_FORMAT, PACKAGE_ZOO, ZOO_ENV, list_models
 from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, file_sha256
 from conftest import SHARED_DATA, real_data
 
@@ -50,7 +50,8 @@ def test_shipped_files_are_package_data_and_not_ignored():
 @pytest.mark.parametrize("model", SHIPPED or [pytest.param(None, marks=pytest.mark.skip(
     reason="no model shipped yet: amdcli/zoo/models/index.json lists none (examples/ship_model.py adds one)"))],
     ids=[m.name for m in SHIPPED] or ["none"])
-def test_shipped_model_loads_fits_its_contract_and_reproduces_its_check(model, tmp_path):
+def test_shipped_model_loads_fits_its_contract_and_reproduces_its_check(model, tmp_path, monkeypatch):
+    monkeypatch.delenv(ZOO_ENV)                                             # the package's own zoo
     net, meta = load_model(model.name)                                      # by name: checksum + weights_only
     c = model.contract
     assert meta["shipped"] == model.name and (meta["history_steps"], meta["future_steps"]) == (

@@ -20,7 +20,8 @@ def predict(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="predictions.parquet to write (default: "
                                                 "<scene>.predictions.parquet beside a track file; "
                                                 "preds/<part>-<model>.parquet for a part).")] = None,
-    checkpoint: Annotated[Optional[Path], typer.Option(help="AMD checkpoint (RUN_DIR/best.pt) for --model amd "
+    checkpoint: Annotated[Optional[Path], typer.Option(help="AMD checkpoint (RUN_DIR/best.pt) or a shipped "
+                                                       "model's name (`amd models`) for --model amd "
                                                        "(default: the newest finished run in runs/ that fits the "
                                                        "input, else the shipped model).")] = None,
     model: Annotated[Optional[str], typer.Option(help="amd (default), cv or kalman.")] = None,
@@ -42,6 +43,7 @@ def predict(
     A track file: every agent present at its last time stamp with enough history, in the file's frame.
     Example: amd predict scene.parquet --plot   (-> scene.predictions.parquet, scene.predictions.png)
     A part: amd predict data/nuscenes/val   (the newest fitting run -> preds/val-<run>.parquet)
+    A shipped model: amd predict data/eth-ucy/zara1/test --checkpoint eth-ucy-zara1   (see `amd models`)
     Baselines: amd predict data/eth-ucy/zara1/test --model cv
     """
     from amdcli.predict.auto import predict_input

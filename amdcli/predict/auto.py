@@ -26,8 +26,13 @@ from amdcli.workspace.predictions import PREDS_DIR
 
 def resolve_checkpoint(cfg: PredictConfig, checkpoint: Path | None, dataset: str | None, scene: str | None,
                        window: tuple[int, int, float] | None, quiet: bool) -> Path | None:
-    """The typed --checkpoint, else (for --model amd) the newest fitting run or the shipped model, said on stderr."""
-    if cfg.model != "amd" or checkpoint is not None:
+    """The typed --checkpoint (a shipped model's name -> its file), else (for --model amd) the newest fitting run
+    or the shipped model, said on stderr."""
+    if checkpoint is not None:
+        from amdcli.zoo import resolve_checkpoint as shipped_or_path
+
+        return shipped_or_path(checkpoint) if cfg.model == "amd" else checkpoint
+    if cfg.model != "amd":
         return checkpoint
     choice = choose_checkpoint(dataset, scene, window)
     if not quiet:
@@ -58,6 +63,14 @@ def part_context(input_path: Path) -> tuple[str | None, str | None, tuple[int, i
     return dataset, split or None, window, name
 
 
+def model_tag(checkpoint: Path) -> str:
+    """A run's folder name, or a shipped model's name (its .amdw file's stem)."""
+    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX
+
+    path = Path(checkpoint)
+    return path.stem if path.suffix == SHIPPED_SUFFIX else path.resolve().parent.name
+
+
 def default_out(input_path: Path, part: str, model_tag: str) -> Path:
     """preds/<part>-<model>.parquet for a part; <file>.predictions.parquet beside a lone agents file."""
     path = Path(input_path)
@@ -84,6 +97,6 @@ def predict_input(input_path: Path, out: Path | None, cfg: PredictConfig, checkp
     dataset, split, window, part = part_context(input_path)
     ckpt = resolve_checkpoint(cfg, checkpoint, dataset, split, window, quiet)
     if out is None:
-        tag = Path(ckpt).resolve().parent.name if ckpt is not None else cfg.model
+        tag = model_tag(ckpt) if ckpt is not None else cfg.model
         out = default_out(input_path, part, tag)
     return run_predict(input_path, out, cfg, ckpt, quiet=quiet, overwrite=overwrite)
