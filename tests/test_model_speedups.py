@@ -105,8 +105,9 @@ def test_check_supported_refuses_post_norm_layers():
 
 def _module_path(monkeypatch) -> None:
     """Make the model run its attention through PyTorch's modules, as before the rewrite."""
-    def stack(encoder, x, padding):
-        return encoder(x, src_key_padding_mask=padding)
+    def stack(encoder, x, padding, first_only=False):
+        out = encoder(x, src_key_padding_mask=padding)
+        return out[:, :1] if first_only else out
 
     def mha(module, query, context, padding):
         kv = query if context is None else context
@@ -141,3 +142,17 @@ def test_amd_model_outputs_and_gradients_equal_the_module_path(lanes, tmp_path, 
         torch.testing.assert_close(a, b, **TOL)
     for a, b in zip(ours_grad, ref_grad):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-5)
+
+
+def test_encode_computes_the_target_row_alone_and_equals_the_full_context(tmp_path):
+    root = write_synthetic_root(tmp_path, {"train": 16}, lanes=True)
+    batch = SampleSet.from_part(root / "train").batch(np.arange(16))
+    torch.manual_seed(0)
+    model = AMDModel(ModelConfig(hidden_dim=32, num_heads=4, num_modes=6, embedding_dim=16, scene_layers=2),
+                     batch.target_hist.shape[1], batch.target_fut.shape[1]).eval()
+    with torch.no_grad():
+        full, _ = model.scene_context(batch)                                   # [B, S, D]
+        first, _ = model.scene_context(batch, target_only=True)                # [B, 1, D]
+        assert first.shape == (16, 1, 32)
+        torch.testing.assert_close(first, full[:, :1], **TOL)
+        torch.testing.assert_close(model.encode(batch), model.projection(full[:, 0]), **TOL)

@@ -7,7 +7,9 @@ import pytest
 
 from amdcli.data.frames import to_global, to_local
 from amdcli.preprocess.lane_segments import (LanePool, concat_lanes, cut_segments, polylines_to_pool,
-                                             resample_chains, segment_pairs, select_lanes, side_pairs)
+                                             lane_relevance, resample_chains, segment_pairs, select_lanes,
+                                             side_pairs, target_reach)
+from amdcli.data.schema import AgentRows
 from amdcli.preprocess.nuscenes import NuScenesConfig, SceneTracks, concat_agents, detect_layout, scene_samples
 from amdcli.errors import AmdInputError
 
@@ -137,6 +139,54 @@ def test_select_lanes_nearest_within_radius_with_sub_adjacency():
     assert lanes.adj_offsets.tolist() == [0, 1, 2] and lanes.adj_values.tolist() == [1, 0]
     both = concat_lanes([lanes, lanes])
     assert both.adj_offsets.tolist() == [0, 1, 2, 3, 4] and both.adj_values.tolist() == [1, 0, 1, 0]
+
+
+def _short_segments(starts, types=None):
+    """Segments of 3 nodes 1 m apart along +x, starting at each (x, y) of `starts`."""
+    starts = np.asarray(starts, float)
+    segs = starts[:, None] + np.stack([np.arange(3.0), np.zeros(3)], -1)[None]         # [G, 3, 2]
+    types = np.array(types or ["lane_divider"] * len(starts), object)
+    return LanePool(segs, np.ones((len(starts), 3), bool), types, np.zeros((0, 2), np.int64),
+                    np.arange(len(starts)))
+
+
+def test_lane_relevance_is_the_distance_to_the_reach_corridor():
+    # target at (0, 0) heading +x with a 30 m reach; segments ahead at 20 m, behind at -22 m (nodes -22..-20),
+    # beside at y = 4, and ahead beyond the reach at 40 m (10 m past it)
+    pool = _short_segments([[20, 0], [-22, 0], [0, 4], [40, 0]])
+    d = lane_relevance(pool, np.zeros((1, 2)), np.zeros(1), np.array([30.0]), 5.0)
+    np.testing.assert_allclose(d[0], [0.0, 20.0, 4.0, 10.0])
+    # the same scene seen by a target heading -x (pi): ahead and behind swap
+    d = lane_relevance(pool, np.zeros((1, 2)), np.array([np.pi]), np.array([30.0]), 5.0)
+    np.testing.assert_allclose(d[0], [20.0, 0.0, 4.0, 40.0], atol=1e-9)
+
+
+def test_select_lanes_drops_a_lane_behind_before_one_ahead():
+    # one lane 15 m behind, one 15 m ahead, both 15 m from the target: with one lane allowed the one ahead stays
+    pool = _short_segments([[-17, 0], [15, 0]])
+    lanes = select_lanes(pool, np.array(["s"], object), np.zeros((1, 2)), 50.0, 1, np.zeros(1), np.array([30.0]))
+    assert lanes.node_xy[:, 0, 0].tolist() == [15.0]
+    # by plain distance (no heading) the nearer node wins: the lane behind ends at -15 m, the one ahead starts at 15 m
+    plain = select_lanes(pool, np.array(["s"], object), np.zeros((1, 2)), 50.0, 2)
+    assert plain.node_xy[:, 0, 0].tolist() == [-17.0, 15.0]
+
+
+def test_select_lanes_ranks_boundaries_after_lanes():
+    # a boundary right beside the target and a divider 6 m to its side: with a 10 m penalty the divider comes first
+    pool = _short_segments([[0, 1], [0, 6]], ["drivable_boundary", "lane_divider"])
+    lanes = select_lanes(pool, np.array(["s"], object), np.zeros((1, 2)), 50.0, 2, np.zeros(1), np.array([20.0]),
+                         10.0)
+    assert lanes.lane_type.tolist() == ["lane_divider", "drivable_boundary"]
+
+
+def test_target_reach_from_the_last_step():
+    hist = np.array([[[0, 0], [5, 0]], [[0, 0], [0.5, 0]], [[0, 0], [0, 0]]], float)   # 10, 1, 0 m/s at dt 0.5
+    mask = np.array([[True, True], [True, True], [False, True]])
+    rows = AgentRows(sample_id=np.zeros(3, object), scene_id=np.zeros(3, object), frame=np.zeros(3, np.int64),
+                     agent_id=np.zeros(3, object), is_target=np.ones(3, bool), agent_type=np.zeros(3, object),
+                     hist_xy=hist, hist_mask=mask, fut_xy=np.zeros((3, 1, 2)), fut_mask=np.ones((3, 1), bool),
+                     origin=hist[:, -1], rotation=np.zeros(3))
+    np.testing.assert_allclose(target_reach(rows, 0.5, 6.0, 20.0), [60.0, 20.0, 20.0])
 
 
 def test_polylines_to_pool_types_follow_kept_chains():

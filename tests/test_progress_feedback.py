@@ -65,9 +65,18 @@ def test_train_start_up_epochs_and_validation_show_progress(run, shown):
                               *[a for kv in TINY + ["epochs=1"] for a in ("--set", kv)]])
     assert res.exit_code == 0, res.output
     names = _names(shown)
-    _in_order(names, "starting", "loading and padding", "initial pseudo-labels", "run", "epoch 1/1",
-              "clustering / validating")
+    # the full model's first pseudo-labels come from the first clustering (after epoch 1), no start-up encoding
+    _in_order(names, "starting", "loading and padding", "run", "epoch 1/1", "clustering / validating")
+    assert not any("initial pseudo-labels" in n for n in names)
     assert shown[0][0] < 2.0                       # the first line within the command's first seconds
+
+
+def test_static_labels_show_their_start_up_encoding(run, shown):
+    root, tmp = run
+    res = runner.invoke(app, ["train", str(root), "--out", str(tmp / "run-noic"), "--ablation", "noIC",
+                              *[a for kv in TINY + ["epochs=1"] for a in ("--set", kv)]])
+    assert res.exit_code == 0, res.output
+    _in_order(_names(shown), "starting", "loading and padding", "initial pseudo-labels", "run", "epoch 1/1")
 
 
 def test_cluster_shows_every_phase(run, shown):

@@ -22,15 +22,20 @@ def _free_port() -> int:
 
 
 @pytest.mark.real_data
-def test_two_processes_agree_on_the_weights(tmp_path):
-    root = make_eth_slice(tmp_path)
-    out = tmp_path / "run"
+def _torchrun_train(root, out, cwd):
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nnodes", "1", "--nproc-per-node", "2",
            "--master-addr", "127.0.0.1", "--master-port", str(_free_port()),
            "-m", "amdcli.cli", "train", str(root), "--out", str(out), "--quiet", "--epochs", "2",
            *[a for kv in TINY + ["model.dropout=0.1", "checkpoint_every=3"] for a in ("--set", kv)]]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env, cwd=tmp_path)
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env, cwd=cwd)
+
+
+@pytest.mark.real_data
+def test_two_processes_agree_on_the_weights(tmp_path):
+    root = make_eth_slice(tmp_path)
+    out = tmp_path / "run"
+    proc = _torchrun_train(root, out, tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     state = read_checkpoint(out / "last.pt")
     # 160 samples over 2 ranks of 32 per step: 2 steps per epoch, each step sees 64 samples
@@ -48,4 +53,42 @@ def test_two_processes_agree_on_the_weights(tmp_path):
     # the per-rank RNG streams differ (different augmentations on the two shards)
     assert not (state["rank_rng"]["generator"][0] == state["rank_rng"]["generator"][1]).all()
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(
-        ["config.toml", "metrics.csv", "last.pt", "best.pt", "pseudo_labels.parquet", "loss_curve.png"])
+        ["config.toml", "metrics.csv", "last.pt", "best.pt", "pseudo_labels.parquet", "loss_curve.png", "run.json"])
+
+
+@pytest.mark.real_data
+def test_plain_amd_train_starts_its_own_workers_and_matches_torchrun(tmp_path):
+    """`amd train --set processes=2` without torchrun (train/launch.py): the same run, bit for bit, as
+    torchrun's two processes."""
+    root = make_eth_slice(tmp_path)
+    proc = _torchrun_train(root, tmp_path / "torchrun", tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    out = tmp_path / "own"
+    cmd = [sys.executable, "-m", "amdcli.cli", "train", str(root), "--out", str(out), "--quiet", "--epochs", "2",
+           *[a for kv in TINY + ["model.dropout=0.1", "checkpoint_every=3", "processes=2"] for a in ("--set", kv)]]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ours, ref = read_checkpoint(out / "last.pt"), read_checkpoint(tmp_path / "torchrun" / "last.pt")
+    assert ours["rank_rng"]["world_size"] == 2 and ours["step"] == ref["step"] == 4
+    assert ours["rank_weights"] == ref["rank_weights"]
+
+
+def test_a_failing_worker_is_one_line_and_exit_2(tmp_path):
+    """A bad input seen by the workers: rank 0 reports it once, the parent exits 2, nothing is left."""
+    from typer.testing import CliRunner
+
+    from amdcli.cli import app
+
+    out = tmp_path / "run"
+    res = CliRunner().invoke(app, ["train", str(tmp_path / "missing"), "--out", str(out), "--set", "processes=2"])
+    assert res.exit_code == 2 and not out.exists()
+
+
+def test_auto_processes_rules():
+    from amdcli.train.launch import MIN_STEPS, auto_processes, usable_cores
+
+    assert auto_processes(3, 10, 64, "cpu") == 3                       # asked for
+    assert auto_processes(0, 10, 64, "cpu", saved=2) == 2             # a resumed run keeps its world size
+    assert auto_processes(0, 10 ** 6, 64, "cuda:0") == 1              # one process on a GPU
+    assert auto_processes(0, MIN_STEPS * 64 * 2 - 1, 64, "cpu") == 1  # too few steps for two
+    assert auto_processes(0, 10 ** 6, 64, "cpu") == min(usable_cores(), 8)

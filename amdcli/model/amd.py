@@ -50,8 +50,10 @@ class AMDModel(nn.Module):
         self.decoder = MultiModalDecoder(d, future_steps, cfg.min_scale)
 
     def scene_context(self, batch: AgentBatch, target_hist: torch.Tensor | None = None,
-                      target_hist_mask: torch.Tensor | None = None) -> tuple[torch.Tensor, torch.Tensor]:
-        """Encode every agent and lane and mix them: -> (context [B, 1+N+L, D], valid [B, 1+N+L])."""
+                      target_hist_mask: torch.Tensor | None = None,
+                      target_only: bool = False) -> tuple[torch.Tensor, torch.Tensor]:
+        """Encode every agent and lane and mix them: -> (context [B, 1+N+L, D], valid [B, 1+N+L]);
+        with `target_only` the context holds the target's row alone, [B, 1, D]."""
         th = batch.target_hist if target_hist is None else target_hist               # [B, T_h, 2]
         tm = batch.target_hist_mask if target_hist_mask is None else target_hist_mask  # [B, T_h]
         b, n = batch.nbr_mask.shape
@@ -69,12 +71,13 @@ class AMDModel(nn.Module):
         kinds = torch.cat([torch.full_like(exists[:, :1], TARGET, dtype=torch.long),
                            torch.full_like(exists[:, 1:], NEIGHBOUR, dtype=torch.long),
                            torch.full_like(lane_valid, LANE, dtype=torch.long)], dim=1)  # [B, S]
-        return self.interaction.context(tokens, kinds, valid), valid
+        return self.interaction.context(tokens, kinds, valid, target_only), valid
 
     def encode(self, batch: AgentBatch, target_hist: torch.Tensor | None = None,
                target_hist_mask: torch.Tensor | None = None) -> torch.Tensor:
-        """The contrastive embedding only (no decoder): -> [B, D_emb], unit length."""
-        context, _ = self.scene_context(batch, target_hist, target_hist_mask)
+        """The contrastive embedding only (no decoder): -> [B, D_emb], unit length. The scene's last
+        self-attention layer computes the target's row alone (the other rows feed only the decoder)."""
+        context, _ = self.scene_context(batch, target_hist, target_hist_mask, target_only=True)
         return self.projection(context[:, 0])
 
     def forward(self, batch: AgentBatch, target_hist: torch.Tensor | None = None,

@@ -66,15 +66,31 @@ def encoder_layer(layer: nn.TransformerEncoderLayer, x: torch.Tensor, padding: t
     return x + F.dropout(ff, layer.dropout2.p, train)
 
 
-def encoder_stack(encoder: nn.TransformerEncoder, x: torch.Tensor, padding: torch.Tensor) -> torch.Tensor:
-    """`encoder(x, src_key_padding_mask=padding)` for a stack of `encoder_layer`-compatible layers.
+def encoder_layer_first(layer: nn.TransformerEncoderLayer, x: torch.Tensor, padding: torch.Tensor) -> torch.Tensor:
+    """`encoder_layer(layer, x, padding)[:, :1]` without computing the other rows: the first token attends
+    over all of x [B, S, D] (padding [B, S]) and only its row goes through the feed-forward -> [B, 1, D]."""
+    train = layer.training
+    h = layer.norm1(x)                                                          # [B, S, D]
+    x0 = x[:, :1] + F.dropout(multi_head_attention(layer.self_attn, h[:, :1], h, padding), layer.dropout1.p, train)
+    ff = layer.linear2(F.dropout(F.relu(layer.linear1(layer.norm2(x0))), layer.dropout.p, train))
+    return x0 + F.dropout(ff, layer.dropout2.p, train)                          # [B, 1, D]
+
+
+def encoder_stack(encoder: nn.TransformerEncoder, x: torch.Tensor, padding: torch.Tensor,
+                  first_only: bool = False) -> torch.Tensor:
+    """`encoder(x, src_key_padding_mask=padding)` for a stack of `encoder_layer`-compatible layers;
+    with `first_only`, just its first row [B, 1, D] (the last layer then computes only that row: the
+    target's contextual feature, all the contrastive embedding needs).
 
     Without autograd in eval mode (the key encoder, `amd cluster`, prediction) PyTorch's fused
-    inference kernel is a little faster than this code, so the module itself runs there."""
-    if not (encoder.training or torch.is_grad_enabled()):
+    inference kernel is a little faster than this code for whole outputs, so the module runs there."""
+    if not first_only and not (encoder.training or torch.is_grad_enabled()):
         return encoder(x, src_key_padding_mask=padding)
-    for layer in encoder.layers:
+    layers = list(encoder.layers)
+    for layer in layers[:-1] if first_only else layers:
         x = encoder_layer(layer, x, padding)
+    if first_only:
+        x = encoder_layer_first(layers[-1], x, padding)
     return x if encoder.norm is None else encoder.norm(x)
 
 

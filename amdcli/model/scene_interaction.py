@@ -46,13 +46,15 @@ class SceneInteraction(nn.Module):
         self.ffn = nn.Sequential(nn.Linear(d, 2 * d), nn.ReLU(inplace=True), nn.Dropout(dropout), nn.Linear(2 * d, d))
         self.norm2 = nn.LayerNorm(d)
 
-    def context(self, tokens: torch.Tensor, kinds: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
-        """Self-attention over the merged scene: tokens [B, S, D], kinds [B, S] long, valid [B, S] -> [B, S, D].
+    def context(self, tokens: torch.Tensor, kinds: torch.Tensor, valid: torch.Tensor,
+                target_only: bool = False) -> torch.Tensor:
+        """Self-attention over the merged scene: tokens [B, S, D], kinds [B, S] long, valid [B, S] -> [B, S, D]
+        ([B, 1, D], the target's row alone, with `target_only`).
 
         Token 0 must be the target (always valid), so no row is fully masked.
         """
         x = tokens + self.kind_embed(kinds)                                    # [B, S, D]
-        return encoder_stack(self.self_attention, x, ~valid)                   # [B, S, D]
+        return encoder_stack(self.self_attention, x, ~valid, first_only=target_only)  # [B, S | 1, D]
 
     def modes(self, context: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         """Eq. 4: K mode queries attend over the scene context [B, S, D] -> F_cross [B, K, D]."""

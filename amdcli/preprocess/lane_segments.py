@@ -2,8 +2,10 @@
 
 A reader gives ordered polylines (points + a chain id per point); `polylines_to_pool` resamples them at a
 fixed spacing and cuts them into segments of P nodes that share their end nodes (chained adjacency). Per
-sample, `select_lanes` keeps the `max_lanes` segments nearest to the target (closest node) within
-`lane_radius_m`, nearest first, with the adjacency among the kept segments.
+sample, `select_lanes` keeps the `max_lanes` segments most relevant to the target, most relevant first, with
+the adjacency among the kept segments: relevance is the distance to the stretch of road the target reaches
+at its current speed over the prediction horizon, ahead along its heading (`lane_relevance`), with road
+boundaries ranked after the lanes and dividers a vehicle drives along.
 """
 
 from __future__ import annotations
@@ -124,16 +126,43 @@ def segment_pairs(node_xy: np.ndarray, node_mask: np.ndarray, touch_m: float) ->
     return np.unique(np.sort(pairs, axis=1), axis=0) if len(pairs) else np.zeros((0, 2), np.int64)
 
 
+# Lane types that bound the road rather than lead along it: ranked after lanes a vehicle can follow.
+BOUNDARY_TYPES = ("drivable_boundary",)
+
+
+def lane_relevance(pool: LanePool, origin: np.ndarray, heading: np.ndarray, reach_m: np.ndarray,
+                   boundary_penalty_m: float) -> np.ndarray:
+    """[S, G] relevance distance of every segment to every target (smaller = more relevant), metres.
+
+    The distance of a segment's closest node to the target's *reach corridor*: the stretch of its heading
+    line from the target (0) to `reach_m` ahead, so a lane 20 m ahead scores as close as one beside the
+    target and a lane 20 m behind scores 20 m. Boundaries (BOUNDARY_TYPES) get `boundary_penalty_m` on top:
+    centrelines and dividers come first. origin [S, 2], heading [S] rad, reach_m [S].
+    """
+    c, s = np.cos(heading)[:, None, None], np.sin(heading)[:, None, None]      # [S, 1, 1]
+    dx = pool.node_xy[None, ..., 0] - origin[:, 0, None, None]                # [S, G, P]
+    dy = pool.node_xy[None, ..., 1] - origin[:, 1, None, None]
+    along, side = c * dx + s * dy, -s * dx + c * dy                           # [S, G, P] target frame
+    out = np.maximum(np.maximum(-along, along - reach_m[:, None, None]), 0.0)  # [S, G, P] beyond the corridor
+    d = np.where(pool.node_mask[None], np.hypot(out, side), np.inf).min(-1)   # [S, G]
+    return d + np.where(np.isin(pool.lane_type, BOUNDARY_TYPES), boundary_penalty_m, 0.0)[None]
+
+
 def select_lanes(pool: LanePool, sample_id: np.ndarray, target_xy: np.ndarray, radius_m: float,
-                 max_lanes: int) -> LaneRows:
-    """Per sample, the `max_lanes` segments nearest to target_xy [S, 2] within `lane_radius_m`."""
+                 max_lanes: int, heading: np.ndarray | None = None, reach_m: np.ndarray | None = None,
+                 boundary_penalty_m: float = 0.0) -> LaneRows:
+    """Per sample, the `max_lanes` most relevant segments within `radius_m`, most relevant first.
+
+    With `heading` [S] and `reach_m` [S], relevance is `lane_relevance` (ahead along the heading, within
+    reach, lanes before boundaries); without them, the plain distance of the closest node to target_xy [S, 2].
+    """
     g, p = pool.node_mask.shape
     if g == 0:
         return empty_lanes(p)
-    nx = np.where(pool.node_mask, pool.node_xy[..., 0], np.inf)                 # [G, P], masked nodes far away
-    d2 = (nx[None] - target_xy[:, 0, None, None]) ** 2 + (pool.node_xy[None, ..., 1] - target_xy[:, 1, None, None]) ** 2
-    dist = np.sqrt(d2.min(-1))                                                   # [S, G] closest node
-    key = np.where(dist <= radius_m, dist, np.inf)
+    if heading is None:
+        heading, reach_m, boundary_penalty_m = np.zeros(len(target_xy)), np.zeros(len(target_xy)), 0.0
+    dist = lane_relevance(pool, target_xy, heading, reach_m, boundary_penalty_m)  # [S, G]
+    key = np.where(dist <= radius_m + boundary_penalty_m, dist, np.inf)
     sel = np.argsort(key, axis=1, kind="stable")[:, :max_lanes]            # [S, L]
     valid = np.isfinite(np.take_along_axis(key, sel, 1))                        # [S, L], a prefix per row
     adj = np.zeros((g, g), bool)
@@ -156,10 +185,30 @@ def empty_lanes(p: int) -> LaneRows:
                     adj_offsets=np.zeros(1, np.int64), adj_values=np.zeros(0, np.int32))
 
 
-def scene_lanes(pool: LanePool, rows: AgentRows, radius_m: float, max_lanes: int) -> LaneRows:
-    """`select_lanes` for the target rows of `rows` (a scene's samples)."""
+def target_reach(rows: AgentRows, dt_s: float, horizon_s: float, min_reach_m: float) -> np.ndarray:
+    """[R] how far each row's agent gets at its current speed in `horizon_s` (at least `min_reach_m`).
+
+    The speed is the last history step's displacement over `dt_s` where both of the last two steps are
+    observed (0 otherwise, so a standing or just-appeared agent gets min_reach_m)."""
+    h, m = rows.hist_xy, rows.hist_mask                                        # [R, T_h, 2], [R, T_h]
+    if h.shape[1] < 2:
+        return np.full(len(h), min_reach_m)
+    step = np.where(m[:, -1] & m[:, -2], np.hypot(*(h[:, -1] - h[:, -2]).T), 0.0)  # [R] metres
+    return np.maximum(step / dt_s * horizon_s, min_reach_m)
+
+
+def scene_lanes(pool: LanePool, rows: AgentRows, cfg) -> LaneRows:
+    """`select_lanes` by relevance for the target rows of `rows` (a scene's samples); cfg: NuScenesConfig."""
     t = rows.is_target
-    return select_lanes(pool, rows.sample_id[t], rows.origin[t], radius_m, max_lanes)
+    return select_lanes(pool, rows.sample_id[t], rows.origin[t], cfg.lane_radius_m, cfg.max_lanes,
+                        rows.rotation[t], lane_reach(rows, cfg)[t], cfg.lane_boundary_penalty_m)
+
+
+def lane_reach(rows: AgentRows, cfg) -> np.ndarray:
+    """[R] the reach corridor length of every row under a NuScenesConfig (its future horizon)."""
+    from amdcli.preprocess.nuscenes_config import DT_S
+
+    return target_reach(rows, DT_S, cfg.future_steps * DT_S, cfg.lane_min_reach_m)
 
 
 def concat_lanes(parts: list[LaneRows], release: bool = False) -> LaneRows:

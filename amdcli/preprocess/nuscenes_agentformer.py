@@ -18,7 +18,7 @@ import pyarrow.compute as pc
 
 from amdcli.data.schema import AgentRows, LaneRows
 from amdcli.errors import AmdInputError
-from amdcli.preprocess.lane_segments import concat_lanes, select_lanes
+from amdcli.preprocess.lane_segments import concat_lanes, lane_reach, select_lanes
 from amdcli.preprocess.nuscenes_config import NuScenesConfig
 from amdcli.preprocess.nuscenes_samples import SceneTracks, concat_agents, dense_grid, scene_samples
 
@@ -169,11 +169,13 @@ def agentformer_chunk(task: ChunkTask) -> tuple[AgentRows, LaneRows | None]:
 
     lanes = []
     t = np.flatnonzero(rows.is_target)
+    reach = lane_reach(rows, cfg)                                            # [R] reach corridor, metres
     for scene in scenes:                                                     # rasters are per scene
         mine = t[rows.scene_id[t] == scene]
         raster = read_raster_map(task.map_dir / f"{scene}.png", task.map_dir / f"meta_{scene}.txt")
         lanes.append(select_lanes(raster_lane_pool(raster, cfg), rows.sample_id[mine], rows.origin[mine],
-                                  cfg.lane_radius_m, cfg.max_lanes))
+                                  cfg.lane_radius_m, cfg.max_lanes, rows.rotation[mine], reach[mine],
+                                  cfg.lane_boundary_penalty_m))
     return rows, concat_lanes(lanes)
 
 

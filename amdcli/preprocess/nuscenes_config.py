@@ -20,7 +20,9 @@ class NuScenesConfig:
     max_neighbors: int = 32
     lanes: bool = True              # false: write no lanes.parquet (and need no map files)
     lane_radius_m: float = 50.0
-    max_lanes: int = 48
+    max_lanes: int = 48             # the most relevant segments kept per sample (lane_segments.lane_relevance)
+    lane_min_reach_m: float = 20.0  # the reach corridor ahead of a slow or standing target, at least
+    lane_boundary_penalty_m: float = 10.0  # drivable-area boundaries rank as if this much farther away
     nodes_per_lane: int = 10        # P
     lane_spacing_m: float = 2.0     # distance between consecutive nodes
     lane_min_length_m: float = 4.0  # shorter raster polylines are dropped as noise
@@ -35,6 +37,8 @@ class NuScenesConfig:
                                ("nodes_per_lane", self.nodes_per_lane >= 2),
                                ("lane_spacing_m", self.lane_spacing_m > 0),
                                ("neighbor_radius_m", self.neighbor_radius_m >= 0),
-                               ("lane_radius_m", self.lane_radius_m > 0), ("workers", self.workers >= 1)) if not ok]
+                               ("lane_radius_m", self.lane_radius_m > 0), ("workers", self.workers >= 1),
+                               ("lane_min_reach_m", self.lane_min_reach_m >= 0),
+                               ("lane_boundary_penalty_m", self.lane_boundary_penalty_m >= 0)) if not ok]
         if bad:
             raise AmdInputError(None, f"config: {', '.join(bad)} out of range (see docs/data-format.md#nuscenes)")

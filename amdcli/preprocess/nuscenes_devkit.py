@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from amdcli.errors import AmdInputError
-from amdcli.preprocess.lane_segments import (LanePool, concat_lanes, polylines_to_pool, scene_lanes, segment_pairs,
-                                             side_pairs)
+from amdcli.preprocess.lane_segments import (LanePool, concat_lanes, lane_reach, polylines_to_pool, scene_lanes,
+                                             segment_pairs, side_pairs)
 from amdcli.preprocess.nuscenes_config import NuScenesConfig
 from amdcli.preprocess.nuscenes_samples import SceneTracks, concat_agents, dense_grid, scene_samples
 
@@ -204,9 +204,10 @@ def devkit_part_rows(root: Path, cfg: NuScenesConfig):
                         location = helper.get_map_name_from_sample_token(first_sample)
                         if location not in pools:
                             pools[location] = map_pool(root, location, cfg)
+                        reach = float(lane_reach(rows, cfg)[rows.is_target].max())
                         pool = pools[location].subset(_near(pools[location], rows.origin[rows.is_target],
-                                                            cfg.lane_radius_m))
-                        lanes.append(scene_lanes(pool, rows, cfg.lane_radius_m, cfg.max_lanes))
+                                                            cfg.lane_radius_m + reach))
+                        lanes.append(scene_lanes(pool, rows, cfg))
                     bar.advance(job)
             agents = concat_agents(agents)
             if agents.is_target.sum() != len(target_set):                   # e.g. a target of another category

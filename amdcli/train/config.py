@@ -51,7 +51,8 @@ class TrainConfig:
     checkpoint_every: int = 200  # also write last.pt every this many steps (plus after every epoch)
     val_every: int = 1          # validate every this many epochs (and after the last)
     val_batch_size: int = 256
-    threads: int = 0            # torch intra-op threads; 0 = leave torch's default
+    threads: int = 0            # torch intra-op threads; 0 = leave torch's default (1 per worker process)
+    processes: int = 0          # training processes on this machine (train/launch.py); 0 = one per core
     data: DataConfig = field(default_factory=DataConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
     model: ModelConfig = field(default_factory=ModelConfig)

@@ -104,7 +104,10 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
         state = folder.restore(saved, model, moco, optimizer, scheduler, generator, info)
     else:
         state = RunState(bank=FeatureBank(len(train), cfg.model.embedding_dim))
-        if needs_labels:
+        if needs_labels and (preset is not None or not flags.ic):
+            # Static labels (noIC) come from the initial encoder; with IC, as the paper describes it, the
+            # first labels are the first clustering of the feature set filled during epoch 1 (L_dcl is 0
+            # until then), which spares encoding the whole training set before the first step.
             with start_up("initial pseudo-labels: encoding + k-means", show and preset is None):
                 state.record_labels(-1, initial_labels(model, train, cfg, info, device, preset))
         torch.manual_seed(cfg.seed * 7919 + 1 + info.rank)   # per-rank streams for dropout / augmentation

@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pyarrow.parquet as pq
+import typer
 
 from amdcli.console import err_console, print_summary
 from amdcli.data.manifest import AGENTS, find_root
@@ -13,7 +14,8 @@ from amdcli.device import resolve_device
 from amdcli.train.checkpoint import LAST, read_checkpoint
 from amdcli.train.config import TrainConfig, resolve_train_config
 from amdcli.train.dataset_defaults import train_defaults
-from amdcli.train.distributed import DistInfo, init_from_env, shutdown
+from amdcli.train.distributed import DistInfo, init_from_env, launched_by_torchrun, shutdown
+from amdcli.train.launch import auto_processes, count_samples, run_workers
 from amdcli.train.loop import FitResult, fit
 from amdcli.train.parts import RunParts, select_parts
 from amdcli.train.run_folder import discard_unstarted, run_files_state
@@ -29,6 +31,12 @@ def train_config_for(out: Path, config_path: Path | None, overrides: list[str], 
     if resume and (Path(out) / LAST).is_file():
         base = read_checkpoint(Path(out) / LAST)["config"]
     return resolve_train_config(config_path, overrides, base=base)
+
+
+def _saved_world_size(out: Path) -> int | None:
+    """The number of processes the run in `out` trained with (its last.pt), None without one."""
+    last = Path(out) / LAST
+    return int(read_checkpoint(last).get("rank_rng", {}).get("world_size", 1)) if last.is_file() else None
 
 
 def default_out(parts: RunParts, dataset: str, ablation: str, resume: bool, overwrite: bool) -> Path:
@@ -51,8 +59,11 @@ def _mark_finished(out: Path, data_dir: Path, dataset: str, parts: RunParts, cfg
 
 def run_training(data_dir: Path | None, out: Path | None, config_path: Path | None = None,
                  overrides: list[str] | None = None, *, resume: bool = False, overwrite: bool = False,
-                 init_labels: Path | None = None, device: str = "cpu", quiet: bool = False) -> FitResult:
-    """Train on DATA (default: the one data set in data/) into OUT (default: runs/<dataset>-<ablation>)."""
+                 init_labels: Path | None = None, device: str = "cpu", quiet: bool = False) -> FitResult | None:
+    """Train on DATA (default: the one data set in data/) into OUT (default: runs/<dataset>-<ablation>).
+
+    On a CPU with several cores and no torchrun, the training runs in worker processes (train/launch.py)
+    and this returns None (the run folder holds the result); otherwise it returns the FitResult."""
     data_dir = Path(data_dir) if data_dir is not None else default_data()
     dataset = manifest_dataset(find_root(data_dir))
     overrides = list(overrides or [])
@@ -66,6 +77,16 @@ def run_training(data_dir: Path | None, out: Path | None, config_path: Path | No
     out = Path(out)
     cfg = train_config_for(out, config_path, overrides, resume, dataset)
     parts = select_parts(data_dir, cfg.data.train_part, cfg.data.val_part)
+    if not launched_by_torchrun():
+        world = auto_processes(cfg.processes, count_samples(parts.train_dir, cfg.data.limit_train), cfg.batch_size,
+                               device, _saved_world_size(out) if resume else None)
+        if world > 1:
+            code = run_workers(world, dict(data_dir=data_dir, out=out, config_path=config_path, overrides=overrides,
+                                           resume=resume, overwrite=overwrite, init_labels=init_labels,
+                                           device=device, quiet=quiet))
+            if code:
+                raise typer.Exit(code)
+            return None
     if overwrite and not resume:
         (out / RUN_MARKER).unlink(missing_ok=True)      # not finished again until this run is
     dev = resolve_device(device)

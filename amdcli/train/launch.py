@@ -1,0 +1,131 @@
+"""`amd train` on every core of one machine without torchrun: one process per core, one thread each.
+
+On this project's 2-core CPUs two processes of one thread train faster than one process of two threads
+(docs/benchmarks.md, `## train`): the model's ops are small, and two threads wait on each other for each.
+So a plain `amd train` on a CPU starts `processes` workers itself (config key `processes`, 0 = auto: one
+per usable core), the same DistributedDataParallel (gloo) code path torchrun drives; the parent only
+supervises: it waits, stops the others when one fails, and exits with the failing worker's code. Under
+torchrun, on a GPU, or for a training set too small to give each process `MIN_STEPS` steps an epoch, one
+process trains as before.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import socket
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from amdcli.data.manifest import AGENTS
+
+MIN_STEPS = 20          # fewer steps per process and epoch than this: not worth starting workers
+MAX_AUTO = 8            # auto never starts more processes than this
+
+
+def usable_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:                       # not Linux
+        return os.cpu_count() or 1
+
+
+def count_samples(train_dir: Path, limit: int = 0) -> int:
+    """Samples in a part (one target row each), read from one column; `limit` as data.limit_train.
+    0 for a file that cannot be read so: one process then trains, and its loading reports the problem."""
+    try:
+        n = int(np.count_nonzero(pq.read_table(Path(train_dir) / AGENTS, columns=["is_target"])
+                                 .column("is_target").to_numpy(zero_copy_only=False)))
+    except Exception:  # noqa: BLE001 - any unreadable file: the checked reader of the one process says why
+        return 0
+    return min(n, limit) if limit > 0 else n
+
+
+def auto_processes(requested: int, n_samples: int, batch_size: int, device: str, saved: int | None = None) -> int:
+    """How many processes to train with: `requested` (> 0), else the world size a resumed run had,
+    else one per usable core, fewer where each would get under MIN_STEPS steps an epoch; 1 on a GPU."""
+    if requested > 0:
+        return requested
+    if saved:
+        return saved
+    if not device.startswith("cpu"):
+        return 1
+    n = min(usable_cores(), MAX_AUTO)
+    while n > 1 and n_samples // n // batch_size < MIN_STEPS:
+        n -= 1
+    return n
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict) -> None:
+    """One rank: torchrun's environment, then the ordinary `run_training` (which sees a torchrun launch).
+    Rank 0 alone reports a bad input (as every command does: one line, exit 2) and draws progress."""
+    os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world), LOCAL_WORLD_SIZE=str(world),
+                      MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), OMP_NUM_THREADS=str(threads))
+    import typer
+
+    from amdcli.commands.common import exits_on_input_error
+    from amdcli.errors import AmdInputError
+    from amdcli.train.run import run_training
+
+    import torch
+
+    torch.set_num_threads(threads)
+    kwargs["quiet"] = kwargs.get("quiet", False) or rank > 0
+    try:
+        if rank == 0:
+            exits_on_input_error(run_training)(**kwargs)
+        else:
+            run_training(**kwargs)
+    except typer.Exit as exc:
+        sys.exit(exc.exit_code)
+    except (AmdInputError, OSError):
+        sys.exit(2)
+    except KeyboardInterrupt:
+        sys.exit(130)
+
+
+def run_workers(world: int, kwargs: dict) -> int:
+    """Train with `world` worker processes (kwargs of run_training); -> the exit code (0 when all succeed).
+
+    A worker that fails stops the others (the rest would wait for it in the next collective); a worker
+    killed by a signal gives exit code 1 with a line saying so."""
+    threads = max(1, usable_cores() // world)
+    port = _free_port()
+    ctx = mp.get_context("spawn")
+    procs = [ctx.Process(target=_worker, args=(r, world, port, threads, dict(kwargs))) for r in range(world)]
+    for p in procs:
+        p.start()
+    code = 0
+    try:
+        while any(p.is_alive() for p in procs):
+            failed = [p for p in procs if p.exitcode not in (None, 0)]
+            if failed:
+                code = failed[0].exitcode
+                break
+            time.sleep(0.2)
+    except KeyboardInterrupt:                    # the workers got the same SIGINT and stop on their own
+        code = 130
+        for p in procs:
+            p.join(60)
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+        p.join()
+    code = code or next((p.exitcode for p in procs if p.exitcode), 0)
+    if code < 0:
+        from amdcli.console import err_console
+
+        err_console.print(f"error: a training process was killed by signal {-code}; continue with --resume",
+                          highlight=False)
+        return 1
+    return code
