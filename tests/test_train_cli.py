@@ -50,7 +50,8 @@ def test_table8_options_and_ablation_reach_the_resolved_config(run):
     cfg = tomllib.loads((run / "config.toml").read_text())
     assert cfg["loss"]["lambda1"] == 0.5 and cfg["loss"]["lambda2"] == 0.2
     assert (cfg["contrastive"]["m_early"], cfg["contrastive"]["m_mid"], cfg["contrastive"]["m_late"]) == (0.9, 0.95, 0.99)
-    assert cfg["ablation"] == "noIC" and cfg["data"]["train_part"] == ""
+    # the defaults are saved resolved: which parts the run trained and validated on
+    assert cfg["ablation"] == "noIC" and (cfg["data"]["train_part"], cfg["data"]["val_part"]) == ("train", "val")
     assert {p.name for p in run.iterdir()} >= {"config.toml", "metrics.csv", "last.pt", "best.pt",
                                                "pseudo_labels.parquet", "loss_curve.png"}
 

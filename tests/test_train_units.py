@@ -22,7 +22,7 @@ from amdcli.train.checkpoint import (architecture_mismatch, capture_rng, read_ch
 from amdcli.train.config import TABLE8_OPTIONS, TrainConfig, resolve_train_config
 from amdcli.train.distributed import DistInfo, epoch_permutation, shard_indices
 from amdcli.train.metrics_log import read_metrics, write_metrics
-from amdcli.train.parts import select_parts
+from amdcli.train.parts import HOLDOUT_MODULUS, holdout_scenes, select_parts
 from amdcli.data.ids import positions as match_ids
 from amdcli.train.pseudo_labels import write_label_history
 from amdcli.train.schedule import warmup_cosine
@@ -67,6 +67,53 @@ def test_part_selection(tmp_path):
     p = select_parts(flat)
     assert (p.train_name, p.val_name) == ("train", "val")
     assert select_parts(flat, val_part="none").val_dir is None
+
+
+def _as_dataset(root, dataset: str, scenes: int | None = None):
+    """Relabel a synthetic root as `dataset`; with `scenes`, spread its train samples over that many scenes."""
+    import json
+
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    manifest = json.loads((root / "manifest.json").read_text())
+    (root / "manifest.json").write_text(json.dumps({**manifest, "dataset": dataset}))
+    if scenes:
+        path = root / "train" / "agents.parquet"
+        table = pq.read_table(path)
+        sid = table.column("sample_id").to_numpy(zero_copy_only=False)
+        codes = np.unique(sid, return_inverse=True)[1] % scenes
+        col = pa.array([f"scene-{c:04d}" for c in codes], pa.string())
+        pq.write_table(table.set_column(table.schema.get_field_index("scene_id"), "scene_id", col), path)
+    return root
+
+
+def test_holdout_scenes_are_a_deterministic_tenth_by_scene():
+    scenes = np.array([f"scene-{i:04d}" for i in range(1000)])
+    held = holdout_scenes(np.repeat(scenes, 3))                  # 3 samples per scene: whole scenes held out
+    assert held.reshape(-1, 3).all(1).sum() == held.reshape(-1, 3).any(1).sum()
+    assert 0.07 < held.mean() < 0.13
+    import zlib
+    assert held[0] == (zlib.crc32(b"scene-0000") % HOLDOUT_MODULUS == 0)
+
+
+def test_nuscenes_validates_on_a_scene_holdout_of_train_never_on_val(tmp_path):
+    from amdcli.train.config import DataConfig
+    from amdcli.train.run_folder import load_sets
+
+    root = _as_dataset(write_synthetic_root(tmp_path / "nus", {"train": 200, "val": 16}), "nuscenes", scenes=40)
+    p = select_parts(root)
+    assert (p.train_name, p.val_name, p.holdout) == ("train", "train:holdout", True)
+    train, val = load_sets(p, DataConfig())
+    assert len(train) + len(val) == 200 and len(val) > 0
+    assert not set(train.scene_id) & set(val.scene_id)          # disjoint at the scene level
+    assert select_parts(root, val_part="val").val_name == "val"   # asked for by name, it is used
+    # the devkit layout's prediction-challenge validation split comes first where it exists
+    dev = _as_dataset(write_synthetic_root(tmp_path / "dev", {"train": 8, "train_val": 8, "val": 8}), "nuscenes")
+    assert select_parts(dev).val_name == "train_val"
+    # other data sets keep their sibling val part
+    assert select_parts(_as_dataset(write_synthetic_root(tmp_path / "eth", {"train": 8, "val": 8}),
+                                    "eth-ucy")).val_name == "val"
 
 
 def test_rng_states_round_trip_through_a_weights_only_checkpoint(tmp_path):

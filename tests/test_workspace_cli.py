@@ -49,7 +49,9 @@ def fresh(tmp_path, monkeypatch):
 
 def _nuscenes_raw(tmp_path: Path) -> Path:
     rows = scene_rows(targets=TARGETS)
+    # scene-0302 falls in the validation hold-out of train (train/parts.py), the other three train
     return write_agentformer(tmp_path / "nus-raw", {"train/scene-0301": rows, "train/scene-0302": rows,
+                                                    "train/scene-0303": rows, "train/scene-0304": rows,
                                                     "val/scene-0003": rows})
 
 

@@ -20,7 +20,7 @@ class NuScenesConfig:
     max_neighbors: int = 32
     lanes: bool = True              # false: write no lanes.parquet (and need no map files)
     lane_radius_m: float = 50.0
-    max_lanes: int = 48             # the most relevant segments kept per sample (lane_segments.lane_relevance)
+    max_lanes: int = 16             # the most relevant segments kept per sample (lane_segments.lane_relevance)
     lane_min_reach_m: float = 20.0  # the reach corridor ahead of a slow or standing target, at least
     lane_boundary_penalty_m: float = 10.0  # drivable-area boundaries rank as if this much farther away
     nodes_per_lane: int = 10        # P

@@ -35,7 +35,7 @@ from amdcli.train.labels import cluster_labels, initial_labels, label_agreement,
 from amdcli.train.live import LiveProgress, start_up
 from amdcli.train.metrics_log import LOSS_TERMS
 from amdcli.train.objective import compute_losses
-from amdcli.train.parts import select_parts
+from amdcli.train.parts import NO_VALIDATION, select_parts
 from amdcli.train.run_folder import check_run, load_sets, prepare_run
 from amdcli.train.schedule import make_scheduler
 from amdcli.train.state import RunState
@@ -79,6 +79,8 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     info = init_from_env(device)
     flags = ablation_flags(cfg.ablation)
     parts = select_parts(data_dir, cfg.data.train_part, cfg.data.val_part)
+    # the saved config names the parts the run used, defaults resolved (a resume selects the same ones)
+    cfg.data.train_part, cfg.data.val_part = parts.train_name, parts.val_name or NO_VALIDATION
     show = info.is_main and not quiet
     with start_up("loading and padding the samples", show):
         train, val = load_sets(parts, cfg.data)

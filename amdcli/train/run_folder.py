@@ -21,7 +21,7 @@ from amdcli.train.checkpoint import (BEST, LAST, architecture_mismatch, load_sta
 from amdcli.train.config import DataConfig, TrainConfig, sample_limits
 from amdcli.train.distributed import DistInfo, barrier
 from amdcli.train.metrics_log import METRICS, write_metrics
-from amdcli.train.parts import RunParts
+from amdcli.train.parts import RunParts, holdout_scenes
 from amdcli.train.plots import LOSS_CURVE, plot_loss_curve
 from amdcli.train.pseudo_labels import PSEUDO_LABELS, write_label_history
 from amdcli.train.state import RunState
@@ -39,8 +39,18 @@ def _limited(samples: SampleSet, limit: int) -> SampleSet:
 def load_sets(parts: RunParts, data: DataConfig) -> tuple[SampleSet, SampleSet | None]:
     """The train and validation SampleSets (an unknown schema is refused by SampleSet.from_part)."""
     kw = sample_limits(data.max_neighbors, data.max_lanes)
-    train = _limited(SampleSet.from_part(parts.train_dir, **kw), data.limit_train)
-    val = _limited(SampleSet.from_part(parts.val_dir, **kw), data.limit_val) if parts.val_dir else None
+    train = SampleSet.from_part(parts.train_dir, **kw)
+    val = None
+    if parts.holdout:                                   # the hold-out scenes validate and do not train
+        held = holdout_scenes(train.scene_id)
+        if held.all() or not held.any():
+            raise AmdInputError(parts.train_dir, f"a scene hold-out needs several scenes; the part has "
+                                                 f"{len(np.unique(train.scene_id))} (name a --val-part)")
+        train, val = train.subset(np.flatnonzero(~held)), train.subset(np.flatnonzero(held))
+    elif parts.val_dir:
+        val = SampleSet.from_part(parts.val_dir, **kw)
+    train = _limited(train, data.limit_train)
+    val = _limited(val, data.limit_val) if val is not None else None
     if val is not None and (val.history_steps, val.future_steps) != (train.history_steps, train.future_steps):
         raise AmdInputError(parts.val_dir, f"has history/future steps {(val.history_steps, val.future_steps)}, "
                                            f"the train part {(train.history_steps, train.future_steps)}")
