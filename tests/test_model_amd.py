@@ -128,3 +128,31 @@ def test_real_nuscenes_mini_with_lanes(nuscenes_pred_raw, tmp_path):
         opt.step()
         task.append(terms.target + terms.reg)
     assert np.mean(task[-3:]) < np.mean(task[:3])
+
+
+def test_winner_paths_give_the_full_decoders_values_and_gradients(tmp_path):
+    """Decoding only the winner with autograd changes no output and no gradient of a winner-takes-all loss."""
+    from amdcli.losses.laplace_nll import laplace_nll
+    from amdcli.losses.target_loss import target_loss
+    from amdcli.losses.winner import mode_errors
+
+    root = write_synthetic_root(tmp_path, {"train": 8}, lanes=True)
+    batch = SampleSet.from_part(root / "train").batch(np.arange(8))
+    gt, mask = batch.target_fut, batch.target_fut_mask
+    torch.manual_seed(0)
+    model = AMDModel(CFG, batch.target_hist.shape[1], batch.target_fut.shape[1]).train()
+    params = list(model.parameters())
+
+    def run(**kw):
+        out = model(batch, **kw)
+        winner = mode_errors(out.loc.detach(), gt, mask).argmin(1)
+        loss = target_loss(out.loc, gt, mask, winner) + laplace_nll(out.loc, out.scale, gt, mask, winner) \
+            + out.logits.logsumexp(1).mean()
+        return out, torch.autograd.grad(loss, params, allow_unused=True)
+
+    full, g_full = run()
+    fast, g_fast = run(pick_winner=lambda loc: mode_errors(loc, gt, mask).argmin(1))
+    for name in ("loc", "scale", "logits"):
+        torch.testing.assert_close(getattr(fast, name), getattr(full, name), rtol=1e-5, atol=1e-5)
+    for a, b in zip(g_fast, g_full):
+        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)

@@ -181,3 +181,30 @@ def test_config_checks_and_table8_keys():
         resolve_train_config(None, ["batch_size=0"])
     with pytest.raises(AmdInputError, match="unknown config key 'model.hidden'"):
         resolve_train_config(None, ["model.hidden=3"])
+
+
+def test_validation_reports_how_well_the_probabilities_rank_the_modes(tmp_path):
+    """validate() against a hand-made model: 2 modes, the second always the best, ranked first half the time."""
+    from types import SimpleNamespace
+
+    from amdcli.data.samples import SampleSet
+    from amdcli.train.validation import validate
+
+    root = write_synthetic_root(tmp_path, {"train": 8})
+    samples = SampleSet.from_part(root / "train")
+
+    class Fixed(torch.nn.Module):
+        def forward(self, batch):
+            gt = batch.target_fut                                          # [B, T_f, 2]
+            b = gt.shape[0]
+            loc = torch.stack([gt + 3.0, gt + torch.tensor([0.0, 1.0])], 1)  # mode 0: 3*sqrt(2) m off, mode 1: 1 m
+            logits = torch.zeros(b, 2)
+            logits[batch.index % 2 == 0, 0] = 2.0                           # even samples trust the wrong mode
+            logits[batch.index % 2 == 1, 1] = 2.0
+            return SimpleNamespace(loc=loc, logits=logits)
+
+    got = validate(Fixed(), samples, batch_size=3)
+    assert got["val_min_ade"] == pytest.approx(1.0) and got["val_min_fde"] == pytest.approx(1.0)
+    assert got["val_fde1"] == pytest.approx((3 * 2 ** 0.5 + 1.0) / 2, rel=1e-6)
+    assert got["val_top1"] == pytest.approx(0.5)
+    assert got["val_top_prob"] == pytest.approx(float(torch.softmax(torch.tensor([2.0, 0.0]), 0)[0]))

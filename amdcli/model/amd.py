@@ -81,8 +81,14 @@ class AMDModel(nn.Module):
         return self.projection(context[:, 0])
 
     def forward(self, batch: AgentBatch, target_hist: torch.Tensor | None = None,
-                target_hist_mask: torch.Tensor | None = None) -> ModelOutput:
+                target_hist_mask: torch.Tensor | None = None, pick_winner=None) -> ModelOutput:
+        """With `pick_winner(loc) -> [B]` (training), only the winning mode's path carries a gradient
+        (MultiModalDecoder.winner_paths): what winner-takes-all losses need, for less work."""
         context, valid = self.scene_context(batch, target_hist, target_hist_mask)  # [B, S, D]
         f_cross = self.interaction.modes(context, valid)                           # [B, K, D]
-        loc, scale, logits = self.decoder(f_cross)
+        if pick_winner is not None and torch.is_grad_enabled():
+            loc, scale = self.decoder.winner_paths(f_cross, pick_winner)
+        else:
+            loc, scale = self.decoder.paths(f_cross)
+        logits = self.decoder.logits(f_cross)
         return ModelOutput(loc=loc, scale=scale, logits=logits, embedding=self.projection(context[:, 0]))

@@ -31,15 +31,32 @@ class MultiModalDecoder(nn.Module):
         self.laplace_head = nn.Linear(d, 4)                                   # per step: loc (2), scale (2)
         self.logit_head = MLP(d, d, 1)
 
-    def forward(self, f_cross: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """F_cross [B, K, D] -> loc [B, K, T_f, 2], scale [B, K, T_f, 2] (> 0), logits [B, K]."""
+    def paths(self, f_cross: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """F_cross [B, K, D] -> loc [B, K, T_f, 2], scale [B, K, T_f, 2] (> 0)."""
         b, k, d = f_cross.shape
         h0 = f_cross.reshape(1, b * k, d)                                      # [1, B*K, D]
         x = self.step_embed.expand(b * k, -1, -1)                              # [B*K, T_f, STEP_INPUT]
         out, _ = self.gru(x, h0.contiguous())                                  # [B*K, T_f, D]
         out = out.view(b, k, self.future_steps, d)                             # [B, K, T_f, D]
         step, raw_scale = self.laplace_head(out).split(2, dim=-1)              # [B, K, T_f, 2] each
-        loc = torch.cumsum(step, dim=2)                                        # [B, K, T_f, 2]
-        scale = F.softplus(raw_scale) + self.min_scale                         # [B, K, T_f, 2]
-        logits = self.logit_head(f_cross).squeeze(-1)                          # [B, K]
-        return loc, scale, logits
+        return torch.cumsum(step, dim=2), F.softplus(raw_scale) + self.min_scale
+
+    def winner_paths(self, f_cross: torch.Tensor, pick_winner) -> tuple[torch.Tensor, torch.Tensor]:
+        """`paths`, with gradient through the winning mode's path alone: every mode decoded without autograd,
+        `pick_winner(loc [B, K, T_f, 2]) -> [B]` chooses one per sample, and that mode is decoded again
+        with autograd into its row. Winner-takes-all losses train only that row, so the gradients are those of
+        `paths` (the other rows' are zero) at about 1/K of the backward cost; the values are the same."""
+        with torch.no_grad():
+            loc, scale = self.paths(f_cross)                                   # [B, K, T_f, 2] each
+        winner = pick_winner(loc)                                              # [B]
+        b = torch.arange(f_cross.shape[0], device=f_cross.device)
+        loc_w, scale_w = self.paths(f_cross[b, winner][:, None])               # [B, 1, T_f, 2] each
+        return loc.index_put((b, winner), loc_w[:, 0]), scale.index_put((b, winner), scale_w[:, 0])
+
+    def logits(self, f_cross: torch.Tensor) -> torch.Tensor:
+        """F_cross [B, K, D] -> [B, K] mode logits."""
+        return self.logit_head(f_cross).squeeze(-1)
+
+    def forward(self, f_cross: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """F_cross [B, K, D] -> loc [B, K, T_f, 2], scale [B, K, T_f, 2] (> 0), logits [B, K]."""
+        return (*self.paths(f_cross), self.logits(f_cross))

@@ -15,8 +15,8 @@ from amdcli.atomic import write_text
 
 METRICS = "metrics.csv"
 LOSS_TERMS = ("total", "target", "reg", "cls", "moco", "dcl")
-COLUMNS = ("epoch", "step", *LOSS_TERMS, "val_min_ade", "val_min_fde", "lr", "momentum", "samples_per_s",
-           "epoch_s", "wall_s", "label_ari")
+COLUMNS = ("epoch", "step", *LOSS_TERMS, "val_min_ade", "val_min_fde", "val_fde1", "val_top1", "val_top_prob",
+           "lr", "momentum", "samples_per_s", "epoch_s", "wall_s", "label_ari")
 
 
 def write_metrics(rows: list[dict], path: Path) -> None:

@@ -69,8 +69,9 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     aug = contrast_cfg.augment
     if training and aug.random_rotation:
         batch = random_rotation(batch, generator, aug.rotation_max_deg)
-    out = model(batch)                                                       # query view
     gt, gt_mask = batch.target_fut, batch.target_fut_mask                    # [B, T_f, 2], [B, T_f]
+    # query view; only the winning mode's path is decoded with autograd (the WTA terms train no other)
+    out = model(batch, pick_winner=lambda loc: mode_errors(loc, gt, gt_mask, loss_cfg.winner).argmin(dim=1))
     errors = mode_errors(out.loc.detach(), gt, gt_mask, loss_cfg.winner)     # [B, K] metres
     winner = errors.argmin(dim=1)                                            # [B]
     l_target = target_loss(out.loc, gt, gt_mask, winner)

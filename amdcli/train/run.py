@@ -81,6 +81,9 @@ def run_training(data_dir: Path | None, out: Path | None, config_path: Path | No
         world = auto_processes(cfg.processes, count_samples(parts.train_dir, cfg.data.limit_train), cfg.batch_size,
                                device, _saved_world_size(out) if resume else None)
         if world > 1:
+            if not quiet:
+                err_console.print(f"training in {world} processes of one thread (one per core; "
+                                  f"--set processes=1 for one)", highlight=False)
             code = run_workers(world, dict(data_dir=data_dir, out=out, config_path=config_path, overrides=overrides,
                                            resume=resume, overwrite=overwrite, init_labels=init_labels,
                                            device=device, quiet=quiet))

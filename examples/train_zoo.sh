@@ -1,0 +1,52 @@
+#!/usr/bin/env bash
+# Train the shipped models from scratch, score each on its test part and ship it into amdcli/zoo/models:
+# the five ETH/UCY leave-one-out models (eth-ucy-<scene>: trained on <scene>/train, best.pt chosen on
+# <scene>/val, scored on <scene>/test) and the nuScenes model (trained on train less its 10 % scene
+# hold-out, best.pt chosen on that hold-out, scored on val). Default preprocessing, default `amd train`
+# (one worker process per core), seed 0.
+#
+#   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
+#
+# NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules: ETH_EPOCHS (default 12) and NUS_EPOCHS
+# (default 16) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8").
+# Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
+#   git add amdcli/zoo/models
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+
+[[ $# -ge 3 ]] || { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
+ONLY=("$@")
+ETH_EPOCHS="${ETH_EPOCHS:-12}" NUS_EPOCHS="${NUS_EPOCHS:-16}"
+mkdir -p "$OUT"
+OUT="$(cd "$OUT" && pwd)"
+
+wanted() { [[ ${#ONLY[@]} -eq 0 ]] || [[ " ${ONLY[*]} " == *" $1 "* ]]; }
+sets() { local kv; for kv in $1; do printf -- '--set\n%s\n' "$kv"; done; }
+
+# ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS: train, predict the test part with best.pt, evaluate, pack.
+ship() {
+    local name="$1" data="$2" train_args="$3" test="$4" settings="$5" epochs="$6"
+    wanted "$name" || return 0
+    local run="$OUT/runs/$name" pred="$OUT/preds/$name.parquet" report="$OUT/reports/$name"
+    mapfile -t extra < <(sets "$settings")
+    # shellcheck disable=SC2086
+    train_run "$name" "$run" "$epochs" "$data" $train_args --seed 0 "${extra[@]}"
+    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" --checkpoint "$run/best.pt" --out "$pred"
+    [[ -f "$report/report.json" ]] || timed "$name evaluate" "$AMD" evaluate "$pred" --data "$data/$test" --out "$report"
+    timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" --test-report "$report/report.json" \
+        --overwrite
+}
+
+if [[ "$RAW_ETH" != - ]]; then
+    [[ -f "$OUT/data/eth-ucy/manifest.json" ]] || timed "preprocess eth-ucy" "$AMD" preprocess eth-ucy "$RAW_ETH" --out "$OUT/data/eth-ucy"
+    [[ -f "$OUT/data/eth-ucy.tails" ]] || { timed "label-tail eth-ucy" "$AMD" label-tail "$OUT/data/eth-ucy"; touch "$OUT/data/eth-ucy.tails"; }
+    for scene in eth hotel univ zara1 zara2; do
+        ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "${ETH_SET:-}" "$ETH_EPOCHS"
+    done
+fi
+if [[ "$RAW_NUS" != - ]]; then
+    [[ -f "$OUT/data/nuscenes/manifest.json" ]] || timed "preprocess nuscenes" "$AMD" preprocess nuscenes "$RAW_NUS" --out "$OUT/data/nuscenes"
+    [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes"; touch "$OUT/data/nuscenes.tails"; }
+    ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "${NUS_SET:-}" "$NUS_EPOCHS"
+fi
+log "done: $OUT (runs/, preds/, reports/); shipped: $("$AMD" models 2>/dev/null | tail -n +1 | wc -l) lines of amd models"
