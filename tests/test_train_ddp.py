@@ -92,3 +92,26 @@ def test_auto_processes_rules():
     assert auto_processes(0, 10 ** 6, 64, "cuda:0") == 1              # one process on a GPU
     assert auto_processes(0, MIN_STEPS * 64 * 2 - 1, 64, "cpu") == 1  # too few steps for two
     assert auto_processes(0, 10 ** 6, 64, "cpu") == min(usable_cores(), 8)
+
+
+@pytest.mark.real_data
+def test_two_worker_processes_resume_exactly(tmp_path):
+    """Under the default of one worker per core (here 2): one epoch, then --resume to two, ends with the
+    weights of two epochs straight (constant lr and momentum, so the schedule does not depend on the length)."""
+    root = make_eth_slice(tmp_path)
+    flat = TINY + ["model.dropout=0.1", "processes=2", "optim.warmup_steps=0", "optim.min_lr_ratio=1.0",
+                   "contrastive.m_early=0.99", "contrastive.m_mid=0.99", "contrastive.m_late=0.99"]
+    args = [a for kv in flat for a in ("--set", kv)]
+
+    def train(out, epochs, *extra):
+        cmd = [sys.executable, "-m", "amdcli.cli", "train", str(root), "--out", str(out), "--quiet",
+               "--epochs", str(epochs), *args, *extra]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=tmp_path)
+        assert proc.returncode == 0, proc.stderr[-3000:]
+
+    train(tmp_path / "straight", 2)
+    train(tmp_path / "resumed", 1)
+    train(tmp_path / "resumed", 2, "--resume")
+    a, b = read_checkpoint(tmp_path / "straight" / "last.pt"), read_checkpoint(tmp_path / "resumed" / "last.pt")
+    assert a["rank_rng"]["world_size"] == b["rank_rng"]["world_size"] == 2
+    assert a["step"] == b["step"] == 4 and a["rank_weights"] == b["rank_weights"]

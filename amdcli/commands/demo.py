@@ -27,7 +27,7 @@ def demo(
     each output is.
 
     Example: amd demo --out demo-run
-    Real data: amd demo --data ../shared/data/eth_ucy --out demo-eth
+    Real data: amd demo --data "$ETH_UCY_ROOT" --out demo-eth   (a Social-GAN ETH/UCY folder)
     """
     from amdcli.demo import DemoConfig, run_demo
 

@@ -87,6 +87,8 @@ def run_training(data_dir: Path | None, out: Path | None, config_path: Path | No
             code = run_workers(world, dict(data_dir=data_dir, out=out, config_path=config_path, overrides=overrides,
                                            resume=resume, overwrite=overwrite, init_labels=init_labels,
                                            device=device, quiet=quiet))
+            if code == 130:
+                raise KeyboardInterrupt              # the command says how to resume
             if code:
                 raise typer.Exit(code)
             return None
