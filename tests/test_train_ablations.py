@@ -38,14 +38,16 @@ def test_every_ablation_trains_and_its_loss_goes_down(eth_root, tmp_path, ablati
     if ablation in ("base",):
         assert all(r["moco"] == 0 and r["dcl"] == 0 for r in rows) and history["epochs"] == []
     if ablation == "noMoCo":
-        assert all(r["moco"] == 0 for r in rows) and all(r["dcl"] > 0 for r in rows)
+        # IC: no labels before the first clustering (end of epoch 1), so L_dcl starts in epoch 2
+        assert all(r["moco"] == 0 for r in rows) and rows[0]["dcl"] == 0 and all(r["dcl"] > 0 for r in rows[1:])
     if ablation == "noDCL":
         assert all(r["dcl"] == 0 for r in rows) and all(r["moco"] > 0 for r in rows)
     if ablation == "noIC":   # one static clustering, fixed for the run
         assert history["epochs"] == [INITIAL_EPOCH]
         assert torch.equal(state["pseudo_labels"], history["labels"][0].long())
-    if ablation == "full":   # initial clustering, then IC after every epoch
-        assert history["epochs"] == [INITIAL_EPOCH, 0, 1, 2]
+    if ablation == "full":   # IC after every epoch; the first labels are the first clustering (paper: the
+        assert history["epochs"] == [0, 1, 2]   # feature set filled during training), no start-up clustering
+        assert rows[0]["dcl"] == 0 and all(r["dcl"] > 0 for r in rows[1:])
         assert all(not math.isnan(r["label_ari"]) for r in rows)
         assert state["pseudo_labels"].max() < 4
         assert (tmp_path / "run" / "loss_curve.png").stat().st_size > 5000

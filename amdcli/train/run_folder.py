@@ -79,8 +79,10 @@ class RunFolder:
         restore_rng(saved["rng"], generator)
         ranks = saved.get("rank_rng", {})
         if ranks.get("world_size") == info.world_size:
-            torch.set_rng_state(ranks["torch"][info.rank].contiguous())
-            generator.set_state(ranks["generator"][info.rank].contiguous())
+            # clone: a row of the gathered [W, N] states is a view at an offset into their storage, which
+            # set_rng_state does not honour (rank 1 crashed with a segmentation fault on --resume)
+            torch.set_rng_state(ranks["torch"][info.rank].clone())
+            generator.set_state(ranks["generator"][info.rank].clone())
         return RunState.from_dict(saved)
 
     def write_epoch_outputs(self, state: RunState, train: SampleSet, cfg: TrainConfig) -> None:
