@@ -15,6 +15,7 @@ from amdcli.cli import app
 from amdcli.predict.predictions_io import load_predictions
 from amdcli.predict.raw_tracks import SceneWindow, read_tracks, scene_rows
 from conftest import real_data
+from bad_input import one_error_line as _one_error
 
 runner = CliRunner()
 ZARA_FPS = 25.0                 # ETH/UCY frame ids count video frames at 25 fps; annotations every 10 (0.4 s)
@@ -113,12 +114,6 @@ def test_faster_input_is_resampled_to_the_model_rate(tmp_path):
     assert rows[2.5].hist_mask.all() and rows[2.5].is_target.sum() == 2
 
 
-def _one_error(res, *needles):
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error:"), res.output
-    for n in needles:
-        assert n in lines[0], lines[0]
 
 
 @pytest.mark.parametrize("case, needles", [

@@ -19,6 +19,7 @@ from amdcli.cli import app
 from amdcli.data.schema import with_metadata
 from amdcli.data.synthetic import write_synthetic_root
 from test_train_fixtures import TINY
+from bad_input import one_error_line as _one_error_line
 
 runner = CliRunner()
 SETS = [a for kv in TINY + ["epochs=1"] for a in ("--set", kv)]
@@ -38,12 +39,6 @@ def run(data, tmp_path_factory):
     return out
 
 
-def _one_error_line(res, *needles):
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error:"), res.output
-    for n in needles:
-        assert n in lines[0], lines[0]
 
 
 def test_table8_options_and_ablation_reach_the_resolved_config(run):

@@ -17,18 +17,13 @@ from amdcli.train.run import train_config_for
 from amdcli.workspace.runs import new_run_dir, resume_run_dir, run_base
 from test_preprocess_nuscenes_cli import scene_rows, write_agentformer
 from test_train_fixtures import TINY
+from bad_input import one_error_line as _one_error
 
 runner = CliRunner()
 SHORT = [a for kv in TINY + ["epochs=1", "contrastive.queue_size=16", "data.limit_val=16"] for a in ("--set", kv)]
 TARGETS = tuple((a, f) for a in (1, 2) for f in range(7, 15))        # 16 targets per scene
 
 
-def _one_error(res, *needles):
-    assert res.exit_code == 2, res.output
-    lines = [ln for ln in res.output.splitlines() if ln.strip()]
-    assert len(lines) == 1 and lines[0].startswith("error:"), res.output
-    for n in needles:
-        assert n in lines[0], lines[0]
 
 
 @pytest.fixture
