@@ -39,14 +39,21 @@ def _predict(*args):
     return res
 
 
-def test_real_eth_ucy_scene_best_mode_ends_within_a_metre(tmp_path):
-    """Scenes cut from the real zara1 test file (history only); minFDE of the CV baseline against the true
-    positions 4.8 s later, over every predicted agent of every cut. The shipped model's check comes with it."""
+@pytest.mark.parametrize("model", [["--model", "cv"], ["--checkpoint", "eth-ucy-zara1"]], ids=["cv", "shipped"])
+def test_real_eth_ucy_scene_best_mode_ends_within_a_metre(tmp_path, monkeypatch, model):
+    """Scenes cut from the real zara1 test file (history only); minFDE of the CV baseline and of the shipped
+    model that held zara1 out, against the true positions 4.8 s later, over every predicted agent of every cut."""
+    if model[0] == "--checkpoint":
+        from amdcli.zoo import list_models
+
+        monkeypatch.delenv("AMD_ZOO_DIR")                                    # the package's own zoo
+        if model[1] not in {m.name for m in list_models()}:
+            pytest.skip(f"{model[1]} is not shipped")
     raw = _zara()
     errors = []
     for f0 in CUTS:
         scene = _write(tmp_path / f"cut{f0}.parquet", raw[(raw[:, 0] <= f0) & (raw[:, 0] > f0 - 120)])
-        res = runner.invoke(app, ["predict", str(scene), "--model", "cv", "--fps", str(ZARA_FPS)])
+        res = runner.invoke(app, ["predict", str(scene), *model, "--fps", str(ZARA_FPS)])
         if res.exit_code == 2 and "no agent present at the last time stamp" in res.output:
             continue                                                         # nobody walked 3.2 s up to f0
         assert res.exit_code == 0, res.output
@@ -60,8 +67,8 @@ def test_real_eth_ucy_scene_best_mode_ends_within_a_metre(tmp_path):
             if a in where:
                 errors.append(np.min(np.linalg.norm(xy[:, -1] - where[a], axis=-1)))
     assert len(errors) >= 30
-    print(f"CV minFDE over {len(errors)} agents of {len(CUTS)} cuts: {np.mean(errors):.3f} m")
-    assert np.mean(errors) < 1.1, np.mean(errors)
+    print(f"{model[-1]} minFDE over {len(errors)} agents of {len(CUTS)} cuts: {np.mean(errors):.3f} m")
+    assert np.mean(errors) < (1.1 if model[0] == "--model" else 0.5), np.mean(errors)   # measured 0.98, 0.31
 
 
 def test_same_windowing_as_preprocess(tmp_path):
