@@ -1,9 +1,11 @@
 #!/usr/bin/env bash
 # Train the shipped models from scratch, score each on its test part and ship it into amdcli/zoo/models:
 # the five ETH/UCY leave-one-out models (eth-ucy-<scene>: trained on <scene>/train, best.pt chosen on
-# <scene>/val, scored on <scene>/test) and the nuScenes model (trained on train less its 10 % scene
-# hold-out, best.pt chosen on that hold-out, scored on val). Default preprocessing, default `amd train`
-# (one worker process per core), seed 0.
+# <scene>/val, scored on <scene>/test), the all-scenes pedestrian model for new data (eth-ucy-all: trained on
+# the train files of every scene, raw/train, for a fixed schedule with no validation, scored on their
+# later-in-time val files, raw/val) and the nuScenes model (trained on train less its 10 % scene hold-out,
+# best.pt chosen on that hold-out, scored on val). Default preprocessing, default `amd train` (one worker
+# process per core), seed 0.
 #
 #   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
@@ -23,9 +25,10 @@ OUT="$(cd "$OUT" && pwd)"
 wanted() { [[ ${#ONLY[@]} -eq 0 ]] || [[ " ${ONLY[*]} " == *" $1 "* ]]; }
 sets() { local kv; for kv in $1; do printf -- '--set\n%s\n' "$kv"; done; }
 
-# ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS: train, predict the test part with best.pt, evaluate, pack.
+# ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS]: train, predict the test part with best.pt,
+# evaluate, pack.
 ship() {
-    local name="$1" data="$2" train_args="$3" test="$4" settings="$5" epochs="$6"
+    local name="$1" data="$2" train_args="$3" test="$4" settings="$5" epochs="$6" ship_args="${7:-}"
     wanted "$name" || return 0
     local run="$OUT/runs/$name" pred="$OUT/preds/$name.parquet" report="$OUT/reports/$name"
     mapfile -t extra < <(sets "$settings")
@@ -33,8 +36,9 @@ ship() {
     train_run "$name" "$run" "$epochs" "$data" $train_args --seed 0 "${extra[@]}"
     [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" --checkpoint "$run/best.pt" --out "$pred"
     [[ -f "$report/report.json" ]] || timed "$name evaluate" "$AMD" evaluate "$pred" --data "$data/$test" --out "$report"
+    # shellcheck disable=SC2086
     timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" --test-report "$report/report.json" \
-        --overwrite
+        --overwrite $ship_args
 }
 
 if [[ "$RAW_ETH" != - ]]; then
@@ -43,6 +47,17 @@ if [[ "$RAW_ETH" != - ]]; then
     for scene in eth hotel univ zara1 zara2; do
         ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "${ETH_SET:-}" "$ETH_EPOCHS"
     done
+    if wanted eth-ucy-all; then       # raw/ of the Social-GAN download: every scene's train and val files
+        all="$OUT/raw-all/all"
+        mkdir -p "$all"
+        ln -sfn "$(cd "$RAW_ETH/raw/train" && pwd)" "$all/train"
+        ln -sfn "$(cd "$RAW_ETH/raw/val" && pwd)" "$all/val"
+        ln -sfn "$(cd "$RAW_ETH/raw/val" && pwd)" "$all/test"      # scored on, never selected on (no validation)
+        [[ -f "$OUT/data/eth-ucy-all/manifest.json" ]] || timed "preprocess eth-ucy-all" "$AMD" preprocess eth-ucy "$OUT/raw-all" --out "$OUT/data/eth-ucy-all"
+        [[ -f "$OUT/data/eth-ucy-all.tails" ]] || { timed "label-tail eth-ucy-all" "$AMD" label-tail "$OUT/data/eth-ucy-all"; touch "$OUT/data/eth-ucy-all.tails"; }
+        ship eth-ucy-all "$OUT/data/eth-ucy-all" "--train-part all/train --val-part none" all/test "${ETH_SET:-}" \
+            "$ETH_EPOCHS" "--scene none"
+    fi
 fi
 if [[ "$RAW_NUS" != - ]]; then
     [[ -f "$OUT/data/nuscenes/manifest.json" ]] || timed "preprocess nuscenes" "$AMD" preprocess nuscenes "$RAW_NUS" --out "$OUT/data/nuscenes"
