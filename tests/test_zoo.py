@@ -257,7 +257,8 @@ def test_retrain_command_and_results_page_from_the_zoo(packed, tmp_path, monkeyp
                               "--readme", str(tmp_path / "README.md")])
     text = page.read_text()
     assert f"`{NAME}`" in text and "results_from_zoo.sh ../shared/data/eth_ucy" in text
-    assert "amd train RESULTS/eth-ucy/data --train-part plaza/train" in text
+    assert "amd train RESULTS/data/eth-ucy --train-part plaza/train" in text   # examples/train_zoo.sh's layout
+    assert "examples/train_zoo.sh ../shared/data/eth_ucy" in text
     assert str(tmp_path) not in text and str(REPO) not in text
     assert "mean over the five scenes" in text
     assert "examples/results_from_zoo.sh" in (tmp_path / "README.md").read_text()

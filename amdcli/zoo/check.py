@@ -78,10 +78,13 @@ def preprocess_slice(contract: dict, check: dict, raw_root: Path, work: Path) ->
         from amdcli.preprocess.eth_ucy import EthUcyConfig, preprocess_eth_ucy
 
         split, subset = part.split("/")
+        src = raw_root / split / subset
+        if split == "all" and not src.is_dir():  # the all-scenes model (examples/train_zoo.sh): all/{train,val,test}
+            src = raw_root / "raw" / ("train" if subset == "train" else "val")   # = the download's raw/{train,val,val}
         for sub in ("train", "val", "test"):                     # a split needs all three; the same files do
             (work / "raw" / split / sub).mkdir(parents=True, exist_ok=True)
             for scene in check["scenes"]:
-                shutil.copy(raw_root / split / subset / f"{scene}.txt", work / "raw" / split / sub)
+                shutil.copy(src / f"{scene}.txt", work / "raw" / split / sub)
         cfg = EthUcyConfig(**{f.name: params[f.name] for f in fields(EthUcyConfig) if f.name in params})
         cfg.workers = 1
         preprocess_eth_ucy(work / "raw", work / "data", cfg, quiet=True)
