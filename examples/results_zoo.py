@@ -34,7 +34,7 @@ class ZooSections:
                 "examples/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer RESULTS",
                 ".venv/bin/python examples/make_results.py --zoo RESULTS --out docs/results.md --readme README.md",
                 "# retrain, score and ship every model from scratch (about an hour on 2 cores):",
-                "ETH_EPOCHS=12 NUS_EPOCHS=20 examples/train_zoo.sh ../shared/data/eth_ucy "
+                "examples/train_zoo.sh ../shared/data/eth_ucy "
                 "../shared/data/nuscenes_pred_agentformer RESULTS",
                 "# or one model's training run (then examples/ship_model.py RUN NAME --test-report REPORT):"]
         for m in models:

@@ -10,7 +10,7 @@
 #   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
 # NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules: ETH_EPOCHS (default 12) and NUS_EPOCHS
-# (default 16) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8").
+# (default 30) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8").
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -18,7 +18,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 [[ $# -ge 3 ]] || { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
-ETH_EPOCHS="${ETH_EPOCHS:-12}" NUS_EPOCHS="${NUS_EPOCHS:-16}"
+ETH_EPOCHS="${ETH_EPOCHS:-12}" NUS_EPOCHS="${NUS_EPOCHS:-30}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 
