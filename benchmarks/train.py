@@ -44,20 +44,19 @@ BOOT = ("import sys; sys.meta_path[:] = [f for f in sys.meta_path if 'editable' 
         "sys.path.insert(0, sys.argv.pop(1)); from amdcli.cli import main; sys.argv[0] = 'amd'; main()")
 
 
-def amd(code: Path, *args: str, env: dict | None = None) -> float:
+def amd(code: Path, *args: str) -> float:
     """Run `amd ARGS` from the code tree `code`; -> wall seconds."""
     t0 = time.perf_counter()
-    proc = subprocess.run([sys.executable, "-c", BOOT, str(code), *args], env={**os.environ, **(env or {})},
-                          capture_output=True, text=True)
+    proc = subprocess.run([sys.executable, "-c", BOOT, str(code), *args], capture_output=True, text=True)
     if proc.returncode:
         sys.exit(f"amd {' '.join(args)} failed:\n{proc.stderr[-2000:]}")
     return time.perf_counter() - t0
 
 
-def train_run(code: Path, data: Path, part: str, out: Path, epochs: int, extra: list[str], env=None) -> dict:
+def train_run(code: Path, data: Path, part: str, out: Path, epochs: int, extra: list[str]) -> dict:
     load = os.getloadavg()[0]
     wall = amd(code, "train", str(data), "--train-part", part, "--val-part", "none", "--out", str(out),
-               "--epochs", str(epochs), "--seed", "0", "--quiet", *extra, env=env)
+               "--epochs", str(epochs), "--seed", "0", "--quiet", *extra)
     rows = list(csv.DictReader((out / "metrics.csv").open()))
     speeds = [float(r["samples_per_s"]) for r in rows]
     return {"samples_s": sum(speeds) / len(speeds), "start_s": wall - float(rows[-1]["wall_s"]), "load": load,
@@ -79,12 +78,12 @@ def main() -> None:
         for label, code in (("reference", ref), ("current", ROOT)):
             data = tmp / f"{label}-{name}"
             amd(code, "preprocess", kind, str(raw), "--out", str(data))
-            runs = [("default", [], None)]
+            runs = [("default", [])]
             if label == "current":
-                runs += [("1 process x 2 threads", ["--set", "processes=1", "--set", "threads=2"], None),
-                         ("1 process x 1 thread", ["--set", "processes=1", "--set", "threads=1"], None)]
-            for what, extra, env in runs:
-                r = train_run(code, data, part, tmp / f"run-{label}-{name}-{len(rows)}", args.epochs, both + extra, env)
+                runs += [("1 process x 2 threads", ["--set", "processes=1", "--set", "threads=2"]),
+                         ("1 process x 1 thread", ["--set", "processes=1", "--set", "threads=1"])]
+            for what, extra in runs:
+                r = train_run(code, data, part, tmp / f"run-{label}-{name}-{len(rows)}", args.epochs, both + extra)
                 rows.append((f"{label} ({what})", r))
                 print(f"  {name:8s} {label} ({what}): {r['samples_s']:7.0f} samples/s, start-up {r['start_s']:5.1f} s,"
                       f" command {r['wall_s']:6.1f} s, load before {r['load']:.2f}", flush=True)

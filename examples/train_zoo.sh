@@ -64,4 +64,4 @@ if [[ "$RAW_NUS" != - ]]; then
     [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes"; touch "$OUT/data/nuscenes.tails"; }
     ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "${NUS_SET:-}" "$NUS_EPOCHS"
 fi
-log "done: $OUT (runs/, preds/, reports/); shipped: $("$AMD" models 2>/dev/null | tail -n +1 | wc -l) lines of amd models"
+log "done: $OUT (runs/, preds/, reports/); \`amd models\` lists what is shipped"

@@ -45,23 +45,29 @@ def save_checkpoint(state: dict[str, Any], path: Path) -> None:
         torch.save(state, tmp)
 
 
-def read_checkpoint(path: Path) -> dict[str, Any]:
-    """Load a checkpoint with weights_only=True, refusing anything that is not an amdcli checkpoint."""
-    path = Path(path)
-    if not path.is_file():
-        raise AmdInputError(path, "checkpoint not found")
+def load_marked(path: Path, fmt: str, version: int, what: str) -> dict[str, Any]:
+    """torch.load(weights_only=True) of a file of ours, refusing a foreign file, another format marker or version.
+    `what` names the kind in the messages ("checkpoint", "shipped model")."""
     try:
         with warnings.catch_warnings():           # torch warns about a raw (non-zip) pickle before refusing it
             warnings.simplefilter("ignore")
             state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception as exc:  # torch raises pickle, zip and runtime errors for foreign files
-        raise AmdInputError(path, f"not an amdcli checkpoint ({type(exc).__name__})") from None
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        raise AmdInputError(path, "not an amdcli checkpoint (no amdcli format marker)")
-    if state.get("version") != CHECKPOINT_VERSION:
-        raise AmdInputError(path, f"checkpoint version {state.get('version')} is not supported "
-                                  f"(this amdcli reads version {CHECKPOINT_VERSION})")
+        raise AmdInputError(path, f"not an amdcli {what} ({type(exc).__name__})") from None
+    if not isinstance(state, dict) or state.get("format") != fmt:
+        raise AmdInputError(path, f"not an amdcli {what} (no amdcli format marker)")
+    if state.get("version") != version:
+        raise AmdInputError(path, f"{what} version {state.get('version')} is not supported "
+                                  f"(this amdcli reads version {version})")
     return state
+
+
+def read_checkpoint(path: Path) -> dict[str, Any]:
+    """Load a checkpoint with weights_only=True, refusing anything that is not an amdcli checkpoint."""
+    path = Path(path)
+    if not path.is_file():
+        raise AmdInputError(path, "checkpoint not found")
+    return load_marked(path, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, "checkpoint")
 
 
 # ---- RNG states as tensors / primitives (numpy's state holds an ndarray, which weights_only refuses)

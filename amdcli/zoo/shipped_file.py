@@ -27,6 +27,7 @@ import torch
 
 from amdcli.atomic import atomic_path
 from amdcli.errors import AmdInputError
+from amdcli.train.checkpoint import load_marked
 
 SHIPPED_FORMAT = "amdcli-shipped-model"
 SHIPPED_VERSION = 1
@@ -87,15 +88,7 @@ def read_shipped(path: Path, sha256: str | None = None) -> dict[str, Any]:
     if sha256 is not None and file_sha256(path) != sha256:
         raise AmdInputError(path, "checksum does not match the zoo index (file altered or truncated); "
                                   "reinstall amdcli or re-ship the model")
-    try:
-        state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # pickle, zip and runtime errors of a foreign or damaged file
-        raise AmdInputError(path, f"not an amdcli shipped model ({type(exc).__name__})") from None
-    if not isinstance(state, dict) or state.get("format") != SHIPPED_FORMAT:
-        raise AmdInputError(path, "not an amdcli shipped model (no amdcli-shipped-model format marker)")
-    if state.get("version") != SHIPPED_VERSION:
-        raise AmdInputError(path, f"shipped model version {state.get('version')} is not supported "
-                                  f"(this amdcli reads version {SHIPPED_VERSION})")
+    state = load_marked(path, SHIPPED_FORMAT, SHIPPED_VERSION, "shipped model")
     missing = [k for k in REQUIRED if k not in state]
     if missing:
         raise AmdInputError(path, f"shipped model lacks {', '.join(missing)} (contract of version {SHIPPED_VERSION})")
