@@ -42,7 +42,7 @@ def test_amd_predictions_sorted_normalised_and_in_both_frames(part, tmp_path):
     model = _checkpoint(tmp_path / "best.pt").eval()
     out = tmp_path / "amd.parquet"
     res = runner.invoke(app, ["predict", str(part), "--checkpoint", str(tmp_path / "best.pt"), "--out", str(out),
-                              "--batch-size", "3"])
+                              "--batch-size", "3", "--ranking", "probability"])
     assert res.exit_code == 0, res.output
     p = load_predictions(out)
     assert p.prob.shape == (10, 4) and p.xy.shape == (10, 4, 12, 2)
@@ -101,7 +101,7 @@ def test_neighbour_cap_of_the_run_is_applied(part, tmp_path):
     """A run trained with data.max_neighbors = 1 sees one neighbour at predict time too."""
     model = _checkpoint(tmp_path / "best.pt", data={"max_neighbors": 1, "max_lanes": -1}).eval()
     res = runner.invoke(app, ["predict", str(part), "--checkpoint", str(tmp_path / "best.pt"), "--out",
-                              str(tmp_path / "p.parquet")])
+                              str(tmp_path / "p.parquet"), "--ranking", "probability"])
     assert res.exit_code == 0, res.output
     got = load_predictions(tmp_path / "p.parquet")
     with torch.inference_mode():

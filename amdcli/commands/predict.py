@@ -25,13 +25,17 @@ def predict(
                                                        "(default: the newest finished run in runs/ that fits the "
                                                        "input, else the shipped model).")] = None,
     model: Annotated[Optional[str], typer.Option(help="amd (default), cv or kalman.")] = None,
+    ranking: Annotated[Optional[str], typer.Option(help="Which AMD modes come first: coverage (default: the "
+                                                   "modes that best cover the model's mixture, so the first k "
+                                                   "are a good set of k) or probability (the model's own "
+                                                   "order). The model's probabilities stay in `model_prob`.")] = None,
     fps: Annotated[Optional[float], typer.Option(help="Frames per second of a track file that has `frame` "
                                                  "instead of `timestamp`.")] = None,
     plot: Annotated[bool, typer.Option("--plot", help="Also write <out>.png: the scene's tracks and every "
                                        "agent's modes (track files).")] = False,
     device: Annotated[Optional[str], typer.Option(help="torch device for the AMD model, e.g. cpu, cuda:0.")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Samples per forward pass.")] = None,
-    config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, batch_size, device.")] = None,
+    config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, ranking, batch_size, device.")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value.")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out (an earlier predictions file).")] = False,
     format_: Annotated[str, typer.Option("--format", help="parquet, or nuscenes-challenge: also write the "
@@ -56,7 +60,7 @@ def predict(
         check_challenge_input(input_path)
 
     overrides = list(set_ or [])
-    for key, value in (("model", model), ("device", device), ("batch_size", batch_size)):
+    for key, value in (("model", model), ("ranking", ranking), ("device", device), ("batch_size", batch_size)):
         if value is not None:
             overrides.append(f"{key}={value}" if key == "batch_size" else f'{key}="{value}"')
     cfg = load_config(PredictConfig, config, overrides)

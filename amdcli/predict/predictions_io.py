@@ -1,9 +1,11 @@
 """predictions.parquet: one row per (sample, mode), the hand-off from `amd predict` to `amd evaluate`.
 
-Columns (docs/evaluate.md): `sample_id` str, `mode` int32 (0 = most probable), `prob` float64 (sums to
+Columns (docs/evaluate.md): `sample_id` str, `mode` int32 (0 = ranked first), `prob` float64 (sums to
 1 per sample), `pred_x`/`pred_y` [T_f] global frame, `local_x`/`local_y` [T_f] target frame, `scale_x`/
-`scale_y` [T_f] Laplace scales (metres). Metadata kind="predictions", stage="predict", extras `model`,
-`future_steps`, `dt_s`, `checkpoint`. Plain Parquet: pandas reads it without amdcli.
+`scale_y` [T_f] Laplace scales (metres); with `ranking = "coverage"` also `model_prob` float64, the
+model's own mode probability (`prob` is then the ranking weight of predict/mode_ranking.py). Metadata
+kind="predictions", stage="predict", extras `model`,
+`future_steps`, `dt_s`, `checkpoint`, `ranking`. Plain Parquet: pandas reads it without amdcli.
 """
 
 from __future__ import annotations
@@ -62,22 +64,27 @@ def _fixed(values: np.ndarray) -> pa.FixedSizeListArray:
 
 
 def predictions_table(sample_id: np.ndarray, prob: np.ndarray, xy: np.ndarray, local: np.ndarray,
-                      scale: np.ndarray, *, model: str, dt_s: float, checkpoint: str = "", **extra) -> pa.Table:
-    """Dense arrays -> the predictions table; modes are sorted here, probabilities must sum to 1.
+                      scale: np.ndarray, *, model: str, dt_s: float, checkpoint: str = "",
+                      model_prob: np.ndarray | None = None, **extra) -> pa.Table:
+    """Dense arrays -> the predictions table; modes are sorted here (stable: ties keep their order),
+    probabilities must sum to 1.
 
-    sample_id [S], prob [S, K], xy/local/scale [S, K, T_f, 2].
+    sample_id [S], prob [S, K], xy/local/scale [S, K, T_f, 2], model_prob [S, K] or None.
     """
     prob = np.asarray(prob, np.float64)
     s, k = prob.shape
     t_f = xy.shape[2]
     if not np.allclose(prob.sum(1), 1.0, atol=PROB_TOLERANCE) or (prob < 0).any():
         raise ValueError("mode probabilities must be non-negative and sum to 1 per sample")
-    prob, xy, local, scale = sort_modes(prob, xy, local, scale)
+    arrays = (xy, local, scale) if model_prob is None else (xy, local, scale, np.asarray(model_prob, np.float64))
+    prob, xy, local, scale, *model_prob = sort_modes(prob, *arrays)
     cols = {
         "sample_id": pa.array(np.repeat(np.asarray(sample_id, object).astype(str), k), pa.string()),
         "mode": pa.array(np.tile(np.arange(k, dtype=np.int32), s), pa.int32()),
         "prob": pa.array(prob.reshape(-1), pa.float64()),
     }
+    if model_prob:
+        cols["model_prob"] = pa.array(model_prob[0].reshape(-1), pa.float64())
     for name, arr in (("pred", xy), ("local", local), ("scale", scale)):
         flat = np.asarray(arr, np.float64).reshape(s * k, t_f, 2)
         cols[f"{name}_x"], cols[f"{name}_y"] = _fixed(flat[..., 0]), _fixed(flat[..., 1])

@@ -18,6 +18,7 @@ from amdcli.baselines import constant_velocity, kalman_cv
 from amdcli.console import progress
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
+from amdcli.predict.mode_ranking import rank_modes
 
 BASELINE_SCALE_M = 1.0
 BASELINES: dict[str, Callable[[np.ndarray, np.ndarray, int], np.ndarray]] = {
@@ -31,9 +32,10 @@ MODELS = ("amd", *BASELINES)
 class ModeForecast:
     """K modes per sample in the target frame; modes in any order (run.py sorts them)."""
 
-    prob: np.ndarray    # [S, K] float64, sums to 1
+    prob: np.ndarray    # [S, K] float64, sums to 1: what ranks the modes (predict/mode_ranking.py)
     loc: np.ndarray     # [S, K, T_f, 2] float64
     scale: np.ndarray   # [S, K, T_f, 2] float64
+    model_prob: np.ndarray | None = None  # [S, K] the model's own mode probabilities, where `prob` is not
 
 
 def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
@@ -72,17 +74,21 @@ class AMDPredictor:
                                                 f"was trained at dt_s {dt}")
 
     @torch.inference_mode()
-    def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True) -> ModeForecast:
+    def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,
+                ranking: str = "probability") -> ModeForecast:
+        """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS)."""
         self.check_compatible(samples)
         s = len(samples)
-        probs, locs, scales = [], [], []
+        probs, locs, scales, model_probs = [], [], [], []
         with progress(transient=True) as bar:
             task = bar.add_task("predict", total=s, info="", visible=show_progress)
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
                 out = self.model(batch)
-                probs.append(torch.softmax(out.logits.double(), -1).cpu())   # [B, K]
-                locs.append(out.loc.double().cpu())                          # [B, K, T_f, 2]
-                scales.append(out.scale.double().cpu())                      # [B, K, T_f, 2]
+                ranked = rank_modes(ranking, torch.softmax(out.logits.double(), -1), out.loc.double(),
+                                    out.scale.double())                      # [B, K], [B, K, T_f, 2] x 2, [B, K]
+                for acc, value in zip((probs, locs, scales, model_probs), ranked):
+                    acc.append(value.cpu())
                 bar.advance(task, len(batch))
-        return ModeForecast(torch.cat(probs).numpy(), torch.cat(locs).numpy(), torch.cat(scales).numpy())
+        prob, loc, scale, model_prob = (torch.cat(acc).numpy() for acc in (probs, locs, scales, model_probs))
+        return ModeForecast(prob, loc, scale, None if ranking == "probability" else model_prob)

@@ -17,6 +17,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.schema import table_metadata
 from amdcli.device import resolve_device
 from amdcli.errors import AmdInputError
+from amdcli.predict.mode_ranking import RANKINGS
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
 
@@ -26,6 +27,7 @@ class PredictConfig:
     """What `amd predict` reads from --config / --set (CLI options override these)."""
 
     model: str = "amd"          # amd | cv | kalman
+    ranking: str = "coverage"   # which AMD modes come first: coverage | probability (predict/mode_ranking.py)
     batch_size: int = 256
     device: str = "cpu"
 
@@ -40,6 +42,8 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor 
     """The AMD predictor for --model amd (None for a baseline), refusing inconsistent options first."""
     if cfg.model not in MODELS:
         raise AmdInputError(None, f"unknown model {cfg.model!r} (choose from {', '.join(MODELS)})")
+    if cfg.ranking not in RANKINGS:
+        raise AmdInputError(None, f"unknown ranking {cfg.ranking!r} (choose from {', '.join(RANKINGS)})")
     if cfg.model != "amd":
         if checkpoint is not None:
             raise AmdInputError(checkpoint, f"--checkpoint only applies to --model amd, not {cfg.model}")
@@ -66,9 +70,9 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
              show_progress: bool = True) -> tuple[ModeForecast, str, dict]:
     """Run the configured predictor: (forecast in the target frame, model name, metadata extras)."""
     if predictor is not None:
-        fc = predictor.predict(samples, cfg.batch_size, show_progress)
+        fc = predictor.predict(samples, cfg.batch_size, show_progress, cfg.ranking)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
-                 "epoch": predictor.meta.get("epoch")}
+                 "epoch": predictor.meta.get("epoch"), "ranking": cfg.ranking}
         return fc, predictor.name, extra
     return predict_baseline(cfg.model, samples), cfg.model, {"checkpoint": "", "baseline_scale_m": BASELINE_SCALE_M}
 
@@ -106,7 +110,7 @@ def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Pat
     rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
     xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
     table = predictions_table(samples.sample_id, fc.prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
-                              source=str(samples.source), history_steps=samples.history_steps, **extra)
+                              model_prob=fc.model_prob, source=str(samples.source), history_steps=samples.history_steps, **extra)
     write_parquet(table, Path(out))
     save_config(cfg, config_path_for(out))
     summary = {"model": name, "samples": len(samples), "modes": int(fc.prob.shape[1]),

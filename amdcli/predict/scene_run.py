@@ -71,7 +71,7 @@ def run_predict_scene(scene: Path, out: Path | None, cfg, choose, fps: float | N
     rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
     xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
     table = predictions_table(samples.sample_id, fc.prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
-                              source=str(scene), history_steps=samples.history_steps, **extra)
+                              model_prob=fc.model_prob, source=str(scene), history_steps=samples.history_steps, **extra)
     k, t_f = fc.prob.shape[1], samples.future_steps
     future_t = now + window.dt_s * np.arange(1, t_f + 1)                     # [T_f]
     table = (table.append_column("agent_id", pa.array(np.repeat(samples.target_agent_id.astype(str), k)))

@@ -1,0 +1,68 @@
+"""Which of the K modes come first: by the model's probability, or by coverage of its predictive mixture.
+
+minADE_k, minFDE_1 and MR_k score the k first modes. Where the mode probabilities are flat (on nuScenes
+the modes form a ladder of speeds and the most probable is the best one for ~15 % of targets), the k most
+probable modes are k neighbouring rungs, and the first is close to a random rung. `coverage` orders the
+modes greedily by the expected distance they leave (the Bayes choice for minADE_k under the model's own
+mixture; facility location, as trajectory-set selection in MTR / Wayformer picks representatives):
+
+    first = argmin_c  sum_j p_j D(c, j)
+    next  = argmin_c  sum_j p_j min(D(c, j), min_{s chosen} D(s, j))        D = ADE between two modes
+
+Its weights are each mode's greedy gain F(S + c) - F(S) of the coverage F(S) = sum_j p_j max_{s in S}
+(M_j - D(s, j)), M_j = max_c D(c, j), normalised to sum 1. F is monotone submodular, so the gains never
+increase along the greedy order: the weights sort the modes in that order, as predictions.parquet and the
+nuScenes devkit expect. They rank; the model's own probabilities stay in `model_prob`.
+"""
+
+from __future__ import annotations
+
+import torch
+
+RANKINGS = ("probability", "coverage")
+
+
+def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """prob [B, K] (sums to 1), loc [B, K, T, 2] -> (order [B, K] mode indices, weight [B, K] in that order,
+    non-increasing, sums to 1). One step per mode, vectorised over the batch; identical modes keep
+    the probability order with their probabilities as weights."""
+    b, k = prob.shape
+    dist = torch.linalg.vector_norm(loc[:, :, None] - loc[:, None], dim=-1).mean(-1)   # [B, K(c), K(j)] ADE
+    far = dist.max(1).values                                                           # [B, K(j)] M_j
+    left = far.clone()                                                                 # [B, K(j)] distance left
+    rows = torch.arange(b, device=prob.device)
+    taken = torch.zeros(b, k, dtype=torch.bool, device=prob.device)
+    order = torch.empty(b, k, dtype=torch.long, device=prob.device)
+    gain = torch.empty(b, k, dtype=prob.dtype, device=prob.device)
+    # ties (identical modes) go to the more probable mode: a tiny probability bonus breaks them
+    bonus = prob * 1e-9 * far.amax(1, keepdim=True).clamp_min(1e-12)                   # [B, K]
+    for step in range(k):
+        after = (torch.minimum(left[:, None], dist) * prob[:, None]).sum(-1)            # [B, K(c)]
+        after = (after - bonus).masked_fill(taken, float("inf"))
+        c = after.argmin(1)                                                            # [B]
+        gain[:, step] = ((left - torch.minimum(left, dist[rows, c])) * prob).sum(-1)   # [B]
+        left = torch.minimum(left, dist[rows, c])
+        taken[rows, c] = True
+        order[:, step] = c
+    total = gain.sum(1, keepdim=True)                                                  # [B, 1]
+    flat = total[:, 0] <= 1e-12                                                        # all modes the same
+    weight = gain / total.clamp_min(1e-300)
+    if flat.any():
+        by_prob = prob[flat].argsort(dim=1, descending=True, stable=True)
+        order[flat] = by_prob
+        weight[flat] = prob[flat].gather(1, by_prob)
+    return order, weight.clamp_min(0.0) / weight.clamp_min(0.0).sum(1, keepdim=True)
+
+
+def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor):
+    """Reorder the modes by `ranking` ("probability" | "coverage"): -> (weight [B, K], loc, scale, model_prob [B, K]),
+    all in the new order; `weight` is what predictions.parquet stores as `prob`."""
+    if ranking not in RANKINGS:
+        raise ValueError(f"unknown ranking {ranking!r} (choose from {', '.join(RANKINGS)})")
+    if ranking == "probability":
+        order = prob.argsort(dim=1, descending=True, stable=True)                           # [B, K]
+        weight = prob.gather(1, order)
+    else:
+        order, weight = coverage_ranking(prob, loc)
+    idx = order[:, :, None, None].expand_as(loc)
+    return weight, loc.gather(1, idx), scale.gather(1, idx), prob.gather(1, order)
