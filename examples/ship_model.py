@@ -7,6 +7,11 @@ part (for the data contract and the slice check). Afterwards commit the two file
     .venv/bin/python examples/ship_model.py runs/zara1 eth-ucy-zara1 --test-report reports/zara1/report.json
     git add amdcli/zoo/models/eth-ucy-zara1.amdw amdcli/zoo/models/index.json
 
+After a change to how predictions are ranked or scored, re-record a shipped model's test metrics and slice
+check from a new report of its predictions (weights and provenance unchanged):
+
+    .venv/bin/python examples/ship_model.py --rescore eth-ucy-zara1 --test-report reports/zara1/report.json
+
 Names in use: eth-ucy-<scene> (the leave-one-out model that held <scene> out), eth-ucy-all (every scene),
 nuscenes. The held-out scene is read from the run's train part ("zara1/train" -> zara1); --scene overrides it.
 """
@@ -18,15 +23,18 @@ import sys
 from pathlib import Path
 
 from amdcli.errors import AmdInputError
-from amdcli.zoo.pack import ship_run
+from amdcli.zoo.pack import rescore_shipped, ship_run
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog=__doc__.split("\n\n", 1)[1])
-    ap.add_argument("run_dir", type=Path, help="the `amd train --out` folder (best.pt / last.pt, config.toml)")
-    ap.add_argument("name", help="the zoo name, e.g. eth-ucy-zara1, eth-ucy-all, nuscenes")
+    ap.add_argument("run_dir", type=Path, nargs="?", help="the `amd train --out` folder (best.pt / last.pt, "
+                                                          "config.toml); not with --rescore")
+    ap.add_argument("name", nargs="?", help="the zoo name, e.g. eth-ucy-zara1, eth-ucy-all, nuscenes")
+    ap.add_argument("--rescore", metavar="NAME", default=None,
+                    help="re-record the shipped model NAME's metrics and slice check from --test-report")
     ap.add_argument("--test-report", type=Path, required=True,
                     help="report.json of `amd evaluate` on this run's test predictions")
     ap.add_argument("--test-data", type=Path, default=None,
@@ -39,6 +47,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--zoo", type=Path, default=None, help="zoo folder (default: amdcli/zoo/models, or $AMD_ZOO_DIR)")
     ap.add_argument("--overwrite", action="store_true", help="replace a shipped model of the same name")
     args = ap.parse_args(argv)
+    if args.rescore:
+        if args.run_dir is not None:
+            ap.error("--rescore takes no RUN_DIR / NAME")
+        try:
+            entry = rescore_shipped(args.rescore, args.test_report, zoo=args.zoo, test_data=args.test_data,
+                                    report_model=args.report_model)
+        except AmdInputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"re-recorded {entry['name']}: metrics of {', '.join(entry['metrics']['parts'])}, sha256 "
+              f"{entry['sha256'][:12]}…")
+        return 0
+    if args.run_dir is None or args.name is None:
+        ap.error("give RUN_DIR and NAME (or --rescore NAME)")
     try:
         entry = ship_run(args.run_dir, args.name, args.test_report, zoo=args.zoo, test_data=args.test_data,
                          scene=args.scene, report_model=args.report_model, commit=args.commit,

@@ -262,3 +262,25 @@ def test_retrain_command_and_results_page_from_the_zoo(packed, tmp_path, monkeyp
     assert str(tmp_path) not in text and str(REPO) not in text
     assert "mean over the five scenes" in text
     assert "examples/results_from_zoo.sh" in (tmp_path / "README.md").read_text()
+
+
+def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_path):
+    """After a change of ranking: new test metrics and slice check from a new report, same weights/provenance."""
+    zoo = tmp_path / "zoo"
+    shutil.copytree(packed["zoo"], zoo)
+    before = get(NAME, zoo)
+    preds = tmp_path / "amd.parquet"
+    run_predict(packed["test"], preds, PredictConfig(ranking="probability"), before.path, quiet=True)
+    run_evaluate([preds], packed["test"], tmp_path / "report", EvaluateConfig(figures=False), quiet=True)
+    rc = _ship_model_script().main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
+                                    "--zoo", str(zoo)])
+    assert rc == 0
+    after = get(NAME, zoo)
+    report = json.loads((tmp_path / "report" / "report.json").read_text())
+    assert after.metrics["records"] == [{k: v for k, v in r.items() if k != "model"} for r in report["records"]]
+    assert after.metrics["records"] != before.metrics["records"]                # top-1 rows differ by ranking
+    assert after.provenance == before.provenance and after.sha256 == file_sha256(after.path) != before.sha256
+    new, old = read_shipped(after.path), read_shipped(before.path)
+    assert all(torch.equal(new["model"][k], old["model"][k]) for k in old["model"])
+    assert _ship_model_script().main(["--rescore", "nope", "--test-report", str(tmp_path / "x.json"),
+                                      "--zoo", str(zoo)]) == 2

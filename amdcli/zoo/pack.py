@@ -175,3 +175,32 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     write_index([e for e in entries if e["name"] != name] + [entry], folder)
     read_shipped(path)                                  # through the index: checksum and contract
     return entry
+
+
+def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
+                    report_model: str | None = None, check_samples: int = CHECK_SAMPLES) -> dict:
+    """Re-record a shipped model's test metrics and slice check from a new `amd evaluate` report of its
+    predictions (after a change to how predictions are ranked or scored); weights, contract and provenance
+    stay as shipped. Rewrites NAME.amdw and its index entry; returns the entry."""
+    from amdcli.predict.predictors import AMDPredictor
+
+    folder, test_report = zoo_dir(zoo), Path(test_report)
+    entries = read_index(folder)
+    entry = next((e for e in entries if e["name"] == name), None)
+    if entry is None:
+        raise AmdInputError(folder, f"ships no model named {name!r}")
+    if not test_report.is_file():
+        raise AmdInputError(test_report, "no such report (run `amd evaluate` on the model's test predictions)")
+    report = json.loads(test_report.read_text())
+    model, inputs = _report_model(report, test_report, report_model)
+    path = folder / entry["file"]
+    state = read_shipped(path)
+    metrics = metrics_for(report, model, inputs)
+    metrics["check"] = check_record(AMDPredictor(path), _test_dir(inputs, test_data, test_report),
+                                    inputs[0]["part"], check_samples)
+    state["metrics"] = metrics
+    sha = write_shipped(state, path)
+    entry = {**entry, "sha256": sha, "bytes": path.stat().st_size, "metrics": metrics}
+    write_index([entry if e["name"] == name else e for e in entries], folder)
+    read_shipped(path)
+    return entry
