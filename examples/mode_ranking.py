@@ -1,0 +1,77 @@
+"""How an AMD model's modes rank on a validation set: the numbers behind docs/model.md's L_cls paragraph.
+
+For each target: which mode wins (lowest ADE), how probable the model thinks it is, and what the k first
+modes score when ranked by the model's probability, by coverage (amdcli/predict/mode_ranking.py) and by an
+oracle (MR_K, the floor of MR_5 for any ranking). Default: the shipped nuScenes model on the scene hold-out
+of data/nuscenes/train (the validation set of its run; never the evaluation set val).
+
+    .venv/bin/python examples/mode_ranking.py data/nuscenes/train
+    .venv/bin/python examples/mode_ranking.py data/nuscenes/train --checkpoint runs/nuscenes-full/best.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from amdcli.evaluate.metrics import ade, min_ade, min_fde, miss_rate
+from amdcli.predict.mode_ranking import RANKINGS
+from amdcli.predict.predictors import AMDPredictor
+from amdcli.predict.run import load_samples
+from amdcli.train.parts import holdout_scenes
+from amdcli.zoo.index import resolve_checkpoint
+
+SPEED_BINS = ((0.0, 0.5), (0.5, 3.0), (3.0, 8.0), (8.0, 30.0))   # m/s, the target's last step
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("part", type=Path, help="a preprocessed part folder (e.g. data/nuscenes/train)")
+    ap.add_argument("--checkpoint", default="nuscenes", help="run checkpoint or shipped model name")
+    ap.add_argument("--all", action="store_true", help="every sample of the part, not only its scene hold-out")
+    args = ap.parse_args(argv)
+    torch.set_num_threads(max(1, torch.get_num_threads()))
+    predictor = AMDPredictor(resolve_checkpoint(args.checkpoint))
+    samples = load_samples(args.part, predictor)
+    if not args.all:
+        samples = samples.subset(np.flatnonzero(holdout_scenes(samples.scene_id)))
+    gt = torch.from_numpy(samples.arrays["target_fut"].astype(np.float64))           # [S, T_f, 2]
+    mask = torch.from_numpy(samples.arrays["target_fut_mask"])                        # [S, T_f]
+    keep = mask.any(-1)
+    gt, mask = gt[keep], mask[keep]
+    print(f"{args.checkpoint} on {args.part}{'' if args.all else ' (scene hold-out)'}: {int(keep.sum())} targets")
+    for ranking in RANKINGS:
+        fc = predictor.predict(samples, show_progress=False, ranking=ranking)
+        loc = torch.from_numpy(fc.loc)[keep]                                          # [S, K, T_f, 2] ranked
+        k = loc.shape[1]
+        if ranking == "probability":
+            prob = torch.from_numpy(fc.prob)[keep]                                    # [S, K] sorted
+            winner = ade(loc, gt, mask).argmin(1)                                     # [S] rank of the winner
+            freq = np.bincount(winner.numpy(), minlength=k) / len(winner)
+            entropy = float(-(prob * prob.clamp_min(1e-12).log()).sum(1).mean())
+            print(f"  mean top probability {float(prob[:, 0].mean()):.3f}, entropy {entropy:.2f} nats "
+                  f"(ln {k} = {math.log(k):.2f}); the most probable mode wins for {freq[0]:.1%}")
+            print(f"  the winner's rank by probability, share 0..{k - 1}: "
+                  + " ".join(f"{f:.2f}" for f in freq))
+            hist = samples.arrays["target_hist"][keep.numpy()]                        # [S, T_h, 2]
+            speed = np.linalg.norm(hist[:, -1] - hist[:, -2], axis=-1) / samples.dt_s  # [S] m/s
+            ahead = np.sort(loc[:, :, -1, 0].numpy(), axis=1)                         # [S, K] rungs by endpoint
+            for lo, hi in SPEED_BINS:
+                s_bin = (speed >= lo) & (speed < hi)
+                if s_bin.any():
+                    print(f"  at {lo:g}-{hi:g} m/s ({s_bin.sum()}): modes end "
+                          + " ".join(f"{x:.0f}" for x in ahead[s_bin].mean(0))
+                          + f" m ahead; truth {gt[s_bin.tolist(), -1, 0].mean():.0f} +- "
+                          f"{gt[s_bin.tolist(), -1, 0].std():.0f} m")
+            print(f"  MR_{k} (any ranking's floor for MR_5) {float(miss_rate(loc, gt, mask, k).double().mean()):.3f}, "
+                  f"minADE_{k} {float(min_ade(loc, gt, mask, k).mean()):.3f}")
+        print(f"  ranked by {ranking:11s}: minADE_5 {float(min_ade(loc, gt, mask, 5).mean()):.3f}  minFDE_1 "
+              f"{float(min_fde(loc, gt, mask, 1).mean()):.3f}  MR_5 {float(miss_rate(loc, gt, mask, 5).double().mean()):.3f}")
+
+
+if __name__ == "__main__":
+    main()
