@@ -104,8 +104,8 @@ class PaperTables:
             rows.append([label, val(cells[0], metric), f"{p[label]:.2f}", val(cells[1], metric), val(cells[2], metric)])
         n = self.nus.samples("amd", "val") if self.nus and self.nus.has("amd") else NOT_RUN
         return ("## Table 4: nuScenes val, all samples at 6 s\n\n"
-                f"Samples: {n}. MR_5: all of the 5 most probable modes miss (max point-wise error > 2 m), as "
-                "nuscenes-devkit. A one-mode baseline's minADE_5 is its ADE.\n\n" +
+                f"Samples: {n}. Modes ranked by coverage (docs/evaluate.md). MR_5: all of the 5 first modes miss "
+                "(max point-wise error > 2 m), as nuscenes-devkit. A one-mode baseline's minADE_5 is its ADE.\n\n" +
                 table(["metric", "AMD (ours)", "AMD (paper)", "CV (ours)", "Kalman (ours)"], rows))
 
     # --- Table 6

@@ -1,5 +1,5 @@
 """Qualitative plots in the style of the paper's Fig. 3: history, ground truth, every mode with its
-probability (the most likely in bold), lanes where the data has them; drawn in the target frame."""
+probability (the mode ranked first in bold), lanes where the data has them; drawn in the target frame."""
 
 from __future__ import annotations
 
@@ -49,11 +49,11 @@ def _panel(ax, samples: SampleSet, row: int, local: np.ndarray, prob: np.ndarray
     ax.plot(hist[hm, 0], hist[hm, 1], "o-", color="tab:blue", ms=2.5, lw=1.5, label="history", zorder=6)
     ax.plot(fut[fm, 0], fut[fm, 1], "--", color="tab:green", lw=1.8, label="ground truth", zorder=7)
     top = prob.max()
-    for j in range(len(prob))[::-1]:                                             # most likely drawn last
+    for j in range(len(prob))[::-1]:                                             # first ranked drawn last
         bold = j == 0
         ax.plot(local[j, :, 0], local[j, :, 1], color="tab:red", zorder=5 if bold else 3,
                 lw=2.6 if bold else 1.0, alpha=1.0 if bold else 0.25 + 0.6 * prob[j] / top,
-                label="most likely" if bold else ("other modes" if j == 1 else None))
+                label="ranked first" if bold else ("other modes" if j == 1 else None))
     pts = np.concatenate([hist[hm], fut[fm], local.reshape(-1, 2)])             # zoom on the target
     lo, hi = pts.min(0), pts.max(0)
     centre, half = (lo + hi) / 2, max(float((hi - lo).max()) / 2 + 1.5, 3.0)

@@ -1,7 +1,7 @@
 """Trajectory metrics as the field defines them: minADE_k, minFDE_k and the nuScenes miss rate MR_k.
 
 All functions take torch tensors (numpy callers convert with `torch.as_tensor`):
-pred [S, K, T, 2] with modes sorted by probability (most likely first), gt [S, T, 2], mask [S, T] bool
+pred [S, K, T, 2] with modes in ranking order (first = ranked first), gt [S, T, 2], mask [S, T] bool
 (True where the ground truth exists). `k=None` means all K modes; `k` larger than K is clipped to K.
 
 Masked steps: ADE averages over the valid steps only, FDE is taken at the last VALID step, and the
@@ -64,17 +64,17 @@ def mode_errors(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> tup
 
 
 def min_ade(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, k: int | None = None) -> torch.Tensor:
-    """minADE_k: the lowest ADE among the k most probable modes -> [S]."""
+    """minADE_k: the lowest ADE among the k first modes -> [S]."""
     return ade(_top_k(pred, k), gt, mask).amin(-1)
 
 
 def min_fde(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, k: int | None = None) -> torch.Tensor:
-    """minFDE_k: the lowest FDE among the k most probable modes -> [S]."""
+    """minFDE_k: the lowest FDE among the k first modes -> [S]."""
     return fde(_top_k(pred, k), gt, mask).amin(-1)
 
 
 def miss_rate(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, k: int | None = None,
               threshold_m: float = 2.0) -> torch.Tensor:
-    """MR_k per sample -> [S] bool: True when all k most probable modes have max error >= threshold_m."""
+    """MR_k per sample -> [S] bool: True when all k first modes have max error >= threshold_m."""
     worst = displacement(_top_k(pred, k), gt, mask).amax(-1)      # [S, k]
     return (worst >= threshold_m).all(-1)

@@ -171,7 +171,7 @@ def _figures(scored: list[Scored], fig_dir: Path, cfg: EvaluateConfig, full_s: f
             samples = sets[s.gt.part]
             rows, _ = positions(samples.sample_id, s.pred.sample_id[idx])
             titles = [f"{s.pred.sample_id[i]}  minFDE {fde[i]:.2f} m" for i in idx]
-            path = plot_cases(samples, rows, s.pred.local[idx], s.pred.prob[idx], titles,
+            path = plot_cases(samples, rows, s.pred.local[idx], s.pred.mode_prob[idx], titles,
                               fig_dir / f"{safe}_{kind}.png",
                               f"{s.scores.model} on {s.gt.part}: {kind} cases (K={s.scores.num_modes})")
             files.append(f"figures/{path.name}")

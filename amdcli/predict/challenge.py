@@ -29,7 +29,8 @@ def challenge_path(predictions_path: Path) -> Path:
 
 
 def challenge_records(pred: Predictions, source: Path | None = None) -> list[dict]:
-    """One challenge entry per sample (modes most likely first); refuses data without devkit tokens."""
+    """One challenge entry per sample, modes in ranking order; "probabilities" = the `prob` column (the
+    ranking weights: the devkit ranks by them); refuses data without devkit tokens."""
     steps, dt = int(pred.meta.get("future_steps", pred.xy.shape[2])), pred.meta.get("dt_s")
     if steps < CHALLENGE_STEPS or (dt is not None and abs(float(dt) - CHALLENGE_DT_S) > 1e-9):
         raise AmdInputError(source, f"predicts {steps} steps at dt {dt} s; the nuScenes challenge needs "

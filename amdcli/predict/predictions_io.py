@@ -26,14 +26,20 @@ PROB_TOLERANCE = 1e-6
 
 @dataclass
 class Predictions:
-    """A predictions file as dense arrays, modes sorted by probability (most likely first)."""
+    """A predictions file as dense arrays, modes in ranking order (`prob` non-increasing)."""
 
     sample_id: np.ndarray   # [S] object
-    prob: np.ndarray        # [S, K] float64
+    prob: np.ndarray        # [S, K] float64, what ranks the modes
     xy: np.ndarray          # [S, K, T_f, 2] float64, global frame
     local: np.ndarray       # [S, K, T_f, 2] float64, target frame
     scale: np.ndarray       # [S, K, T_f, 2] float64, Laplace scales
     meta: dict
+    model_prob: np.ndarray | None = None  # [S, K] the model's mode probabilities where `prob` is a ranking weight
+
+    @property
+    def mode_prob(self) -> np.ndarray:
+        """[S, K] the model's own mode probabilities (`prob` where the file holds no `model_prob`)."""
+        return self.prob if self.model_prob is None else self.model_prob
 
     @property
     def model(self) -> str:
@@ -45,7 +51,7 @@ class Predictions:
 
     def take(self, idx: np.ndarray) -> "Predictions":
         return Predictions(self.sample_id[idx], self.prob[idx], self.xy[idx], self.local[idx], self.scale[idx],
-                           self.meta)
+                           self.meta, None if self.model_prob is None else self.model_prob[idx])
 
 
 def sort_modes(prob: np.ndarray, *arrays: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -143,5 +149,9 @@ def load_predictions(path: Path) -> Predictions:
         if bad.any():
             raise AmdInputError(path, f"{name} holds NaN, inf{' or negative scales' if name.startswith('scale') else ''}"
                                       f" for {int(bad.sum())} samples (first {ids[np.argmax(bad)]!r})")
-    prob, xy, local, scale = sort_modes(prob, xy, local, scale)
-    return Predictions(uniq[order].astype(object), prob, xy, local, scale, meta)
+    extra = ()
+    if "model_prob" in table.column_names:
+        extra = (table.column("model_prob").to_numpy(zero_copy_only=False)[rows].reshape(len(uniq), k),)
+    prob, xy, local, scale, *model_prob = sort_modes(prob, xy, local, scale, *extra)
+    return Predictions(uniq[order].astype(object), prob, xy, local, scale, meta,
+                       model_prob[0] if model_prob else None)
