@@ -1,7 +1,8 @@
 """Benchmark `amd predict` and `amd evaluate` on synthetic nuScenes-sized data (2 cores, CPU).
 
 Prints: per-scene latency at batch size 1 (median, p95) and throughput at a large batch, for the AMD model
-(default ModelConfig, K = 10) and the constant-velocity baseline in the same run; then evaluate over
+(default ModelConfig, K = 10; modes ranked by probability, and by coverage as `amd predict` does by default)
+and the constant-velocity baseline in the same run; then evaluate over
 9,041 samples x 10 modes, against nuscenes-devkit's metric functions looped per sample as the baseline.
 
     .venv/bin/python benchmarks/predict.py [--threads 2] [--scenes 200]
@@ -24,13 +25,14 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.model.amd import AMDModel
 from amdcli.model.config import ModelConfig
+from amdcli.predict.mode_ranking import rank_modes
 
 
-def _amd_step(model, samples, idx):
+def _amd_step(model, samples, idx, ranking="probability"):
     batch = samples.batch(idx)
     out = model(batch)
-    prob = torch.softmax(out.logits.double(), -1)
-    xy = to_global(out.loc.double().numpy(), samples.arrays["origin"][idx][:, None, None],
+    prob, loc, _, _ = rank_modes(ranking, torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double())
+    xy = to_global(loc.numpy(), samples.arrays["origin"][idx][:, None, None],
                    samples.arrays["rotation"][idx][:, None, None])
     return prob, xy
 
@@ -72,12 +74,16 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
             _amd_step(model, samples, np.arange(8))                                # warm-up
             amd_med, amd_p95 = _latency(lambda i: _amd_step(model, samples, i), scenes)
             amd_tp = _throughput(lambda i: _amd_step(model, samples, i), len(samples), batch)
+            cov_med, _ = _latency(lambda i: _amd_step(model, samples, i, "coverage"), scenes)
+            cov_tp = _throughput(lambda i: _amd_step(model, samples, i, "coverage"), len(samples), batch)
         cv_med, cv_p95 = _latency(lambda i: _cv_step(samples, i), scenes)
         cv_tp = _throughput(lambda i: _cv_step(samples, i), len(samples), batch)
         print(f" torch threads {t}:")
         print(f"  AMD  latency median {amd_med:.2f} ms  p95 {amd_p95:.2f} ms   throughput {amd_tp:,.0f} scenes/s")
         print(f"  CV   latency median {cv_med:.3f} ms  p95 {cv_p95:.3f} ms   throughput {cv_tp:,.0f} scenes/s")
         print(f"  ratio AMD/CV latency {amd_med / cv_med:.0f}x, CV/AMD throughput {cv_tp / amd_tp:.0f}x")
+        print(f"  AMD ranked by coverage (amd predict's default): latency median {cov_med:.2f} ms, throughput "
+              f"{cov_tp:,.0f} scenes/s ({amd_tp / cov_tp:.2f}x the time of ranking by probability)")
     torch.set_num_threads(threads)
 
 
