@@ -51,7 +51,8 @@ def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor) -> tuple[torch.Tenso
         by_prob = prob[flat].argsort(dim=1, descending=True, stable=True)
         order[flat] = by_prob
         weight[flat] = prob[flat].gather(1, by_prob)
-    return order, weight.clamp_min(0.0) / weight.clamp_min(0.0).sum(1, keepdim=True)
+    weight = weight.clamp_min(0.0).cummin(dim=1).values          # the tie bonus may leave a 1e-9 rise: flatten it
+    return order, weight / weight.sum(1, keepdim=True)
 
 
 def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor):
