@@ -96,6 +96,9 @@ def test_nuscenes_trains_ten_modes_by_default():
     assert train_config_for(Path("nowhere"), None, [], False, "nuscenes").model.num_modes == 10
     assert train_config_for(Path("nowhere"), None, [], False, "eth-ucy").model.num_modes == 20
     assert train_config_for(Path("nowhere"), None, ["model.num_modes=6"], False, "nuscenes").model.num_modes == 6
+    assert train_config_for(Path("nowhere"), None, [], False, "nuscenes").optim.lr == 4e-3
+    assert train_config_for(Path("nowhere"), None, [], False, "eth-ucy").optim.lr == 1e-3
+    assert train_config_for(Path("nowhere"), None, ["optim.lr=5e-4"], False, "nuscenes").optim.lr == 5e-4
 
 
 def test_preprocess_says_where_it_looked(fresh):
