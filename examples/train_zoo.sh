@@ -61,7 +61,8 @@ if [[ "$RAW_ETH" != - ]]; then
 fi
 if [[ "$RAW_NUS" != - ]]; then
     [[ -f "$OUT/data/nuscenes/manifest.json" ]] || timed "preprocess nuscenes" "$AMD" preprocess nuscenes "$RAW_NUS" --out "$OUT/data/nuscenes"
-    [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes"; touch "$OUT/data/nuscenes.tails"; }
+    # Top k% ranked by the Kalman FDE at 2 s, as examples/results_from_zoo.sh (the paper's nuScenes Table 1 horizon)
+    [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes" --set prediction_error.horizon_steps=4; touch "$OUT/data/nuscenes.tails"; }
     ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "${NUS_SET:-}" "$NUS_EPOCHS"
 fi
 log "done: $OUT (runs/, preds/, reports/); \`amd models\` lists what is shipped"
