@@ -47,32 +47,29 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--zoo", type=Path, default=None, help="zoo folder (default: amdcli/zoo/models, or $AMD_ZOO_DIR)")
     ap.add_argument("--overwrite", action="store_true", help="replace a shipped model of the same name")
     args = ap.parse_args(argv)
-    if args.rescore:
-        if args.run_dir is not None:
-            ap.error("--rescore takes no RUN_DIR / NAME")
-        try:
-            entry = rescore_shipped(args.rescore, args.test_report, zoo=args.zoo, test_data=args.test_data,
-                                    report_model=args.report_model)
-        except AmdInputError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        print(f"re-recorded {entry['name']}: metrics of {', '.join(entry['metrics']['parts'])}, sha256 "
-              f"{entry['sha256'][:12]}…")
-        return 0
-    if args.run_dir is None or args.name is None:
+    if args.rescore and args.run_dir is not None:
+        ap.error("--rescore takes no RUN_DIR / NAME")
+    if not args.rescore and (args.run_dir is None or args.name is None):
         ap.error("give RUN_DIR and NAME (or --rescore NAME)")
     try:
-        entry = ship_run(args.run_dir, args.name, args.test_report, zoo=args.zoo, test_data=args.test_data,
-                         scene=args.scene, report_model=args.report_model, commit=args.commit,
-                         overwrite=args.overwrite)
+        if args.rescore:
+            entry = rescore_shipped(args.rescore, args.test_report, zoo=args.zoo, test_data=args.test_data,
+                                    report_model=args.report_model)
+        else:
+            entry = ship_run(args.run_dir, args.name, args.test_report, zoo=args.zoo, test_data=args.test_data,
+                             scene=args.scene, report_model=args.report_model, commit=args.commit,
+                             overwrite=args.overwrite)
     except AmdInputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    print(f"shipped {entry['name']}: {entry['file']} ({entry['bytes'] / 1e6:.2f} MB, sha256 {entry['sha256'][:12]}…), "
-          f"{entry['dataset']} {entry['scene'] or ''}, trained on {entry['provenance']['train_part']}, "
-          f"validated on {entry['provenance']['val_part']}")
+    if args.rescore:
+        print(f"re-recorded {entry['name']}: metrics of {', '.join(entry['metrics']['parts'])}, sha256 "
+              f"{entry['sha256'][:12]}…")
+    else:
+        print(f"shipped {entry['name']}: {entry['file']} ({entry['bytes'] / 1e6:.2f} MB, sha256 "
+              f"{entry['sha256'][:12]}…), {entry['dataset']} {entry['scene'] or ''}, trained on "
+              f"{entry['provenance']['train_part']}, validated on {entry['provenance']['val_part']}")
     return 0
-
 
 if __name__ == "__main__":
     sys.exit(main())
