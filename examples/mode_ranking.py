@@ -19,7 +19,7 @@ import numpy as np
 import torch
 
 from amdcli.evaluate.metrics import ade, min_ade, min_fde, miss_rate
-from amdcli.predict.mode_ranking import RANKINGS
+from amdcli.predict.mode_ranking import RANKINGS, rank_modes
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
 from amdcli.train.parts import holdout_scenes
@@ -34,7 +34,6 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--checkpoint", default="nuscenes", help="run checkpoint or shipped model name")
     ap.add_argument("--all", action="store_true", help="every sample of the part, not only its scene hold-out")
     args = ap.parse_args(argv)
-    torch.set_num_threads(max(1, torch.get_num_threads()))
     predictor = AMDPredictor(resolve_checkpoint(args.checkpoint))
     samples = load_samples(args.part, predictor)
     if not args.all:
@@ -44,12 +43,13 @@ def main(argv: list[str] | None = None) -> None:
     keep = mask.any(-1)
     gt, mask = gt[keep], mask[keep]
     print(f"{args.checkpoint} on {args.part}{'' if args.all else ' (scene hold-out)'}: {int(keep.sum())} targets")
+    fc = predictor.predict(samples, show_progress=False, ranking="probability")      # one forward pass
+    by_prob = torch.from_numpy(fc.prob)[keep], torch.from_numpy(fc.loc)[keep]       # [S, K], [S, K, T_f, 2]
     for ranking in RANKINGS:
-        fc = predictor.predict(samples, show_progress=False, ranking=ranking)
-        loc = torch.from_numpy(fc.loc)[keep]                                          # [S, K, T_f, 2] ranked
+        _, loc, _, _ = rank_modes(ranking, by_prob[0], by_prob[1], by_prob[1])       # [S, K, T_f, 2] ranked
         k = loc.shape[1]
         if ranking == "probability":
-            prob = torch.from_numpy(fc.prob)[keep]                                    # [S, K] sorted
+            prob = by_prob[0]                                                         # [S, K] sorted
             winner = ade(loc, gt, mask).argmin(1)                                     # [S] rank of the winner
             freq = np.bincount(winner.numpy(), minlength=k) / len(winner)
             entropy = float(-(prob * prob.clamp_min(1e-12).log()).sum(1).mean())

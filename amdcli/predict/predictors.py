@@ -37,6 +37,11 @@ class ModeForecast:
     scale: np.ndarray   # [S, K, T_f, 2] float64
     model_prob: np.ndarray | None = None  # [S, K] the model's own mode probabilities, where `prob` is not
 
+    @property
+    def mode_prob(self) -> np.ndarray:
+        """[S, K] the model's own mode probabilities (`prob` where no `model_prob` is set)."""
+        return self.prob if self.model_prob is None else self.model_prob
+
 
 def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
     """CV or Kalman extrapolation of every target's history (vectorised over samples)."""

@@ -83,7 +83,7 @@ def run_predict_scene(scene: Path, out: Path | None, cfg, choose, fps: float | N
     if plot:
         from amdcli.predict.scene_plot import plot_scene
 
-        plot_scene(tracks, xy, fc.prob if fc.model_prob is None else fc.model_prob, samples.target_agent_id, out.with_suffix(".png"), name)
+        plot_scene(tracks, xy, fc.mode_prob, samples.target_agent_id, out.with_suffix(".png"), name)
     summary = {"model": name, "agents": len(samples), "modes": k, "future_steps": t_f, "timestamp": now,
                "seconds": time.perf_counter() - started, "out": str(out)}
     if not quiet:

@@ -141,6 +141,14 @@ def metrics_for(report: dict, model: str, inputs: list[dict]) -> dict:
             "records": records}
 
 
+def _read_report(test_report: Path, report_model: str | None) -> tuple[dict, str, list[dict]]:
+    """report.json of `amd evaluate` on a model's test predictions -> (report, the model's name, its inputs)."""
+    if not test_report.is_file():
+        raise AmdInputError(test_report, "no such report (run `amd evaluate` on the model's test predictions)")
+    report = json.loads(test_report.read_text())
+    return (report, *_report_model(report, test_report, report_model))
+
+
 def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
              scene: str | None = None, report_model: str | None = None, commit: str | None = None,
              check_samples: int = CHECK_SAMPLES, overwrite: bool = False) -> dict:
@@ -154,10 +162,7 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     entries = read_index(folder)
     if any(e["name"] == name for e in entries) and not overwrite:
         raise AmdInputError(folder, f"already ships a model named {name!r} (pass --overwrite to replace it)")
-    if not test_report.is_file():
-        raise AmdInputError(test_report, "no such report (run `amd evaluate` on the run's test predictions)")
-    report = json.loads(test_report.read_text())
-    model, inputs = _report_model(report, test_report, report_model)
+    report, model, inputs = _read_report(test_report, report_model)
     ckpt = _checkpoint_file(run_dir, inputs, test_report)
     state = read_checkpoint(ckpt)
     test_dir = _test_dir(inputs, test_data, test_report)
@@ -189,10 +194,7 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     entry = next((e for e in entries if e["name"] == name), None)
     if entry is None:
         raise AmdInputError(folder, f"ships no model named {name!r}")
-    if not test_report.is_file():
-        raise AmdInputError(test_report, "no such report (run `amd evaluate` on the model's test predictions)")
-    report = json.loads(test_report.read_text())
-    model, inputs = _report_model(report, test_report, report_model)
+    report, model, inputs = _read_report(test_report, report_model)
     path = folder / entry["file"]
     state = read_shipped(path)
     metrics = metrics_for(report, model, inputs)
