@@ -1,4 +1,4 @@
-"""Trajectory augmentations (TA) and random rotation: hand cases and properties."""
+"""Trajectory augmentations (TA), random rotation and random mirror: hand cases and properties."""
 
 from __future__ import annotations
 
@@ -10,7 +10,8 @@ import torch
 from hypothesis import given, settings, strategies as st
 
 from amdcli.augment.trajectory_augmentation import (augment_trajectories, choose_augmentations, mask_points,
-                                                    random_rotation, shift, simplify, subset)
+                                                    random_mirror, random_rotation, shift, simplify,
+                                                    subset)
 from amdcli.data.frames import to_global_torch
 from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
@@ -139,3 +140,25 @@ def test_random_rotation_keeps_global_positions(tmp_path):
         torch.testing.assert_close(a.norm(dim=-1), b.norm(dim=-1), atol=1e-4, rtol=0)  # about the origin
     assert not torch.allclose(batch.target_hist, rot.target_hist)
     assert torch.equal(batch.target_hist_mask, rot.target_hist_mask)
+
+
+def test_random_mirror_reflects_whole_scenes_of_drawn_samples(tmp_path):
+    root = write_synthetic_root(tmp_path, {"train": 16}, lanes=True)
+    batch = SampleSet.from_part(root / "train").batch(np.arange(16))
+    names = ("target_hist", "target_fut", "nbr_hist", "lane_nodes")
+    always = random_mirror(batch, _gen(), p=1.0)
+    never = random_mirror(batch, _gen(), p=0.0)
+    for name in names:
+        a = getattr(batch, name)
+        torch.testing.assert_close(getattr(always, name), a * torch.tensor([1.0, -1.0]), atol=0, rtol=0)
+        assert torch.equal(getattr(never, name), a)
+    # p = 1/2: each sample is either untouched or reflected in every tensor, and both happen
+    half = random_mirror(batch, _gen(3), p=0.5)
+    flipped = torch.tensor([torch.equal(half.target_fut[i], always.target_fut[i])
+                           and not torch.equal(half.target_fut[i], batch.target_fut[i]) for i in range(16)])
+    assert 0 < int(flipped.sum()) < 16
+    for name in names:
+        expected = torch.where(flipped.view((-1,) + (1,) * (getattr(batch, name).dim() - 1)),
+                               getattr(always, name), getattr(batch, name))
+        assert torch.equal(getattr(half, name), expected)
+    assert torch.equal(half.lane_adj, batch.lane_adj) and torch.equal(half.target_hist_mask, batch.target_hist_mask)

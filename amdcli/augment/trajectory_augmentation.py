@@ -15,7 +15,9 @@ TrajCL's city-trace values (epsilon 100 m, sigma 50 m, 30 % mask, 70 % subset) t
 of pedestrians (~0.5 m per step) and vehicles: epsilon 0.1 m, sigma 0.1 m, 30 %, 70 %.
 
 `random_rotation` is the ETH/UCY practice of rotating each training scene by a random angle; it is a
-different interface (a whole AgentBatch, lanes included) and independent of TA.
+different interface (a whole AgentBatch, lanes included) and independent of TA. `random_mirror` reflects
+each training scene about the target's heading axis (y -> -y) with probability 1/2: a left turn becomes a
+right turn, right-hand traffic left-hand (nuScenes has both, Boston and Singapore), and the data doubles.
 """
 
 from __future__ import annotations
@@ -152,3 +154,18 @@ def random_rotation(batch: AgentBatch, generator: torch.Generator, max_deg: floa
         target_hist=_rotate(batch.target_hist, c, s), target_fut=_rotate(batch.target_fut, c, s),
         nbr_hist=_rotate(batch.nbr_hist, c, s), lane_nodes=_rotate(batch.lane_nodes, c, s),
         rotation=batch.rotation - angle.to(batch.rotation.dtype))
+
+
+def random_mirror(batch: AgentBatch, generator: torch.Generator, p: float = 0.5) -> AgentBatch:
+    """Reflect every position of each drawn sample (target, neighbours, lanes) about the target frame's
+    x axis, y -> -y, each sample with probability `p`. A reflection is no rotation, so `origin` and
+    `rotation` no longer map a mirrored sample to global coordinates: for training batches only."""
+    flip = torch.rand(len(batch), generator=generator, device=batch.target_hist.device) < p   # [B]
+    sign = torch.stack([torch.ones_like(flip, dtype=batch.target_hist.dtype),
+                        1.0 - 2.0 * flip.to(batch.target_hist.dtype)], dim=-1)                # [B, 2]
+
+    def reflect(xy: torch.Tensor) -> torch.Tensor:                                           # [B, ..., 2]
+        return xy * sign.view((len(batch),) + (1,) * (xy.dim() - 2) + (2,))
+
+    return dataclasses.replace(batch, target_hist=reflect(batch.target_hist), target_fut=reflect(batch.target_fut),
+                               nbr_hist=reflect(batch.nbr_hist), lane_nodes=reflect(batch.lane_nodes))

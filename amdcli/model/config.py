@@ -54,6 +54,7 @@ class AugmentConfig:
     subset_ratio: float = 0.7       # length of the contiguous window kept, as a share of T_h
     random_rotation: bool = False   # rotate each training sample's whole scene by a random angle
     rotation_max_deg: float = 180.0  # the angle is uniform in [-max, max]
+    random_mirror: bool = False     # reflect each training sample's whole scene, y -> -y, with probability 1/2
 
 
 @dataclass
