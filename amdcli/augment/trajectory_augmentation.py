@@ -156,16 +156,22 @@ def random_rotation(batch: AgentBatch, generator: torch.Generator, max_deg: floa
         rotation=batch.rotation - angle.to(batch.rotation.dtype))
 
 
-def random_mirror(batch: AgentBatch, generator: torch.Generator, p: float = 0.5) -> AgentBatch:
-    """Reflect every position of each drawn sample (target, neighbours, lanes) about the target frame's
-    x axis, y -> -y, each sample with probability `p`. A reflection is no rotation, so `origin` and
-    `rotation` no longer map a mirrored sample to global coordinates: for training batches only."""
-    flip = torch.rand(len(batch), generator=generator, device=batch.target_hist.device) < p   # [B]
-    sign = torch.stack([torch.ones_like(flip, dtype=batch.target_hist.dtype),
-                        1.0 - 2.0 * flip.to(batch.target_hist.dtype)], dim=-1)                # [B, 2]
-
+def mirror(batch: AgentBatch, flip: torch.Tensor) -> AgentBatch:
+    """Reflect every position of the samples where `flip` [B] is True (target, neighbours, lanes) about the
+    target frame's x axis, y -> -y. A reflection is no rotation, so `origin` and `rotation` no longer map
+    a mirrored sample to global coordinates: map predictions back with `reflect_y` first."""
     def reflect(xy: torch.Tensor) -> torch.Tensor:                                           # [B, ..., 2]
-        return xy * sign.view((len(batch),) + (1,) * (xy.dim() - 2) + (2,))
+        return torch.where(flip.view((-1,) + (1,) * (xy.dim() - 1)), reflect_y(xy), xy)
 
     return dataclasses.replace(batch, target_hist=reflect(batch.target_hist), target_fut=reflect(batch.target_fut),
                                nbr_hist=reflect(batch.nbr_hist), lane_nodes=reflect(batch.lane_nodes))
+
+
+def reflect_y(xy: torch.Tensor) -> torch.Tensor:
+    """[..., 2] -> the same points with y negated (a mirrored sample's positions back in its own frame)."""
+    return torch.stack([xy[..., 0], -xy[..., 1]], dim=-1)
+
+
+def random_mirror(batch: AgentBatch, generator: torch.Generator, p: float = 0.5) -> AgentBatch:
+    """`mirror` each sample with probability `p`: training batches only."""
+    return mirror(batch, torch.rand(len(batch), generator=generator, device=batch.target_hist.device) < p)  # [B]

@@ -29,13 +29,16 @@ def predict(
                                                    "modes that best cover the model's mixture, so the first k "
                                                    "are a good set of k) or probability (the model's own "
                                                    "order). The model's probabilities stay in `model_prob`.")] = None,
+    mirror: Annotated[Optional[str], typer.Option(help="auto (default), on or off: also predict each scene "
+                                                  "mirrored (y -> -y) and keep the K best-covering of the pooled "
+                                                  "2K modes; auto = on for a model trained on mirrored scenes.")] = None,
     fps: Annotated[Optional[float], typer.Option(help="Frames per second of a track file that has `frame` "
                                                  "instead of `timestamp`.")] = None,
     plot: Annotated[bool, typer.Option("--plot", help="Also write <out>.png: the scene's tracks and every "
                                        "agent's modes (track files).")] = False,
     device: Annotated[Optional[str], typer.Option(help="torch device for the AMD model, e.g. cpu, cuda:0.")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Samples per forward pass.")] = None,
-    config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, ranking, batch_size, device.")] = None,
+    config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, ranking, mirror, batch_size, device.")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value.")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out (an earlier predictions file).")] = False,
     format_: Annotated[str, typer.Option("--format", help="parquet, or nuscenes-challenge: also write the "
@@ -60,7 +63,8 @@ def predict(
         check_challenge_input(input_path)
 
     overrides = list(set_ or [])
-    for key, value in (("model", model), ("ranking", ranking), ("device", device), ("batch_size", batch_size)):
+    for key, value in (("model", model), ("ranking", ranking), ("mirror", mirror), ("device", device),
+                       ("batch_size", batch_size)):
         if value is not None:
             overrides.append(f"{key}={value}" if key == "batch_size" else f'{key}="{value}"')
     cfg = load_config(PredictConfig, config, overrides)

@@ -13,6 +13,10 @@ Its weights are each mode's greedy gain F(S + c) - F(S) of the coverage F(S) = s
 (M_j - D(s, j)), M_j = max_c D(c, j), normalised to sum 1. F is monotone submodular, so the gains never
 increase along the greedy order: the weights sort the modes in that order, as predictions.parquet and the
 nuScenes devkit expect. They rank; the model's own probabilities stay in `model_prob`.
+
+`merge_mirrored` pools a model's K modes with the K it predicts for the mirrored scene (y -> -y, mapped
+back) into one mixture of 2K modes, each view at weight 1/2; ranking it and keeping the K first
+(`first_modes`) is test-time augmentation for a model trained on mirrored scenes.
 """
 
 from __future__ import annotations
@@ -67,3 +71,18 @@ def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch
         order, weight = coverage_ranking(prob, loc)
     idx = order[:, :, None, None].expand_as(loc)
     return weight, loc.gather(1, idx), scale.gather(1, idx), prob.gather(1, order)
+
+
+def merge_mirrored(prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor, prob_m: torch.Tensor,
+                   loc_m: torch.Tensor, scale_m: torch.Tensor):
+    """The modes of a scene [B, K] / [B, K, T, 2] and of its mirror image, already reflected back ->
+    (prob [B, 2K] summing to 1, loc [B, 2K, T, 2], scale [B, 2K, T, 2]). Laplace scales are per-axis
+    magnitudes, unchanged by a reflection."""
+    return torch.cat([prob, prob_m], 1) / 2, torch.cat([loc, loc_m], 1), torch.cat([scale, scale_m], 1)
+
+
+def first_modes(ranked: tuple[torch.Tensor, ...], k: int) -> tuple[torch.Tensor, ...]:
+    """`rank_modes`' output cut to its k first modes, weight and model_prob renormalised to sum 1."""
+    weight, loc, scale, model_prob = (t[:, :k] for t in ranked)
+    return (weight / weight.sum(1, keepdim=True), loc, scale,
+            model_prob / model_prob.sum(1, keepdim=True).clamp_min(1e-300))

@@ -18,7 +18,7 @@ from amdcli.baselines import constant_velocity, kalman_cv
 from amdcli.console import progress
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
-from amdcli.predict.mode_ranking import rank_modes
+from amdcli.predict.mode_ranking import first_modes, merge_mirrored, rank_modes
 
 BASELINE_SCALE_M = 1.0
 BASELINES: dict[str, Callable[[np.ndarray, np.ndarray, int], np.ndarray]] = {
@@ -78,10 +78,19 @@ class AMDPredictor:
             raise AmdInputError(samples.source, f"has dt_s {samples.dt_s}, but checkpoint {self.checkpoint} "
                                                 f"was trained at dt_s {dt}")
 
+    @property
+    def trained_mirrored(self) -> bool:
+        """Whether the model was trained on mirrored scenes (contrastive.augment.random_mirror)."""
+        cfg = self.meta.get("config") or {}
+        return bool(cfg.get("contrastive", {}).get("augment", {}).get("random_mirror", False))
+
     @torch.inference_mode()
     def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,
-                ranking: str = "probability") -> ModeForecast:
-        """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS)."""
+                ranking: str = "probability", mirror: bool = False) -> ModeForecast:
+        """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS). With `mirror` the model
+        also predicts each mirrored scene and the K first of the pooled 2K modes are kept (mode_ranking)."""
+        from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
+
         self.check_compatible(samples)
         s = len(samples)
         probs, locs, scales, model_probs = [], [], [], []
@@ -90,8 +99,15 @@ class AMDPredictor:
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
                 out = self.model(batch)
-                ranked = rank_modes(ranking, torch.softmax(out.logits.double(), -1), out.loc.double(),
-                                    out.scale.double())                      # [B, K], [B, K, T_f, 2] x 2, [B, K]
+                k = out.logits.shape[1]
+                modes = torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double()
+                if mirror:                                                   # [B, K] -> [B, 2K] modes
+                    m = self.model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=self.device)))
+                    modes = merge_mirrored(*modes, torch.softmax(m.logits.double(), -1), reflect_y(m.loc.double()),
+                                           m.scale.double())
+                ranked = rank_modes(ranking, *modes)         # [B, K'], [B, K', T_f, 2] x 2, [B, K']; K' = K or 2K
+                if mirror:
+                    ranked = first_modes(ranked, k)
                 for acc, value in zip((probs, locs, scales, model_probs), ranked):
                     acc.append(value.cpu())
                 bar.advance(task, len(batch))

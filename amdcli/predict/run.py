@@ -28,8 +28,18 @@ class PredictConfig:
 
     model: str = "amd"          # amd | cv | kalman
     ranking: str = "coverage"   # which AMD modes come first: coverage | probability (predict/mode_ranking.py)
+    mirror: str = "auto"        # also predict the mirrored scene and keep K of the pooled 2K modes: on | off |
+                                # auto (= on for a model trained on mirrored scenes, contrastive.augment.random_mirror)
     batch_size: int = 256
     device: str = "cpu"
+
+
+MIRROR_CHOICES = ("auto", "on", "off")
+
+
+def uses_mirror(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
+    """Whether `cfg.mirror` asks `predictor` for test-time mirroring."""
+    return cfg.mirror == "on" or (cfg.mirror == "auto" and predictor.trained_mirrored)
 
 
 def config_path_for(out: Path) -> Path:
@@ -44,6 +54,8 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor 
         raise AmdInputError(None, f"unknown model {cfg.model!r} (choose from {', '.join(MODELS)})")
     if cfg.ranking not in RANKINGS:
         raise AmdInputError(None, f"unknown ranking {cfg.ranking!r} (choose from {', '.join(RANKINGS)})")
+    if cfg.mirror not in MIRROR_CHOICES:
+        raise AmdInputError(None, f"unknown mirror {cfg.mirror!r} (choose from {', '.join(MIRROR_CHOICES)})")
     if cfg.model != "amd":
         if checkpoint is not None:
             raise AmdInputError(checkpoint, f"--checkpoint only applies to --model amd, not {cfg.model}")
@@ -70,9 +82,10 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
              show_progress: bool = True) -> tuple[ModeForecast, str, dict]:
     """Run the configured predictor: (forecast in the target frame, model name, metadata extras)."""
     if predictor is not None:
-        fc = predictor.predict(samples, cfg.batch_size, show_progress, cfg.ranking)
+        mirror = uses_mirror(cfg, predictor)
+        fc = predictor.predict(samples, cfg.batch_size, show_progress, cfg.ranking, mirror)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
-                 "epoch": predictor.meta.get("epoch"), "ranking": cfg.ranking}
+                 "epoch": predictor.meta.get("epoch"), "ranking": cfg.ranking, "mirror": mirror}
         return fc, predictor.name, extra
     return predict_baseline(cfg.model, samples), cfg.model, {"checkpoint": "", "baseline_scale_m": BASELINE_SCALE_M}
 
