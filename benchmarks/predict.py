@@ -1,7 +1,8 @@
 """Benchmark `amd predict` and `amd evaluate` on synthetic nuScenes-sized data (2 cores, CPU).
 
 Prints: per-scene latency at batch size 1 (median, p95) and throughput at a large batch, for the AMD model
-(default ModelConfig, K = 10; modes ranked by probability, and by coverage as `amd predict` does by default)
+(default ModelConfig, K = 10; modes ranked by probability, by coverage as `amd predict` does by default, and
+by coverage of the pooled modes of each scene and its mirror image, `--mirror on`)
 and the constant-velocity baseline in the same run; then evaluate over
 9,041 samples x 10 modes, against nuscenes-devkit's metric functions looped per sample as the baseline.
 
@@ -25,13 +26,11 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.model.amd import AMDModel
 from amdcli.model.config import ModelConfig
-from amdcli.predict.mode_ranking import rank_modes
+from amdcli.predict.predictors import forecast_batch
 
 
-def _amd_step(model, samples, idx, ranking="probability"):
-    batch = samples.batch(idx)
-    out = model(batch)
-    prob, loc, _, _ = rank_modes(ranking, torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double())
+def _amd_step(model, samples, idx, ranking="probability", mirror=False):
+    prob, loc, _, _ = forecast_batch(model, samples.batch(idx), ranking, mirror)
     xy = to_global(loc.numpy(), samples.arrays["origin"][idx][:, None, None],
                    samples.arrays["rotation"][idx][:, None, None])
     return prob, xy
@@ -76,6 +75,8 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
             amd_tp = _throughput(lambda i: _amd_step(model, samples, i), len(samples), batch)
             cov_med, _ = _latency(lambda i: _amd_step(model, samples, i, "coverage"), scenes)
             cov_tp = _throughput(lambda i: _amd_step(model, samples, i, "coverage"), len(samples), batch)
+            mir_med, _ = _latency(lambda i: _amd_step(model, samples, i, "coverage", True), scenes)
+            mir_tp = _throughput(lambda i: _amd_step(model, samples, i, "coverage", True), len(samples), batch)
         cv_med, cv_p95 = _latency(lambda i: _cv_step(samples, i), scenes)
         cv_tp = _throughput(lambda i: _cv_step(samples, i), len(samples), batch)
         print(f" torch threads {t}:")
@@ -84,6 +85,8 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
         print(f"  ratio AMD/CV latency {amd_med / cv_med:.0f}x, CV/AMD throughput {cv_tp / amd_tp:.0f}x")
         print(f"  AMD ranked by coverage (amd predict's default): latency median {cov_med:.2f} ms, throughput "
               f"{cov_tp:,.0f} scenes/s ({amd_tp / cov_tp:.2f}x the time of ranking by probability)")
+        print(f"  AMD mirrored + coverage (--mirror on): latency median {mir_med:.2f} ms, throughput "
+              f"{mir_tp:,.0f} scenes/s ({cov_tp / mir_tp:.2f}x the time of coverage alone)")
     torch.set_num_threads(threads)
 
 

@@ -1,8 +1,9 @@
 """How an AMD model's modes rank on a validation set: the numbers behind docs/model.md's L_cls paragraph.
 
 For each target: which mode wins (lowest ADE), how probable the model thinks it is, and what the k first
-modes score when ranked by the model's probability, by coverage (amdcli/predict/mode_ranking.py) and by an
-oracle (MR_K, the floor of MR_5 for any ranking). Default: the shipped nuScenes model on the scene hold-out
+modes score when ranked by the model's probability, by coverage (amdcli/predict/mode_ranking.py), by coverage
+of the pooled modes of each scene and its mirror image (`amd predict --mirror on`) and by an oracle (MR_K, the
+floor of MR_5 for any ranking). Default: the shipped nuScenes model on the scene hold-out
 of data/nuscenes/train (the validation set of its run; never the evaluation set val).
 
     .venv/bin/python examples/mode_ranking.py data/nuscenes/train
@@ -69,8 +70,16 @@ def main(argv: list[str] | None = None) -> None:
                           f"{gt[s_bin.tolist(), -1, 0].std():.0f} m")
             print(f"  MR_{k} (any ranking's floor for MR_5) {float(miss_rate(loc, gt, mask, k).double().mean()):.3f}, "
                   f"minADE_{k} {float(min_ade(loc, gt, mask, k).mean()):.3f}")
-        print(f"  ranked by {ranking:11s}: minADE_5 {float(min_ade(loc, gt, mask, 5).mean()):.3f}  minFDE_1 "
-              f"{float(min_fde(loc, gt, mask, 1).mean()):.3f}  MR_5 {float(miss_rate(loc, gt, mask, 5).double().mean()):.3f}")
+        _scores(f"ranked by {ranking:11s}", loc, gt, mask)
+    mirrored = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True)
+    _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask)
+
+
+def _scores(label: str, loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> None:
+    k = loc.shape[1]
+    print(f"  {label}: minADE_5 {float(min_ade(loc, gt, mask, 5).mean()):.3f}  minADE_{k} "
+          f"{float(min_ade(loc, gt, mask, k).mean()):.3f}  minFDE_1 {float(min_fde(loc, gt, mask, 1).mean()):.3f}  "
+          f"MR_5 {float(miss_rate(loc, gt, mask, 5).double().mean()):.3f}")
 
 
 if __name__ == "__main__":

@@ -51,6 +51,22 @@ def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
     return ModeForecast(np.ones((len(samples), 1)), fut, np.full_like(fut, BASELINE_SCALE_M))
 
 
+def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False):
+    """One batch through an eval-mode AMD model, modes ranked (mode_ranking.rank_modes) and, with `mirror`,
+    the K first of the pooled 2K of the scene and its mirror image: -> (weight [B, K], loc [B, K, T_f, 2],
+    scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
+    from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
+
+    out = model(batch)
+    modes = torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double()
+    if not mirror:
+        return rank_modes(ranking, *modes)
+    m = model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=out.loc.device)))
+    pooled = merge_mirrored(*modes, torch.softmax(m.logits.double(), -1), reflect_y(m.loc.double()),
+                            m.scale.double())                                # [B, 2K], [B, 2K, T_f, 2] x 2
+    return first_modes(rank_modes(ranking, *pooled), out.logits.shape[1])
+
+
 class AMDPredictor:
     """An AMD checkpoint in eval mode on `device`; `predict` runs batched inference over a SampleSet."""
 
@@ -89,8 +105,6 @@ class AMDPredictor:
                 ranking: str = "probability", mirror: bool = False) -> ModeForecast:
         """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS). With `mirror` the model
         also predicts each mirrored scene and the K first of the pooled 2K modes are kept (mode_ranking)."""
-        from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
-
         self.check_compatible(samples)
         s = len(samples)
         probs, locs, scales, model_probs = [], [], [], []
@@ -98,16 +112,7 @@ class AMDPredictor:
             task = bar.add_task("predict", total=s, info="", visible=show_progress)
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
-                out = self.model(batch)
-                k = out.logits.shape[1]
-                modes = torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double()
-                if mirror:                                                   # [B, K] -> [B, 2K] modes
-                    m = self.model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=self.device)))
-                    modes = merge_mirrored(*modes, torch.softmax(m.logits.double(), -1), reflect_y(m.loc.double()),
-                                           m.scale.double())
-                ranked = rank_modes(ranking, *modes)         # [B, K'], [B, K', T_f, 2] x 2, [B, K']; K' = K or 2K
-                if mirror:
-                    ranked = first_modes(ranked, k)
+                ranked = forecast_batch(self.model, batch, ranking, mirror)
                 for acc, value in zip((probs, locs, scales, model_probs), ranked):
                     acc.append(value.cpu())
                 bar.advance(task, len(batch))
