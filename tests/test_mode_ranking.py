@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from amdcli.cli import app
 from amdcli.data.synthetic import write_synthetic_root
-from amdcli.predict.mode_ranking import coverage_ranking, first_modes, merge_mirrored, rank_modes
+from amdcli.predict.mode_ranking import coverage_ranking, pooled_mixture, rank_modes
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.predictions_io import load_predictions
 
@@ -93,44 +93,42 @@ def test_predict_writes_coverage_weights_and_the_model_probabilities(tmp_path):
     assert res.exit_code == 2 and "unknown ranking 'entropy'" in res.output
 
 
-def test_merge_mirrored_pools_both_views_at_half_weight_and_first_modes_renormalises():
-    loc, loc_m = _constant_paths([0, 4]), _constant_paths([1, 9])
-    prob, loc2, scale = merge_mirrored(torch.tensor([[0.6, 0.4]], dtype=torch.float64), loc, loc.abs() + 1,
-                                       torch.tensor([[0.5, 0.5]], dtype=torch.float64), loc_m, loc_m.abs() + 2)
-    np.testing.assert_allclose(prob.numpy(), [[0.3, 0.2, 0.25, 0.25]])
-    assert loc2[0, :, 0, 0].tolist() == [0, 4, 1, 9] and scale[0, :, 0, 0].tolist() == [1, 5, 3, 11]
-    # probability order of the four: 0.3 (x=0), 0.25 (x=1), 0.25 (x=9), 0.2 (x=4); the two first, renormalised
-    weight, kept, _, model_prob = first_modes(rank_modes("probability", prob, loc2, scale), 2)
-    assert kept[0, :, 0, 0].tolist() == [0, 1]
-    np.testing.assert_allclose(weight.numpy(), [[0.3 / 0.55, 0.25 / 0.55]])
-    np.testing.assert_allclose(model_prob.numpy(), weight.numpy())
+def test_coverage_of_a_pooled_mixture_ranks_the_own_modes():
+    # own modes at x = 0 and 10 (p = .5 each): a tie, kept in probability order (0 first). The mirrored view
+    # puts its modes at 9 and 11: pooled p = .25 each at [0, 10, 9, 11]. Expected ADE left: 0 -> .25 * 30 =
+    # 7.5, 10 -> .25 * 12 = 3, so 10 comes first; M = [10, 10, 9, 11], gains .25 * (0 + 10 + 8 + 10) = 7
+    # and then .25 * 10 = 2.5.
+    prob, loc = torch.tensor([[0.5, 0.5]], dtype=torch.float64), _constant_paths([0, 10])
+    mixture = pooled_mixture(prob, loc, torch.tensor([[0.5, 0.5]], dtype=torch.float64), _constant_paths([9, 11]))
+    np.testing.assert_allclose(mixture[0].numpy(), [[0.25] * 4])
+    assert mixture[1][0, :, 0, 0].tolist() == [0, 10, 9, 11]
+    assert coverage_ranking(prob, loc)[0].tolist() == [[0, 1]]
+    order, weight = coverage_ranking(prob, loc, mixture)
+    assert order.tolist() == [[1, 0]]
+    np.testing.assert_allclose(weight.numpy(), [[7 / 9.5, 2.5 / 9.5]], atol=1e-12)
+    with pytest.raises(ValueError, match="needs the coverage ranking"):
+        rank_modes("probability", prob, loc, loc, mixture)
 
 
-def _mirrored(samples):
-    """The same samples with every position reflected y -> -y (target frame)."""
-    out = samples.subset(np.arange(len(samples)))
-    for name in ("target_hist", "target_fut", "nbr_hist", "lane_nodes"):
-        out.arrays[name] = out.arrays[name] * np.array([1, -1], dtype=out.arrays[name].dtype)
-    return out
-
-
-def test_mirrored_prediction_is_mirror_equivariant(tmp_path):
-    """With mirroring, a scene and its mirror image get mirror-image forecasts: the pooled 2K modes are
-    the same set reflected, and the coverage ranking depends only on distances and probabilities."""
+def test_mirrored_prediction_reranks_the_models_own_modes(tmp_path):
     from amdcli.data.samples import SampleSet
 
-    samples = SampleSet.from_part(write_synthetic_root(tmp_path / "data", {"test": 6}, lanes=True) / "test")
+    samples = SampleSet.from_part(write_synthetic_root(tmp_path / "data", {"test": 8}, lanes=True) / "test")
     _checkpoint(tmp_path / "best.pt")
     predictor = AMDPredictor(tmp_path / "best.pt")
-    a = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True)
-    b = predictor.predict(_mirrored(samples), show_progress=False, ranking="coverage", mirror=True)
     plain = predictor.predict(samples, show_progress=False, ranking="coverage")
-    assert a.loc.shape == plain.loc.shape == (6, CFG.num_modes, 12, 2)
-    np.testing.assert_allclose(b.loc, a.loc * np.array([1, -1]), atol=1e-6)
-    np.testing.assert_allclose(b.prob, a.prob, atol=1e-9)
-    np.testing.assert_allclose(a.prob.sum(1), 1.0, atol=1e-12)
-    np.testing.assert_allclose(a.model_prob.sum(1), 1.0, atol=1e-12)
-    assert not np.allclose(a.loc, plain.loc)
+    mirrored = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True)
+    assert mirrored.loc.shape == plain.loc.shape == (8, CFG.num_modes, 12, 2)
+    reordered = False
+    for i in range(8):       # the same modes (and model probabilities), in another order where the mirror moves them
+        j = [int(np.argmin(np.abs(plain.loc[i] - m).sum((1, 2)))) for m in mirrored.loc[i]]
+        assert sorted(j) == list(range(CFG.num_modes))
+        np.testing.assert_allclose(mirrored.loc[i], plain.loc[i, j], atol=1e-12)
+        np.testing.assert_allclose(mirrored.model_prob[i], plain.model_prob[i, j], atol=1e-12)
+        reordered |= j != list(range(CFG.num_modes))
+    assert reordered
+    np.testing.assert_allclose(mirrored.prob.sum(1), 1.0, atol=1e-12)
+    assert (np.diff(mirrored.prob, axis=1) <= 1e-12).all()
 
 
 def test_predict_mirrors_by_default_only_a_model_trained_on_mirrored_scenes(tmp_path):
@@ -141,14 +139,17 @@ def test_predict_mirrors_by_default_only_a_model_trained_on_mirrored_scenes(tmp_
     ck = torch.load(mirrored, weights_only=True)
     ck["config"]["contrastive"] = {"augment": {"random_mirror": True}}
     torch.save(ck, mirrored)
-    for checkpoint, option, expected in (("plain.pt", [], False), ("mirrored.pt", [], True),
-                                         ("mirrored.pt", ["--mirror", "off"], False),
-                                         ("plain.pt", ["--mirror", "on"], True)):
-        out = tmp_path / f"{checkpoint}-{len(option)}-{expected}.parquet"
+    cases = (("plain.pt", [], False), ("mirrored.pt", [], True), ("mirrored.pt", ["--mirror", "off"], False),
+             ("mirrored.pt", ["--ranking", "probability"], False), ("plain.pt", ["--mirror", "on"], True))
+    for n, (checkpoint, option, expected) in enumerate(cases):
+        out = tmp_path / f"{n}.parquet"
         res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(tmp_path / checkpoint),
                                        "--out", str(out), *option])
         assert res.exit_code == 0, res.output
         assert load_predictions(out).meta["mirror"] is expected, (checkpoint, option)
-    res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(mirrored), "--out",
-                                   str(tmp_path / "x.parquet"), "--mirror", "sideways"])
-    assert res.exit_code == 2 and "unknown mirror 'sideways'" in res.output
+    for option, message in ((["--mirror", "sideways"], "unknown mirror 'sideways'"),
+                            (["--mirror", "on", "--ranking", "probability"], "needs the coverage ranking")):
+        res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(mirrored), "--out",
+                                       str(tmp_path / "x.parquet"), *option])
+        assert res.exit_code == 2 and message in res.output, res.output
+    assert not (tmp_path / "x.parquet").exists()

@@ -30,8 +30,9 @@ def predict(
                                                    "are a good set of k) or probability (the model's own "
                                                    "order). The model's probabilities stay in `model_prob`.")] = None,
     mirror: Annotated[Optional[str], typer.Option(help="auto (default), on or off: also predict each scene "
-                                                  "mirrored (y -> -y) and keep the K best-covering of the pooled "
-                                                  "2K modes; auto = on for a model trained on mirrored scenes.")] = None,
+                                                  "mirrored (y -> -y) and rank the modes by coverage of both "
+                                                  "predictions; auto = on for a model trained on mirrored scenes, "
+                                                  "with --ranking coverage.")] = None,
     fps: Annotated[Optional[float], typer.Option(help="Frames per second of a track file that has `frame` "
                                                  "instead of `timestamp`.")] = None,
     plot: Annotated[bool, typer.Option("--plot", help="Also write <out>.png: the scene's tracks and every "

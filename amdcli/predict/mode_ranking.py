@@ -14,9 +14,9 @@ Its weights are each mode's greedy gain F(S + c) - F(S) of the coverage F(S) = s
 increase along the greedy order: the weights sort the modes in that order, as predictions.parquet and the
 nuScenes devkit expect. They rank; the model's own probabilities stay in `model_prob`.
 
-`merge_mirrored` pools a model's K modes with the K it predicts for the mirrored scene (y -> -y, mapped
-back) into one mixture of 2K modes, each view at weight 1/2; ranking it and keeping the K first
-(`first_modes`) is test-time augmentation for a model trained on mirrored scenes.
+With a mirrored prediction (`amd predict --mirror`), the model also predicts the scene reflected y -> -y;
+its K modes, reflected back, join the K of the scene itself in the mixture the coverage is measured against
+(`mixture`, each view at weight 1/2), while the K modes ranked stay the model's own.
 """
 
 from __future__ import annotations
@@ -26,14 +26,17 @@ import torch
 RANKINGS = ("probability", "coverage")
 
 
-def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor,
+                     mixture: tuple[torch.Tensor, torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
     """prob [B, K] (sums to 1), loc [B, K, T, 2] -> (order [B, K] mode indices, weight [B, K] in that order,
-    non-increasing, sums to 1). One step per mode, vectorised over the batch; identical modes keep
-    the probability order with their probabilities as weights."""
+    non-increasing, sums to 1). The coverage is of `mixture` = (prob [B, J], loc [B, J, T, 2]), by default
+    the modes' own. One step per mode, vectorised over the batch; identical modes keep the probability
+    order with their probabilities as weights."""
     b, k = prob.shape
-    dist = torch.linalg.vector_norm(loc[:, :, None] - loc[:, None], dim=-1).mean(-1)   # [B, K(c), K(j)] ADE
-    far = dist.max(1).values                                                           # [B, K(j)] M_j
-    left = far.clone()                                                                 # [B, K(j)] distance left
+    mix_prob, mix_loc = (prob, loc) if mixture is None else mixture
+    dist = torch.linalg.vector_norm(loc[:, :, None] - mix_loc[:, None], dim=-1).mean(-1)  # [B, K(c), J] ADE
+    far = dist.max(1).values                                                           # [B, J] M_j
+    left = far.clone()                                                                 # [B, J] distance left
     rows = torch.arange(b, device=prob.device)
     taken = torch.zeros(b, k, dtype=torch.bool, device=prob.device)
     order = torch.empty(b, k, dtype=torch.long, device=prob.device)
@@ -41,10 +44,10 @@ def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor) -> tuple[torch.Tenso
     # ties (identical modes) go to the more probable mode: a tiny probability bonus breaks them
     bonus = prob * 1e-9 * far.amax(1, keepdim=True).clamp_min(1e-12)                   # [B, K]
     for step in range(k):
-        after = (torch.minimum(left[:, None], dist) * prob[:, None]).sum(-1)            # [B, K(c)]
+        after = (torch.minimum(left[:, None], dist) * mix_prob[:, None]).sum(-1)        # [B, K(c)]
         after = (after - bonus).masked_fill(taken, float("inf"))
         c = after.argmin(1)                                                            # [B]
-        gain[:, step] = ((left - torch.minimum(left, dist[rows, c])) * prob).sum(-1)   # [B]
+        gain[:, step] = ((left - torch.minimum(left, dist[rows, c])) * mix_prob).sum(-1)  # [B]
         left = torch.minimum(left, dist[rows, c])
         taken[rows, c] = True
         order[:, step] = c
@@ -59,30 +62,26 @@ def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor) -> tuple[torch.Tenso
     return order, weight / weight.sum(1, keepdim=True)
 
 
-def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor):
-    """Reorder the modes by `ranking` ("probability" | "coverage"): -> (weight [B, K], loc, scale, model_prob [B, K]),
-    all in the new order; `weight` is what predictions.parquet stores as `prob`."""
+def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor,
+               mixture: tuple[torch.Tensor, torch.Tensor] | None = None):
+    """Reorder the modes by `ranking` ("probability" | "coverage", of `mixture` where given): -> (weight [B, K],
+    loc, scale, model_prob [B, K]), all in the new order; `weight` is what predictions.parquet stores as `prob`."""
     if ranking not in RANKINGS:
         raise ValueError(f"unknown ranking {ranking!r} (choose from {', '.join(RANKINGS)})")
+    if mixture is not None and ranking != "coverage":
+        raise ValueError(f"a mixture to cover needs the coverage ranking, not {ranking!r}")
     if ranking == "probability":
         order = prob.argsort(dim=1, descending=True, stable=True)                           # [B, K]
         weight = prob.gather(1, order)
     else:
-        order, weight = coverage_ranking(prob, loc)
+        order, weight = coverage_ranking(prob, loc, mixture)
     idx = order[:, :, None, None].expand_as(loc)
     return weight, loc.gather(1, idx), scale.gather(1, idx), prob.gather(1, order)
 
 
-def merge_mirrored(prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor, prob_m: torch.Tensor,
-                   loc_m: torch.Tensor, scale_m: torch.Tensor):
-    """The modes of a scene [B, K] / [B, K, T, 2] and of its mirror image, already reflected back ->
-    (prob [B, 2K] summing to 1, loc [B, 2K, T, 2], scale [B, 2K, T, 2]). Laplace scales are per-axis
-    magnitudes, unchanged by a reflection."""
-    return torch.cat([prob, prob_m], 1) / 2, torch.cat([loc, loc_m], 1), torch.cat([scale, scale_m], 1)
 
-
-def first_modes(ranked: tuple[torch.Tensor, ...], k: int) -> tuple[torch.Tensor, ...]:
-    """`rank_modes`' output cut to its k first modes, weight and model_prob renormalised to sum 1."""
-    weight, loc, scale, model_prob = (t[:, :k] for t in ranked)
-    return (weight / weight.sum(1, keepdim=True), loc, scale,
-            model_prob / model_prob.sum(1, keepdim=True).clamp_min(1e-300))
+def pooled_mixture(prob: torch.Tensor, loc: torch.Tensor, prob_m: torch.Tensor,
+                   loc_m: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The modes of a scene [B, K] / [B, K, T, 2] and of its mirror image, already reflected back, as one
+    mixture: (prob [B, 2K] summing to 1, loc [B, 2K, T, 2])."""
+    return torch.cat([prob, prob_m], 1) / 2, torch.cat([loc, loc_m], 1)

@@ -18,7 +18,7 @@ from amdcli.baselines import constant_velocity, kalman_cv
 from amdcli.console import progress
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
-from amdcli.predict.mode_ranking import first_modes, merge_mirrored, rank_modes
+from amdcli.predict.mode_ranking import pooled_mixture, rank_modes
 
 BASELINE_SCALE_M = 1.0
 BASELINES: dict[str, Callable[[np.ndarray, np.ndarray, int], np.ndarray]] = {
@@ -52,19 +52,19 @@ def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
 
 
 def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False):
-    """One batch through an eval-mode AMD model, modes ranked (mode_ranking.rank_modes) and, with `mirror`,
-    the K first of the pooled 2K of the scene and its mirror image: -> (weight [B, K], loc [B, K, T_f, 2],
-    scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
+    """One batch through an eval-mode AMD model, its modes ranked (mode_ranking.rank_modes); with `mirror`
+    the coverage is of the pooled modes of the scene and of its mirror image: -> (weight [B, K],
+    loc [B, K, T_f, 2], scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
     from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
 
     out = model(batch)
-    modes = torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double()
-    if not mirror:
-        return rank_modes(ranking, *modes)
-    m = model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=out.loc.device)))
-    pooled = merge_mirrored(*modes, torch.softmax(m.logits.double(), -1), reflect_y(m.loc.double()),
-                            m.scale.double())                                # [B, 2K], [B, 2K, T_f, 2] x 2
-    return first_modes(rank_modes(ranking, *pooled), out.logits.shape[1])
+    prob = torch.softmax(out.logits.double(), -1)                                     # [B, K]
+    mixture = None
+    if mirror:
+        m = model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=out.loc.device)))
+        mixture = pooled_mixture(prob, out.loc.double(), torch.softmax(m.logits.double(), -1),
+                                 reflect_y(m.loc.double()))                          # [B, 2K], [B, 2K, T_f, 2]
+    return rank_modes(ranking, prob, out.loc.double(), out.scale.double(), mixture)
 
 
 class AMDPredictor:
@@ -103,8 +103,8 @@ class AMDPredictor:
     @torch.inference_mode()
     def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,
                 ranking: str = "probability", mirror: bool = False) -> ModeForecast:
-        """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS). With `mirror` the model
-        also predicts each mirrored scene and the K first of the pooled 2K modes are kept (mode_ranking)."""
+        """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS). With `mirror` (coverage
+        ranking only) the model also predicts each mirrored scene, and its modes join the covered mixture."""
         self.check_compatible(samples)
         s = len(samples)
         probs, locs, scales, model_probs = [], [], [], []

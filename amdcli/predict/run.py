@@ -28,8 +28,8 @@ class PredictConfig:
 
     model: str = "amd"          # amd | cv | kalman
     ranking: str = "coverage"   # which AMD modes come first: coverage | probability (predict/mode_ranking.py)
-    mirror: str = "auto"        # also predict the mirrored scene and keep K of the pooled 2K modes: on | off |
-                                # auto (= on for a model trained on mirrored scenes, contrastive.augment.random_mirror)
+    mirror: str = "auto"        # coverage of the modes of the scene and of its mirror image: on | off | auto (= on
+                                # for a model trained on mirrored scenes, contrastive.augment.random_mirror, ranked by coverage)
     batch_size: int = 256
     device: str = "cpu"
 
@@ -38,8 +38,8 @@ MIRROR_CHOICES = ("auto", "on", "off")
 
 
 def uses_mirror(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
-    """Whether `cfg.mirror` asks `predictor` for test-time mirroring."""
-    return cfg.mirror == "on" or (cfg.mirror == "auto" and predictor.trained_mirrored)
+    """Whether `cfg.mirror` asks `predictor` for test-time mirroring (which only the coverage ranking uses)."""
+    return cfg.mirror == "on" or (cfg.mirror == "auto" and cfg.ranking == "coverage" and predictor.trained_mirrored)
 
 
 def config_path_for(out: Path) -> Path:
@@ -56,6 +56,8 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor 
         raise AmdInputError(None, f"unknown ranking {cfg.ranking!r} (choose from {', '.join(RANKINGS)})")
     if cfg.mirror not in MIRROR_CHOICES:
         raise AmdInputError(None, f"unknown mirror {cfg.mirror!r} (choose from {', '.join(MIRROR_CHOICES)})")
+    if cfg.mirror == "on" and cfg.ranking != "coverage":
+        raise AmdInputError(None, f"mirror = \"on\" needs the coverage ranking, not {cfg.ranking!r}")
     if cfg.model != "amd":
         if checkpoint is not None:
             raise AmdInputError(checkpoint, f"--checkpoint only applies to --model amd, not {cfg.model}")
