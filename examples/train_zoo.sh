@@ -10,7 +10,8 @@
 #   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
 # NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules: ETH_EPOCHS (default 12) and NUS_EPOCHS
-# (default 30) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8").
+# (default 26) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
+# NUS_SET defaults to "processes=1 threads=1", one process of batch 64, as the shipped nuScenes model trained).
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -18,7 +19,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 [[ $# -ge 3 ]] || { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
-ETH_EPOCHS="${ETH_EPOCHS:-12}" NUS_EPOCHS="${NUS_EPOCHS:-30}"
+ETH_EPOCHS="${ETH_EPOCHS:-12}" NUS_EPOCHS="${NUS_EPOCHS:-26}" NUS_SET="${NUS_SET-processes=1 threads=1}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 
@@ -63,6 +64,6 @@ if [[ "$RAW_NUS" != - ]]; then
     [[ -f "$OUT/data/nuscenes/manifest.json" ]] || timed "preprocess nuscenes" "$AMD" preprocess nuscenes "$RAW_NUS" --out "$OUT/data/nuscenes"
     # Top k% ranked by the Kalman FDE at 2 s, as examples/results_from_zoo.sh (the paper's nuScenes Table 1 horizon)
     [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes" --set prediction_error.horizon_steps=4; touch "$OUT/data/nuscenes.tails"; }
-    ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "${NUS_SET:-}" "$NUS_EPOCHS"
+    ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "$NUS_SET" "$NUS_EPOCHS"
 fi
 log "done: $OUT (runs/, preds/, reports/); \`amd models\` lists what is shipped"

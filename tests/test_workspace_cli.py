@@ -99,6 +99,11 @@ def test_nuscenes_trains_ten_modes_by_default():
     assert train_config_for(Path("nowhere"), None, [], False, "nuscenes").optim.lr == 4e-3
     assert train_config_for(Path("nowhere"), None, [], False, "eth-ucy").optim.lr == 1e-3
     assert train_config_for(Path("nowhere"), None, ["optim.lr=5e-4"], False, "nuscenes").optim.lr == 5e-4
+    nus = train_config_for(Path("nowhere"), None, [], False, "nuscenes")
+    assert nus.contrastive.augment.random_mirror and nus.contrastive.augment.p_apply == 0.5   # merged, not replaced
+    assert not train_config_for(Path("nowhere"), None, [], False, "eth-ucy").contrastive.augment.random_mirror
+    off = ["contrastive.augment.random_mirror=false"]
+    assert not train_config_for(Path("nowhere"), None, off, False, "nuscenes").contrastive.augment.random_mirror
 
 
 def test_preprocess_says_where_it_looked(fresh):

@@ -1,7 +1,7 @@
 """Training defaults that depend on the data set (the manifest's `dataset`), under --config and --set.
 
-nuScenes: K = 10 modes, as the paper's nuScenes protocol (minADE_5/10, minFDE_1), and a peak lr of 4e-3; ETH/UCY keeps the
-ModelConfig default of K = 20 (best-of-20) and trains on the 4 nearest neighbours of each window.
+nuScenes: K = 10 modes, as the paper's nuScenes protocol (minADE_5/10, minFDE_1), a peak lr of 4e-3 and mirrored scenes;
+ETH/UCY keeps the ModelConfig default of K = 20 (best-of-20) and trains on the 4 nearest neighbours of each window.
 """
 
 from __future__ import annotations
@@ -9,7 +9,9 @@ from __future__ import annotations
 DATASET_DEFAULTS: dict[str, dict] = {
     # Peak lr 4e-3: on all of nuScenes train less its hold-out, 5 epochs, seed 0, hold-out minADE_10 1.341 m
     # against 1.365 at 2e-3 and 1.546 at 1e-3 (the TrainConfig default); at 70 epochs it peaks at epoch 42 (1.139).
-    "nuscenes": {"model": {"num_modes": 10}, "optim": {"lr": 4e-3}},
+    # Mirrored scenes (contrastive.augment.random_mirror): 26 epochs, seed 0, one process, hold-out minADE_10 1.094 m
+    # against 1.129 without (and 1.135 with mirroring plus model.dropout = 0.1); docs/model.md "Random mirror".
+    "nuscenes": {"model": {"num_modes": 10}, "optim": {"lr": 4e-3}, "contrastive": {"augment": {"random_mirror": True}}},
     # The 4 nearest of the 16 neighbours a window keeps: as accurate at one schedule (3 epochs, seed 0, val
     # best-of-20 minADE/minFDE, m) on zara1 (0.200/0.362 vs 0.203/0.370 with 8 and 0.202/0.367 with 16) and on
     # the crowded univ split (0.222/0.439 vs 0.229/0.468 and 0.230/0.448), at 1.4-1.9x the samples/s.
