@@ -79,7 +79,6 @@ def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch
     return weight, loc.gather(1, idx), scale.gather(1, idx), prob.gather(1, order)
 
 
-
 def pooled_mixture(prob: torch.Tensor, loc: torch.Tensor, prob_m: torch.Tensor,
                    loc_m: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """The modes of a scene [B, K] / [B, K, T, 2] and of its mirror image, already reflected back, as one

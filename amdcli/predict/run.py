@@ -28,8 +28,8 @@ class PredictConfig:
 
     model: str = "amd"          # amd | cv | kalman
     ranking: str = "coverage"   # which AMD modes come first: coverage | probability (predict/mode_ranking.py)
-    mirror: str = "auto"        # coverage of the modes of the scene and of its mirror image: on | off | auto (= on
-                                # for a model trained on mirrored scenes, contrastive.augment.random_mirror, ranked by coverage)
+    mirror: str = "auto"        # cover the modes of the scene and of its mirror image: on | off | auto (= on for a
+                                # model trained with contrastive.augment.random_mirror, under the coverage ranking)
     batch_size: int = 256
     device: str = "cpu"
 

@@ -5,8 +5,8 @@
 
 The two views of a sample:
 - query view: the raw history (only randomly rotated or mirrored, with the whole scene, if
-  `augment.random_rotation` or `augment.random_mirror` is on). The query model's forward on it gives the predictions for L_task
-  and the query embedding q for L_moco / L_dcl: one forward with gradient per step.
+  `augment.random_rotation` or `augment.random_mirror` is on). The query model's forward on it gives the
+  predictions for L_task and the query embedding q for L_moco / L_dcl: one forward with gradient per step.
 - key view: the history after TA (a random non-empty subset of Simplify/Shift/Mask/Subset), encoded
   by MoCo-DT's momentum key encoder without gradient: k = q_i+ of the paper. With TA off (noTA, base)
   the key view is the raw history as well, so q and k differ only through the key encoder's weights.
