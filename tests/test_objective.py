@@ -116,6 +116,27 @@ def test_no_ta_key_view_is_the_raw_history(samples):
     assert not torch.equal(g.get_state(), state)
 
 
+def test_random_mirror_trains_on_the_drawn_reflections(samples):
+    """With augment.random_mirror the losses are those of the batch with the generator's draws reflected."""
+    from amdcli.augment.trajectory_augmentation import mirror
+
+    batch = samples.batch(np.arange(8))
+    on = dataclasses.replace(CONTRAST, augment=AugmentConfig(random_mirror=True))
+    model, moco = _setup(samples)
+    got = compute_losses(model, moco, batch, None, ABLATIONS["noTA"], LossConfig(), on, 0.0,
+                         torch.Generator().manual_seed(5))
+    flip = torch.rand(8, generator=torch.Generator().manual_seed(5)) < 0.5                # [B] the same draw
+    assert 0 < int(flip.sum()) < 8
+    model, moco = _setup(samples)
+    want = compute_losses(model, moco, mirror(batch, flip), None, ABLATIONS["noTA"], LossConfig(), CONTRAST, 0.0,
+                          torch.Generator().manual_seed(5))
+    assert got.total.item() == pytest.approx(want.total.item(), abs=1e-6)
+    model, moco = _setup(samples)
+    plain = compute_losses(model, moco, batch, None, ABLATIONS["noTA"], LossConfig(), CONTRAST, 0.0,
+                           torch.Generator().manual_seed(5))
+    assert plain.total.item() != pytest.approx(got.total.item(), abs=1e-6)
+
+
 def test_dcl_needs_labels(samples):
     model, moco = _setup(samples)
     batch = samples.batch(np.arange(8))
