@@ -71,5 +71,6 @@ def main(argv: list[str] | None = None) -> int:
               f"{entry['provenance']['train_part']}, validated on {entry['provenance']['val_part']}")
     return 0
 
+
 if __name__ == "__main__":
     sys.exit(main())

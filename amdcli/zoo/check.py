@@ -27,12 +27,10 @@ CHECK_TOLERANCE_M = 1e-4
 def slice_scores(predictor, samples: SampleSet) -> dict[str, dict[str, float]]:
     """{"minADE": {"1": .., "5": .., "K": ..}, "minFDE": {...}} of `predictor` on `samples` (metres), its
     modes ranked (and mirrored) as `amd predict` does by default."""
-    from amdcli.predict.run import PredictConfig, uses_mirror
+    from amdcli.predict.run import PredictConfig, forecast
 
-    fc = predictor.predict(samples, batch_size=256, show_progress=False, ranking=PredictConfig.ranking,
-                           mirror=uses_mirror(PredictConfig(), predictor))
-    order = np.argsort(-fc.prob, axis=1, kind="stable")                       # [S, K]
-    loc = torch.from_numpy(np.take_along_axis(fc.loc, order[..., None, None], 1))   # [S, K, T_f, 2]
+    fc, _, _ = forecast(samples, PredictConfig(), predictor, show_progress=False)
+    loc = torch.from_numpy(fc.loc)                                                # [S, K, T_f, 2] ranked
     gt = torch.from_numpy(samples.arrays["target_fut"].astype(np.float64))        # [S, T_f, 2]
     mask = torch.from_numpy(samples.arrays["target_fut_mask"])                    # [S, T_f]
     keep = mask.any(-1)
