@@ -101,7 +101,9 @@ def test_nuscenes_trains_ten_modes_by_default():
     assert train_config_for(Path("nowhere"), None, ["optim.lr=5e-4"], False, "nuscenes").optim.lr == 5e-4
     nus = train_config_for(Path("nowhere"), None, [], False, "nuscenes")
     assert nus.contrastive.augment.random_mirror and nus.contrastive.augment.p_apply == 0.5   # merged, not replaced
-    assert not train_config_for(Path("nowhere"), None, [], False, "eth-ucy").contrastive.augment.random_mirror
+    eth = train_config_for(Path("nowhere"), None, [], False, "eth-ucy")
+    assert eth.contrastive.augment.random_mirror and eth.data.max_neighbors == 4
+    assert not train_config_for(Path("nowhere"), None, [], False, "other").contrastive.augment.random_mirror
     off = ["contrastive.augment.random_mirror=false"]
     assert not train_config_for(Path("nowhere"), None, off, False, "nuscenes").contrastive.augment.random_mirror
 
