@@ -69,6 +69,13 @@ class Report:
                 return i["model"]
         return None
 
+    def ranking(self, model: str) -> str:
+        """How `model`'s predictions ranked their modes, from the predictions' metadata (docs/evaluate.md)."""
+        metas = [i.get("meta") or {} for i in self.inputs if i["model"] == model]
+        rankings = sorted({m.get("ranking", "probability") for m in metas})
+        text = " / ".join(f"by {r}" for r in rankings)
+        return text + (", over the scene and its mirror image" if any(m.get("mirror") for m in metas) else "")
+
     def samples(self, model: str, part: str) -> int:
         return sum(int(i["samples"]) for i in self.inputs if i["model"] == model and i["part"] == part)
 

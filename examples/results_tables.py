@@ -102,9 +102,11 @@ class PaperTables:
                                  ("MR_5", "MR", 5)):
             cells = self._nus_cells(6.0, "all", k)
             rows.append([label, val(cells[0], metric), f"{p[label]:.2f}", val(cells[1], metric), val(cells[2], metric)])
-        n = self.nus.samples("amd", "val") if self.nus and self.nus.has("amd") else NOT_RUN
+        has = self.nus and self.nus.has("amd")
+        n = self.nus.samples("amd", "val") if has else NOT_RUN
+        ranked = f" Modes ranked {self.nus.ranking('amd')} (docs/evaluate.md)." if has else ""
         return ("## Table 4: nuScenes val, all samples at 6 s\n\n"
-                f"Samples: {n}. Modes ranked by coverage (docs/evaluate.md). MR_5: all of the 5 first modes miss "
+                f"Samples: {n}.{ranked} MR_5: all of the 5 first modes miss "
                 "(max point-wise error > 2 m), as nuscenes-devkit. A one-mode baseline's minADE_5 is its ADE.\n\n" +
                 table(["metric", "AMD (ours)", "AMD (paper)", "CV (ours)", "Kalman (ours)"], rows))
 

@@ -141,6 +141,9 @@ def test_nuscenes_smoke_on_mini(tmp_path):
     doc = make_results.main(["--eth-ucy", str(tmp_path / "absent"), "--nuscenes", str(out),
                              "--out", str(tmp_path / "results.md")]).read_text()
     assert f"| minADE_5 | {r['minADE']:.2f} | 1.23 |" in doc
+    # the smoke model trains on mirrored scenes (the nuScenes default), so amd predict pooled the mirror image
+    assert rep.ranking("amd") == "by coverage, over the scene and its mirror image"
+    assert "Modes ranked by coverage, over the scene and its mirror image (docs/evaluate.md)." in doc
 
 
 def test_scripts_are_executable():
