@@ -12,14 +12,16 @@
 # NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules: ETH_EPOCHS (default 12) and NUS_EPOCHS
 # (default 26) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
 # NUS_SET defaults to "processes=1 threads=1", one process of batch 64, as the shipped nuScenes model trained).
+# ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
+# where that gave the better val minADE_20 at 12 epochs and so the models shipped; docs/model.md "Random mirror").
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-[[ $# -ge 3 ]] || { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+[[ $# -ge 3 ]] || { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
-ETH_EPOCHS="${ETH_EPOCHS:-12}" NUS_EPOCHS="${NUS_EPOCHS:-26}" NUS_SET="${NUS_SET-processes=1 threads=1}"
+ETH_EPOCHS="${ETH_EPOCHS:-12}" ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" NUS_EPOCHS="${NUS_EPOCHS:-26}" NUS_SET="${NUS_SET-processes=1 threads=1}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 
@@ -46,7 +48,9 @@ if [[ "$RAW_ETH" != - ]]; then
     [[ -f "$OUT/data/eth-ucy/manifest.json" ]] || timed "preprocess eth-ucy" "$AMD" preprocess eth-ucy "$RAW_ETH" --out "$OUT/data/eth-ucy"
     [[ -f "$OUT/data/eth-ucy.tails" ]] || { timed "label-tail eth-ucy" "$AMD" label-tail "$OUT/data/eth-ucy"; touch "$OUT/data/eth-ucy.tails"; }
     for scene in eth hotel univ zara1 zara2; do
-        ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "${ETH_SET:-}" "$ETH_EPOCHS"
+        settings="${ETH_SET:-}"
+        [[ " $ETH_MIRROR " == *" $scene "* ]] && settings+=" contrastive.augment.random_mirror=true"
+        ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$settings" "$ETH_EPOCHS"
     done
     if wanted eth-ucy-all; then       # raw/ of the Social-GAN download: every scene's train and val files
         all="$OUT/raw-all/all"

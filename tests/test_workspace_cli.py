@@ -102,8 +102,7 @@ def test_nuscenes_trains_ten_modes_by_default():
     nus = train_config_for(Path("nowhere"), None, [], False, "nuscenes")
     assert nus.contrastive.augment.random_mirror and nus.contrastive.augment.p_apply == 0.5   # merged, not replaced
     eth = train_config_for(Path("nowhere"), None, [], False, "eth-ucy")
-    assert eth.contrastive.augment.random_mirror and eth.data.max_neighbors == 4
-    assert not train_config_for(Path("nowhere"), None, [], False, "other").contrastive.augment.random_mirror
+    assert not eth.contrastive.augment.random_mirror and eth.data.max_neighbors == 4
     off = ["contrastive.augment.random_mirror=false"]
     assert not train_config_for(Path("nowhere"), None, off, False, "nuscenes").contrastive.augment.random_mirror
 

@@ -1,8 +1,7 @@
 """Training defaults that depend on the data set (the manifest's `dataset`), under --config and --set.
 
 nuScenes: K = 10 modes, as the paper's nuScenes protocol (minADE_5/10, minFDE_1), a peak lr of 4e-3 and mirrored scenes;
-ETH/UCY keeps the ModelConfig default of K = 20 (best-of-20), trains on the 4 nearest neighbours of each window and
-on mirrored scenes as well.
+ETH/UCY keeps the ModelConfig default of K = 20 (best-of-20) and trains on the 4 nearest neighbours of each window.
 """
 
 from __future__ import annotations
@@ -16,9 +15,9 @@ DATASET_DEFAULTS: dict[str, dict] = {
     # The 4 nearest of the 16 neighbours a window keeps: as accurate at one schedule (3 epochs, seed 0, val
     # best-of-20 minADE/minFDE, m) on zara1 (0.200/0.362 vs 0.203/0.370 with 8 and 0.202/0.367 with 16) and on
     # the crowded univ split (0.222/0.439 vs 0.229/0.468 and 0.230/0.448), at 1.4-1.9x the samples/s.
-    # Mirrored scenes: 6 epochs, seed 0, val minADE/minFDE on eth 0.185/0.335 vs 0.186/0.337 without, on zara1
-    # 0.191/0.345 vs 0.196/0.360 (docs/model.md "Random mirror").
-    "eth-ucy": {"data": {"max_neighbors": 4}, "contrastive": {"augment": {"random_mirror": True}}},
+    # No mirrored scenes by default: at 12 epochs the mirror moved the five splits' val minADE_20 by -1.0 % to +1.0 %
+    # (mean 0.1836 vs 0.1839 m; 3 better, 1 equal, 1 worse): too small and mixed to call (docs/model.md "Random mirror").
+    "eth-ucy": {"data": {"max_neighbors": 4}},
 }
 
 
