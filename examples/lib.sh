@@ -2,7 +2,8 @@
 #
 # Every stage is an `amd` command; each one is logged with its wall time to $OUT/timings.tsv
 # (step, seconds, command), which examples/make_results.py turns into the schedule section of docs/results.md.
-# A stage whose output already exists is skipped, so an interrupted script can simply be started again;
+# A stage whose output already exists is skipped (AMD's predictions excepted: they follow the checkpoint), so an
+# interrupted script can simply be started again;
 # a training run that has a last.pt but did not finish its schedule is continued with `amd train --resume`.
 
 set -euo pipefail
@@ -81,12 +82,13 @@ train_run() {
     echo "$* --epochs $epochs" > "$run.args"
 }
 
-# predict_models PART_DIR PRED_DIR CHECKPOINT [NAME]: AMD (file NAME.parquet, default amd) plus the CV and
-# Kalman baselines on the same part (the baselines once per PRED_DIR).
+# predict_models PART_DIR PRED_DIR CHECKPOINT [NAME]: AMD (file NAME.parquet, default amd; predicted anew each
+# time, since the checkpoint may have changed) plus the CV and Kalman baselines on the same part (once per PRED_DIR).
 predict_models() {
     local part="$1" dir="$2" ckpt="$3" name="${4:-amd}"
     mkdir -p "$dir"
-    timed "predict $name $(basename "$dir")" "$AMD" predict "$part" --checkpoint "$ckpt" --out "$dir/$name.parquet"
+    timed "predict $name $(basename "$dir")" "$AMD" predict "$part" --checkpoint "$ckpt" --out "$dir/$name.parquet" \
+        --overwrite
     for model in cv kalman; do
         [[ -f "$dir/$model.parquet" ]] || \
             timed "predict $model $(basename "$dir")" "$AMD" predict "$part" --model "$model" --out "$dir/$model.parquet"

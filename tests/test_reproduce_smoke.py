@@ -167,3 +167,18 @@ def test_scripts_refuse_an_unknown_option_and_a_missing_raw(tmp_path, args, mess
                               *args], check=False, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=60)
         assert res.returncode == 2 and message in res.stderr, (script, res.stderr)
         assert not (tmp_path / "o").exists()
+
+
+def test_predict_models_predicts_the_model_anew_and_the_baselines_once(tmp_path):
+    """Re-running a script after the checkpoint changed replaces its predictions; the baselines are kept."""
+    calls, stub = tmp_path / "calls.txt", tmp_path / "amd"
+    stub.write_text(f'#!/usr/bin/env bash\necho "$*" >> {calls}\n'
+                    'while [[ $# -gt 0 ]]; do [[ "$1" == --out ]] && touch "$2"; shift; done\n')
+    stub.chmod(0o755)
+    script = f'source examples/lib.sh; OUT={tmp_path}; for i in 1 2; do predict_models part {tmp_path}/p ckpt; done'
+    res = subprocess.run(["bash", "-c", script], check=False, cwd=REPO, env={**_env(), "AMD": str(stub)},
+                         capture_output=True, text=True, timeout=60)
+    assert res.returncode == 0, res.stderr
+    lines = calls.read_text().splitlines()
+    assert lines.count(f"predict part --checkpoint ckpt --out {tmp_path}/p/amd.parquet --overwrite") == 2
+    assert [line.split()[3] for line in lines if "--model" in line] == ["cv", "kalman"]
