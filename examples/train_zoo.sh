@@ -21,7 +21,8 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 [[ $# -ge 3 ]] || { sed -n '2,18p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
-ETH_EPOCHS="${ETH_EPOCHS:-12}" ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" NUS_EPOCHS="${NUS_EPOCHS:-26}" NUS_SET="${NUS_SET-processes=1 threads=1}"
+ETH_EPOCHS="${ETH_EPOCHS:-12}" ETH_MIRROR="${ETH_MIRROR-eth hotel univ}"
+NUS_EPOCHS="${NUS_EPOCHS:-26}" NUS_SET="${NUS_SET-processes=1 threads=1}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 

@@ -93,18 +93,17 @@ def _write_scene(path: Path, vehicles: bool) -> None:
 
 
 def test_nuscenes_trains_ten_modes_by_default():
-    assert train_config_for(Path("nowhere"), None, [], False, "nuscenes").model.num_modes == 10
-    assert train_config_for(Path("nowhere"), None, [], False, "eth-ucy").model.num_modes == 20
-    assert train_config_for(Path("nowhere"), None, ["model.num_modes=6"], False, "nuscenes").model.num_modes == 6
-    assert train_config_for(Path("nowhere"), None, [], False, "nuscenes").optim.lr == 4e-3
-    assert train_config_for(Path("nowhere"), None, [], False, "eth-ucy").optim.lr == 1e-3
-    assert train_config_for(Path("nowhere"), None, ["optim.lr=5e-4"], False, "nuscenes").optim.lr == 5e-4
-    nus = train_config_for(Path("nowhere"), None, [], False, "nuscenes")
+    def config(dataset, overrides=()):
+        return train_config_for(Path("nowhere"), None, list(overrides), False, dataset)
+
+    nus, eth = config("nuscenes"), config("eth-ucy")
+    assert nus.model.num_modes == 10 and eth.model.num_modes == 20
+    assert config("nuscenes", ["model.num_modes=6"]).model.num_modes == 6
+    assert nus.optim.lr == 4e-3 and eth.optim.lr == 1e-3
+    assert config("nuscenes", ["optim.lr=5e-4"]).optim.lr == 5e-4
     assert nus.contrastive.augment.random_mirror and nus.contrastive.augment.p_apply == 0.5   # merged, not replaced
-    eth = train_config_for(Path("nowhere"), None, [], False, "eth-ucy")
     assert not eth.contrastive.augment.random_mirror and eth.data.max_neighbors == 4
-    off = ["contrastive.augment.random_mirror=false"]
-    assert not train_config_for(Path("nowhere"), None, off, False, "nuscenes").contrastive.augment.random_mirror
+    assert not config("nuscenes", ["contrastive.augment.random_mirror=false"]).contrastive.augment.random_mirror
 
 
 def test_preprocess_says_where_it_looked(fresh):

@@ -58,13 +58,13 @@ def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = F
     from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
 
     out = model(batch)
-    prob = torch.softmax(out.logits.double(), -1)                                     # [B, K]
+    prob, loc = torch.softmax(out.logits.double(), -1), out.loc.double()               # [B, K], [B, K, T_f, 2]
     mixture = None
     if mirror:
-        m = model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=out.loc.device)))
-        mixture = pooled_mixture(prob, out.loc.double(), torch.softmax(m.logits.double(), -1),
+        m = model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=loc.device)))
+        mixture = pooled_mixture(prob, loc, torch.softmax(m.logits.double(), -1),
                                  reflect_y(m.loc.double()))                          # [B, 2K], [B, 2K, T_f, 2]
-    return rank_modes(ranking, prob, out.loc.double(), out.scale.double(), mixture)
+    return rank_modes(ranking, prob, loc, out.scale.double(), mixture)
 
 
 class AMDPredictor:

@@ -15,8 +15,9 @@ DATASET_DEFAULTS: dict[str, dict] = {
     # The 4 nearest of the 16 neighbours a window keeps: as accurate at one schedule (3 epochs, seed 0, val
     # best-of-20 minADE/minFDE, m) on zara1 (0.200/0.362 vs 0.203/0.370 with 8 and 0.202/0.367 with 16) and on
     # the crowded univ split (0.222/0.439 vs 0.229/0.468 and 0.230/0.448), at 1.4-1.9x the samples/s.
-    # No mirrored scenes by default: at 12 epochs the mirror moved the five splits' val minADE_20 by -1.0 % to +1.0 %
-    # (mean 0.1836 vs 0.1839 m; 3 better, 1 equal, 1 worse): too small and mixed to call (docs/model.md "Random mirror").
+    # No mirrored scenes by default: at 12 epochs the mirror moved the five splits' val minADE_20 by -1.0 % to
+    # +1.0 % (mean 0.1836 vs 0.1839 m; 3 better, 1 equal, 1 worse): too small and mixed to call (docs/model.md
+    # "Random mirror").
     "eth-ucy": {"data": {"max_neighbors": 4}},
 }
 
