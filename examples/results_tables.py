@@ -15,11 +15,13 @@ from results_inputs import (
     STATE_SUBSETS,
     Report,
     mean_pair,
+    mean_std,
     pair,
     parse_benchmark,
     ppair,
     read_json,
     read_timings,
+    seed_effect,
     table,
     val,
 )
@@ -114,40 +116,71 @@ class PaperTables:
     def table6(self) -> str:
         p = self.paper["table6"]
         split = self.abl_dir.name if self.abl_dir else "?"
-        h = self._horizon(self.abl, 4.8)
+        runs = self.ablation_reports()
         cols = ["model", "TA MoCo IC DCL"]
         for label, _ in ERROR_SUBSETS:
             cols += [f"{label} (ours)", f"{label} (paper)"]
         rows = []
         for letter, ablation in ABLATION_ORDER:
-            model = self.abl.model_for_ablation(ablation) if self.abl else None
             row = [f"{letter} {ablation}", ABLATION_COMPONENTS[ablation]]
             for i, (_, col) in enumerate(ERROR_SUBSETS):
-                r = self.abl.get(model, f"{split}/test", h, col) if model else None
-                row += [pair(r), ppair(p[letter][i])]
+                row += [mean_std(self.ablation_results(ablation, col)), ppair(p[letter][i])]
             rows.append(row)
-        for seed, rep in self.seed_reports():
-            for letter, ablation in ABLATION_ORDER:
-                model = rep.model_for_ablation(ablation)
-                if model:
-                    row = [f"{letter} {ablation}, seed {seed}", ABLATION_COMPONENTS[ablation]]
-                    for _, col in ERROR_SUBSETS:
-                        row += [pair(rep.get(model, f"{split}/test", h, col)), "-"]
-                    rows.append(row)
         for base in ("cv", "kalman"):
             if self.abl and self.abl.has(base):
                 row = [f"{base.upper() if base == 'cv' else 'Kalman'} (ours)", "-"]
                 for _, col in ERROR_SUBSETS:
-                    row += [pair(self.abl.get(base, f"{split}/test", h, col)), "-"]
+                    row += [pair(self.abl.get(base, f"{split}/test", self._horizon(self.abl, 4.8), col)), "-"]
                 rows.append(row)
         sched = read_json(self.abl_dir / "schedule.json") if self.abl_dir else {}
-        s = (f"{sched['epochs']} epochs x {sched['limit_train']} training samples, seed {sched['seed']}, for every "
-             "variant" if sched else NOT_RUN)
+        seeds = ", ".join(str(seed) for seed, _ in runs)
+        s = (f"{sched['epochs']} epochs x {sched['limit_train'] or 'all'} training samples, seed(s) {seeds}, for "
+             "every variant" if sched else NOT_RUN)
+        many = ("; a cell is mean±std (sample std) over the seeds" if len(runs) > 1 else "")
         return ("## Table 6: ablations (minADE/minFDE, best of 20)\n\n"
                 f"Ours: ETH/UCY {split} (train {split}/train, best.pt on {split}/val, report on {split}/test, "
-                f"{h:g} s), the same schedule for each variant ({s}). The paper's ablation is on nuScenes at 2 s, so "
-                "its column is a different data set: compare the ordering of the variants, not the values.\n\n"
-                + table(cols, rows))
+                f"{self._horizon(self.abl, 4.8):g} s), the same schedule for each variant ({s}{many}). The paper's "
+                "ablation is on nuScenes at 2 s, so its column is a different data set: compare the ordering of the "
+                "variants, not the values.\n\n" + table(cols, rows) + self.table6_effects())
+
+    def table6_effects(self) -> str:
+        """Each component's effect (the variant without it minus full) against the spread between seeds."""
+        n = len(self.ablation_reports())
+        if n < 2:
+            return ""
+        cols = ["removed", "variant", "Δ All minADE", "Δ All minFDE", "Δ Top 1% minADE", "Δ Top 1% minFDE"]
+        rows = []
+        for (letter, ablation), removed in zip(ABLATION_ORDER, ("TA, MoCo, IC, DCL", "TA", "MoCo", "IC", "DCL")):
+            row = [removed, f"{letter} {ablation}"]
+            for col in ("all", "top_1pct"):
+                variant, full = self.ablation_results(ablation, col), self.ablation_results("full", col)
+                for metric in ("minADE", "minFDE"):
+                    if min(len(variant), len(full)) < 2 or not all(r.get("n") for r in variant + full):
+                        row.append(NOT_RUN)
+                        continue
+                    d, two_se = seed_effect([r[metric] for r in variant], [r[metric] for r in full])
+                    row.append(f"{d:+.3f} ± {two_se:.3f}" + (" **yes**" if abs(d) > two_se else " no"))
+            rows.append(row)
+        return ("\nEffect of each component over the seeds: Δ = the variant's mean minus the full model's (m; positive: "
+                "the component helps), ± two standard errors of that difference (Welch, sample std of each over its "
+                f"seeds, {n} seeds); **yes** where |Δ| exceeds it, i.e. the effect is larger than the spread between "
+                "seeds.\n\n" + table(cols, rows))
+
+    def ablation_reports(self) -> list[tuple[int, Report]]:
+        """(seed, report) of every seed's ablation runs: the ablation folder itself, then its -seed<S> siblings."""
+        if not self.abl:
+            return []
+        return [(int(read_json(self.abl_dir / "schedule.json").get("seed", 0)), self.abl), *self.seed_reports()]
+
+    def ablation_results(self, ablation: str, col: str) -> list[dict]:
+        """One `col` record of `ablation` on the split's test part per seed that has run it."""
+        split, found = self.abl_dir.name if self.abl_dir else "?", []
+        for _, rep in self.ablation_reports():
+            model = rep.model_for_ablation(ablation)
+            r = rep.get(model, f"{split}/test", self._horizon(rep, 4.8), col) if model else None
+            if r:
+                found.append(r)
+        return found
 
     def seed_reports(self) -> list[tuple[int, Report]]:
         """(seed, report) of the ablation runs with other seeds (OUT/ablations/<split>-seed<S>/report)."""
