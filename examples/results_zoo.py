@@ -33,7 +33,7 @@ class ZooSections:
         cmds = ["# regenerate this file from the shipped models (minutes): preprocess, label-tail, predict, evaluate",
                 "examples/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer RESULTS",
                 ".venv/bin/python examples/make_results.py --zoo RESULTS --out docs/results.md --readme README.md",
-                "# retrain, score and ship every model from scratch (about an hour on 2 cores):",
+                "# retrain, score and ship every model from scratch (about two hours on 2 cores):",
                 "examples/train_zoo.sh ../shared/data/eth_ucy "
                 "../shared/data/nuscenes_pred_agentformer RESULTS",
                 "# or one model's training run (then examples/ship_model.py RUN NAME --test-report REPORT):"]
