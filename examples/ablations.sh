@@ -5,6 +5,8 @@
 #
 #   examples/ablations.sh ../shared/data/eth_ucy /tmp/amd-results/eth-ucy --split zara1
 #   examples/ablations.sh ../shared/data/eth_ucy /tmp/smoke --smoke           # tiny schedule on a slice
+#   examples/ablations.sh ../shared/data/eth_ucy /tmp/abl --split univ --epochs 12 --limit-train 0 --limit-val 0 \
+#       --seed S                 # docs/results.md's Table 6: the shipped schedule on all the data, once per seed
 #
 # OUT is best the folder of `examples/reproduce.sh eth-ucy`: its preprocessed data/ is reused, and so is its
 # full-model run of the split (F) when it was trained with exactly the same options (runs/<split>.args).
@@ -15,7 +17,7 @@
 #          --variants "base noTA ..." (default: all six).
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-usage() { sed -n '2,15p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 [[ $# -ge 2 ]] || usage
 RAW="$1" OUT="$2"; shift 2
 EPOCHS="" LIMIT_TRAIN="" LIMIT_VAL=1000 SPLIT=zara1 SEED=0 SMOKE=0 VARIANTS="base noTA noMoCo noIC noDCL full"
@@ -33,7 +35,7 @@ DIR="$OUT/ablations/$SPLIT"
 mkdir -p "$DIR"
 printf '{"dataset": "eth-ucy", "split": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "variants": "%s", "commit": "%s"}\n' \
     "$SPLIT" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$VARIANTS" "$(code_commit)" > "$DIR/schedule.json"
-log "ablations on $SPLIT: $EPOCHS epochs x $LIMIT_TRAIN samples, seed $SEED -> $DIR"
+log "ablations on $SPLIT: $EPOCHS epochs x $([[ "$LIMIT_TRAIN" == 0 ]] && echo all || echo "$LIMIT_TRAIN") samples, seed $SEED -> $DIR"
 
 SRC="$RAW"
 if [[ "$SMOKE" == 1 ]]; then
