@@ -135,7 +135,7 @@ class PaperTables:
         sched = read_json(self.abl_dir / "schedule.json") if self.abl_dir else {}
         seeds = ", ".join(str(seed) for seed, _ in runs)
         s = (f"{sched['epochs']} epochs x {sched['limit_train'] or 'all'} training samples, seed(s) {seeds}, for "
-             "every variant" if sched else NOT_RUN)
+             f"every variant; amdcli at {str(sched.get('commit', 'unknown'))[:7]}" if sched else NOT_RUN)
         many = ("; a cell is mean±std (sample std) over the seeds" if len(runs) > 1 else "")
         return ("## Table 6: ablations (minADE/minFDE, best of 20)\n\n"
                 f"Ours: ETH/UCY {split} (train {split}/train, best.pt on {split}/val, report on {split}/test, "

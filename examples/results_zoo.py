@@ -32,7 +32,8 @@ class ZooSections:
         commits = sorted({str(m.provenance.get("commit", "unknown"))[:12] for m in models}) or [NOT_RUN]
         cmds = ["# regenerate this file from the shipped models (minutes): preprocess, label-tail, predict, evaluate",
                 "examples/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer RESULTS",
-                ".venv/bin/python examples/make_results.py --zoo RESULTS --out docs/results.md --readme README.md",
+                ".venv/bin/python examples/make_results.py --zoo RESULTS --out docs/results.md --readme README.md"
+                + (f" --ablations ABLATIONS/ablations/{self.abl_dir.name}" if self.abl_dir else ""),
                 "# retrain, score and ship every model from scratch (about two hours on 2 cores):",
                 "examples/train_zoo.sh ../shared/data/eth_ucy "
                 "../shared/data/nuscenes_pred_agentformer RESULTS",
@@ -47,7 +48,9 @@ class ZooSections:
                 "*(ours)* is `amd evaluate`'s score of the models shipped in `amdcli/zoo/models/` (`amd models` lists "
                 "them) on their test parts; the columns marked *(paper)* are the paper's own figures, transcribed in "
                 "`examples/paper_tables.json`. Cells marked *not yet run* have no shipped model yet. RESULTS is the "
-                "folder the commands write to (outside the repository); ../shared/data holds the raw data sets. "
+                "folder the commands write to (outside the repository)"
+                + (", ABLATIONS the one of examples/ablations.sh" if self.abl_dir else "") + "; ../shared/data holds "
+                "the raw data sets. "
                 f"Models trained at amdcli commit(s) {', '.join(commits)}.\n\n"
                 "```bash\n" + "\n".join(cmds) + "\n```\n")
 
@@ -61,8 +64,7 @@ class ZooSections:
                             f"{sched['epochs']} --limit-train {sched['limit_train']} --limit-val {sched['limit_val']} "
                             f"--seed {sched['seed']}")
         if cmds:
-            cmds.insert(0, "# Table 6: every ablation, once per seed (then make_results.py ... --ablations "
-                           f"ABLATIONS/ablations/{self.abl_dir.name})")
+            cmds.insert(0, "# Table 6: every ablation trained from scratch, once per seed (about 20 min a seed)")
         return cmds
 
     def shipped_models(self) -> str:

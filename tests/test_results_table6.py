@@ -79,3 +79,9 @@ def test_table6_effects_say_which_exceed_the_seed_spread(builder):
     assert "+0.000 ± " in ta and " no |" in ta                  # noTA: same mean, wider spread
     base = next(line for line in text.splitlines() if line.startswith("| TA, MoCo, IC, DCL |"))
     assert base.count("not yet run") == 4
+
+
+def test_zoo_page_lists_the_ablation_command_of_every_seed(builder):
+    cmds = builder.ablation_commands()
+    assert cmds[1:] == [f"examples/ablations.sh ../shared/data/eth_ucy ABLATIONS --split univ --epochs 12 "
+                        f"--limit-train 0 --limit-val 0 --seed {seed}" for seed in range(3)]
