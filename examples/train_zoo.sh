@@ -9,8 +9,8 @@
 #
 #   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
-# NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules: ETH_EPOCHS (default 12; the shipped eth,
-# hotel, zara1 and zara2 models trained 24, docs/model.md "Schedules: ETH/UCY") and NUS_EPOCHS
+# NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules: ETH_EPOCHS (default 12; the five shipped
+# leave-one-out models trained 24, docs/model.md "Schedules: ETH/UCY") and NUS_EPOCHS
 # (default 40) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
 # NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
 # ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
