@@ -5,6 +5,8 @@ A mixin of make_results.Builder: it reads self.eth / self.nus / self.abl (Report
 
 from __future__ import annotations
 
+from functools import cached_property
+
 from results_inputs import (
     ABLATION_COMPONENTS,
     ABLATION_ORDER,
@@ -116,7 +118,7 @@ class PaperTables:
     def table6(self) -> str:
         p = self.paper["table6"]
         split = self.abl_dir.name if self.abl_dir else "?"
-        runs = self.ablation_reports()
+        runs = self.ablation_runs
         cols = ["model", "TA MoCo IC DCL"]
         for label, _ in ERROR_SUBSETS:
             cols += [f"{label} (ours)", f"{label} (paper)"]
@@ -145,7 +147,7 @@ class PaperTables:
 
     def table6_effects(self) -> str:
         """Each component's effect (the variant without it minus full) against the spread between seeds."""
-        n = len(self.ablation_reports())
+        n = len(self.ablation_runs)
         if n < 2:
             return ""
         cols = ["removed", "variant", "Δ All minADE", "Δ All minFDE", "Δ Top 1% minADE", "Δ Top 1% minFDE"]
@@ -166,8 +168,10 @@ class PaperTables:
                 f"seeds, {n} seeds); **yes** where |Δ| exceeds it, i.e. the effect is larger than the spread between "
                 "seeds.\n\n" + table(cols, rows))
 
-    def ablation_reports(self) -> list[tuple[int, Report]]:
-        """(seed, report) of every seed's ablation runs: the ablation folder itself, then its -seed<S> siblings."""
+    @cached_property
+    def ablation_runs(self) -> list[tuple[int, Report]]:
+        """(seed, report) of every seed's ablation runs: the ablation folder itself, then its -seed<S> siblings
+        (read once: every Table 6 cell looks them up)."""
         if not self.abl:
             return []
         return [(int(read_json(self.abl_dir / "schedule.json").get("seed", 0)), self.abl), *self.seed_reports()]
@@ -175,7 +179,7 @@ class PaperTables:
     def ablation_results(self, ablation: str, col: str) -> list[dict]:
         """One `col` record of `ablation` on the split's test part per seed that has run it."""
         split, found = self.abl_dir.name if self.abl_dir else "?", []
-        for _, rep in self.ablation_reports():
+        for _, rep in self.ablation_runs:
             model = rep.model_for_ablation(ablation)
             r = rep.get(model, f"{split}/test", self._horizon(rep, 4.8), col) if model else None
             if r:
@@ -187,7 +191,7 @@ class PaperTables:
         if not self.abl_dir:
             return []
         found = []
-        for d in sorted(self.abl_dir.parent.glob(f"{self.abl_dir.name}-seed*")):
+        for d in self._seed_dirs():
             rep = Report.load(d / "report" / "report.json")
             if rep is not None and d.name.rsplit("-seed", 1)[1].isdigit():
                 found.append((int(d.name.rsplit("-seed", 1)[1]), rep))
