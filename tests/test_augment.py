@@ -1,4 +1,4 @@
-"""Trajectory augmentations (TA), random rotation and random mirror: hand cases and properties."""
+"""Trajectory augmentations (TA), random rotation, mirror and scale: hand cases and properties."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import torch
 from hypothesis import given, settings, strategies as st
 
 from amdcli.augment.trajectory_augmentation import (augment_trajectories, choose_augmentations, mask_points,
-                                                    random_mirror, random_rotation, shift, simplify,
-                                                    subset)
+                                                    random_mirror, random_rotation, random_scale, shift,
+                                                    simplify, subset)
 from amdcli.data.frames import to_global_torch
 from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
@@ -162,3 +162,22 @@ def test_random_mirror_reflects_whole_scenes_of_drawn_samples(tmp_path):
                                getattr(always, name), getattr(batch, name))
         assert torch.equal(getattr(half, name), expected)
     assert torch.equal(half.lane_adj, batch.lane_adj) and torch.equal(half.target_hist_mask, batch.target_hist_mask)
+
+
+def test_random_scale_scales_whole_scenes_by_one_factor_in_range(tmp_path):
+    root = write_synthetic_root(tmp_path, {"train": 64}, lanes=True)
+    batch = SampleSet.from_part(root / "train").batch(np.arange(64))
+    out = random_scale(batch, _gen(), 0.5, 2.0)
+    t = batch.target_fut_mask
+    factor = out.target_fut[t].norm(dim=-1) / batch.target_fut[t].norm(dim=-1)      # every valid future point
+    per_sample = (out.target_fut.norm(dim=-1).sum(1) / batch.target_fut.norm(dim=-1).sum(1))  # [B]
+    assert bool(((per_sample >= 0.5 - 1e-5) & (per_sample <= 2.0 + 1e-5)).all())
+    assert float(per_sample.min()) < 0.8 and float(per_sample.max()) > 1.25          # both ways, log-uniform
+    torch.testing.assert_close(factor, per_sample[:, None].expand_as(t)[t], atol=1e-4, rtol=1e-4)
+    for name in ("target_hist", "nbr_hist", "lane_nodes"):                         # the same factor everywhere
+        a = getattr(batch, name)
+        f = per_sample.view((-1,) + (1,) * (a.dim() - 1))
+        torch.testing.assert_close(getattr(out, name), a * f, atol=1e-4, rtol=1e-4)
+    assert torch.equal(out.origin, batch.origin) and torch.equal(out.rotation, batch.rotation)
+    same = random_scale(batch, _gen(), 1.0, 1.0)
+    torch.testing.assert_close(same.target_hist, batch.target_hist, atol=0, rtol=0)

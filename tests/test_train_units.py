@@ -181,6 +181,9 @@ def test_config_checks_and_table8_keys():
         resolve_train_config(None, ["batch_size=0"])
     with pytest.raises(AmdInputError, match="unknown config key 'model.hidden'"):
         resolve_train_config(None, ["model.hidden=3"])
+    with pytest.raises(AmdInputError, match="0 < scale_min <= scale_max, got 2.0 and 1.5"):
+        resolve_train_config(None, ["contrastive.augment.random_scale=true", "contrastive.augment.scale_min=2",
+                                    "contrastive.augment.scale_max=1.5"])
 
 
 def test_validation_reports_how_well_the_probabilities_rank_the_modes(tmp_path):

@@ -156,6 +156,21 @@ def random_rotation(batch: AgentBatch, generator: torch.Generator, max_deg: floa
         rotation=batch.rotation - angle.to(batch.rotation.dtype))
 
 
+def random_scale(batch: AgentBatch, generator: torch.Generator, low: float, high: float) -> AgentBatch:
+    """Scale every position of each sample (target, neighbours, lanes) about the frame origin by one factor,
+    log-uniform in [low, high]: the same scene walked faster or slower (or another annotation rate or map
+    scale), which a model trained on one set of scenes meets in the next. Training batches only; the
+    factor is not undone (the scaled future is the target), so `origin` and `rotation` stay."""
+    u = torch.rand(len(batch), generator=generator, device=batch.target_hist.device)             # [B]
+    factor = torch.exp(math.log(low) + u * (math.log(high) - math.log(low)))                     # [B]
+
+    def scale(xy: torch.Tensor) -> torch.Tensor:                                                 # [B, ..., 2]
+        return xy * factor.view((-1,) + (1,) * (xy.dim() - 1)).to(xy.dtype)
+
+    return dataclasses.replace(batch, target_hist=scale(batch.target_hist), target_fut=scale(batch.target_fut),
+                               nbr_hist=scale(batch.nbr_hist), lane_nodes=scale(batch.lane_nodes))
+
+
 def mirror(batch: AgentBatch, flip: torch.Tensor) -> AgentBatch:
     """Reflect every position of the samples where `flip` [B] is True (target, neighbours, lanes) about the
     target frame's x axis, y -> -y. A reflection is no rotation, so `origin` and `rotation` no longer map

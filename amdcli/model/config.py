@@ -22,6 +22,7 @@ class ModelConfig:
     embedding_dim: int = 64         # size of the L2-normalised contrastive embedding (projection head output)
     dropout: float = 0.0             # off by default: ~8 % of CPU time at 0.1; TA and the contrastive terms regularise
     min_scale: float = 1e-3         # floor of the Laplace scales, metres
+    mode_scorer: bool = False       # mode logits from each decoded path attending to the scene (model/mode_scorer.py)
 
 
 @dataclass
@@ -55,6 +56,9 @@ class AugmentConfig:
     random_rotation: bool = False   # rotate each training sample's whole scene by a random angle
     rotation_max_deg: float = 180.0  # the angle is uniform in [-max, max]
     random_mirror: bool = False     # reflect each training sample's whole scene, y -> -y, with probability 1/2
+    random_scale: bool = False      # scale each training sample's whole scene by a log-uniform factor in
+    scale_min: float = 0.5          # [scale_min, scale_max] (faster / slower walkers; docs/model.md)
+    scale_max: float = 2.0
 
 
 @dataclass

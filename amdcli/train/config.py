@@ -90,6 +90,10 @@ def check_train_config(cfg: TrainConfig, source: Path | str | None = None) -> Tr
     if cfg.max_steps < 0 or cfg.optim.lr <= 0 or cfg.optim.warmup_steps < 0:
         raise AmdInputError(source, "config keys 'max_steps' and 'optim.warmup_steps' must be >= 0 "
                                     "and 'optim.lr' > 0")
+    aug = cfg.contrastive.augment
+    if aug.random_scale and not 0 < aug.scale_min <= aug.scale_max:
+        raise AmdInputError(source, "config keys 'contrastive.augment.scale_min' and 'scale_max' must satisfy "
+                                    f"0 < scale_min <= scale_max, got {aug.scale_min} and {aug.scale_max}")
     return cfg
 
 

@@ -4,9 +4,10 @@
     L      = L_task + lambda1 L_moco + lambda2 L_dcl
 
 The two views of a sample:
-- query view: the raw history (only randomly rotated or mirrored, with the whole scene, if
-  `augment.random_rotation` or `augment.random_mirror` is on). The query model's forward on it gives the
-  predictions for L_task and the query embedding q for L_moco / L_dcl: one forward with gradient per step.
+- query view: the raw history (only randomly rotated, mirrored or scaled, with the whole scene, if
+  `augment.random_rotation`, `augment.random_mirror` or `augment.random_scale` is on). The query
+  model's forward on it gives the predictions for L_task and the query embedding q for L_moco / L_dcl:
+  one forward with gradient per step.
 - key view: the history after TA (a random non-empty subset of Simplify/Shift/Mask/Subset), encoded
   by MoCo-DT's momentum key encoder without gradient: k = q_i+ of the paper. With TA off (noTA, base)
   the key view is the raw history as well, so q and k differ only through the key encoder's weights.
@@ -26,7 +27,7 @@ from dataclasses import dataclass
 import torch
 from torch import nn
 
-from amdcli.augment.trajectory_augmentation import augment_trajectories, random_mirror, random_rotation
+from amdcli.augment.trajectory_augmentation import augment_trajectories, random_mirror, random_rotation, random_scale
 from amdcli.contrastive.moco_dt import MoCoDT, top_k_hard_negatives, unwrap
 from amdcli.data.samples import AgentBatch
 from amdcli.errors import AmdInputError
@@ -71,6 +72,8 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
         batch = random_rotation(batch, generator, aug.rotation_max_deg)
     if training and aug.random_mirror:
         batch = random_mirror(batch, generator)
+    if training and aug.random_scale:
+        batch = random_scale(batch, generator, aug.scale_min, aug.scale_max)
     gt, gt_mask = batch.target_fut, batch.target_fut_mask                    # [B, T_f, 2], [B, T_f]
     # query view; only the winning mode's path is decoded with autograd (the WTA terms train no other)
     out = model(batch, pick_winner=lambda loc: mode_errors(loc, gt, gt_mask, loss_cfg.winner).argmin(dim=1))
