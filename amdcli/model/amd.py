@@ -6,7 +6,6 @@
     embedding    = ProjectionHead(context of the target)  -> MoCo-DT, DCL, iterative clustering
     F_cross      = SceneInteraction.modes(...)            Eq. 4
     loc, scale, logits = MultiModalDecoder(F_cross)       Laplace MDN
-    logits       = ModeScorer(F_cross, loc, context)      with `model.mode_scorer` (amdcli/model/mode_scorer.py)
 
 `forward` and `encode` accept an override of the target's history: the augmented views of the
 contrastive branch change only the target's trajectory, never its neighbours or the map.
@@ -24,7 +23,6 @@ from amdcli.model.agent_encoder import AgentEncoder
 from amdcli.model.config import ModelConfig
 from amdcli.model.decoder import MultiModalDecoder
 from amdcli.model.lane_encoder import LaneEncoder
-from amdcli.model.mode_scorer import ModeScorer
 from amdcli.model.projection import ProjectionHead
 from amdcli.model.scene_interaction import LANE, NEIGHBOUR, TARGET, SceneInteraction
 
@@ -49,8 +47,7 @@ class AMDModel(nn.Module):
         self.lane_encoder = LaneEncoder(d, cfg.num_heads)
         self.interaction = SceneInteraction(d, cfg.num_heads, cfg.num_modes, cfg.scene_layers, cfg.dropout)
         self.projection = ProjectionHead(d, cfg.embedding_dim)
-        self.decoder = MultiModalDecoder(d, future_steps, cfg.min_scale, logit_head=not cfg.mode_scorer)
-        self.scorer = ModeScorer(d, cfg.num_heads, future_steps) if cfg.mode_scorer else None
+        self.decoder = MultiModalDecoder(d, future_steps, cfg.min_scale)
 
     def scene_context(self, batch: AgentBatch, target_hist: torch.Tensor | None = None,
                       target_hist_mask: torch.Tensor | None = None,
@@ -93,5 +90,5 @@ class AMDModel(nn.Module):
             loc, scale = self.decoder.winner_paths(f_cross, pick_winner)
         else:
             loc, scale = self.decoder.paths(f_cross)
-        logits = self.decoder.logits(f_cross) if self.scorer is None else self.scorer(f_cross, loc, context, valid)
+        logits = self.decoder.logits(f_cross)
         return ModelOutput(loc=loc, scale=scale, logits=logits, embedding=self.projection(context[:, 0]))

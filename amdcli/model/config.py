@@ -22,7 +22,6 @@ class ModelConfig:
     embedding_dim: int = 64         # size of the L2-normalised contrastive embedding (projection head output)
     dropout: float = 0.0             # off by default: ~8 % of CPU time at 0.1; TA and the contrastive terms regularise
     min_scale: float = 1e-3         # floor of the Laplace scales, metres
-    mode_scorer: bool = False       # mode logits from each decoded path attending to the scene (model/mode_scorer.py)
 
 
 @dataclass

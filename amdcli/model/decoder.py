@@ -21,7 +21,7 @@ STEP_INPUT = 16
 
 
 class MultiModalDecoder(nn.Module):
-    def __init__(self, hidden_dim: int, future_steps: int, min_scale: float, logit_head: bool = True):
+    def __init__(self, hidden_dim: int, future_steps: int, min_scale: float):
         super().__init__()
         d = hidden_dim
         self.future_steps = future_steps
@@ -29,7 +29,7 @@ class MultiModalDecoder(nn.Module):
         self.step_embed = nn.Parameter(torch.randn(future_steps, STEP_INPUT))  # [T_f, STEP_INPUT]
         self.gru = nn.GRU(STEP_INPUT, d, batch_first=True)
         self.laplace_head = nn.Linear(d, 4)                                   # per step: loc (2), scale (2)
-        self.logit_head = MLP(d, d, 1) if logit_head else None              # None: a ModeScorer gives the logits
+        self.logit_head = MLP(d, d, 1)
 
     def paths(self, f_cross: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """F_cross [B, K, D] -> loc [B, K, T_f, 2], scale [B, K, T_f, 2] (> 0)."""
