@@ -10,8 +10,8 @@
 #   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
 # NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules: ETH_EPOCHS (default 12; the five shipped
-# leave-one-out models trained 24, docs/model.md "Schedules: ETH/UCY") and NUS_EPOCHS
-# (default 40) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
+# leave-one-out models trained 24, docs/model.md "Schedules: ETH/UCY") and NUS_EPOCHS (default 60, as the shipped
+# nuScenes model) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
 # NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
 # ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
 # where that gave the better val minADE_20 at 12 epochs and so the models shipped; docs/model.md "Random mirror").
@@ -23,7 +23,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-12}" ETH_MIRROR="${ETH_MIRROR-eth hotel univ}"
-NUS_EPOCHS="${NUS_EPOCHS:-40}" NUS_SET="${NUS_SET-processes=1 threads=2}"
+NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 

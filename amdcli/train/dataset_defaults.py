@@ -11,7 +11,7 @@ DATASET_DEFAULTS: dict[str, dict] = {
     # against 1.365 at 2e-3 and 1.546 at 1e-3 (the TrainConfig default); at 70 epochs it peaks at epoch 42 (1.139).
     # Mirrored scenes (contrastive.augment.random_mirror): 26 epochs, seed 0, one process, hold-out minADE_10 1.094 m
     # against 1.129 without (and 1.135 with mirroring plus model.dropout = 0.1); docs/model.md "Random mirror".
-    # The shipped model trains 40 epochs so (hold-out 1.086); docs/model.md "Schedules".
+    # The shipped model trains 60 epochs so (hold-out 1.069, against 1.086 at 40); docs/model.md "Schedules".
     "nuscenes": {"model": {"num_modes": 10}, "optim": {"lr": 4e-3}, "contrastive": {"augment": {"random_mirror": True}}},
     # The 4 nearest of the 16 neighbours a window keeps: as accurate at one schedule (3 epochs, seed 0, val
     # best-of-20 minADE/minFDE, m) on zara1 (0.200/0.362 vs 0.203/0.370 with 8 and 0.202/0.367 with 16) and on
