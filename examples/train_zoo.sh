@@ -15,14 +15,16 @@
 # NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
 # ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
 # where that gave the better val minADE_20 at 12 epochs and so the models shipped; docs/model.md "Random mirror").
+# ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "zara1", where that gave the
+# better val minADE_20 at 24 epochs; docs/model.md "Schedules: ETH/UCY").
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-[[ $# -ge 3 ]] || { sed -n '2,19p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+[[ $# -ge 3 ]] || { sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
-ETH_EPOCHS="${ETH_EPOCHS:-12}" ETH_MIRROR="${ETH_MIRROR-eth hotel univ}"
+ETH_EPOCHS="${ETH_EPOCHS:-12}" ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-zara1}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
@@ -52,6 +54,7 @@ if [[ "$RAW_ETH" != - ]]; then
     for scene in eth hotel univ zara1 zara2; do
         settings="${ETH_SET:-}"
         [[ " $ETH_MIRROR " == *" $scene "* ]] && settings+=" contrastive.augment.random_mirror=true"
+        [[ " $ETH_WIDE " == *" $scene "* ]] && settings+=" model.hidden_dim=128"
         ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$settings" "$ETH_EPOCHS"
     done
     if wanted eth-ucy-all; then       # raw/ of the Social-GAN download: every scene's train and val files
