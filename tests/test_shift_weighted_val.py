@@ -20,7 +20,8 @@ def test_density_ratio_of_two_bins_by_hand():
     shift = np.array([0.5, 2.0, 2.0, 2.0])
     w = swv.density_ratio(val, shift, bins=2, cap=20.0)
     np.testing.assert_allclose(w, [1 / 3, 1 / 3, 1 / 3, 3.0])
-    np.testing.assert_allclose(np.average(val, weights=w), (3 * 0.5 / 3 + 2.0 * 3) / (3 / 3 + 3))
+    # importance weighting: the weighted val mean of a per-bin quantity is its mean under the shift distribution
+    np.testing.assert_allclose(np.average(val, weights=w), shift.mean())
 
 
 def test_density_ratio_cap_and_identity():
