@@ -116,6 +116,28 @@ def test_nuscenes_validates_on_a_scene_holdout_of_train_never_on_val(tmp_path):
                                     "eth-ucy")).val_name == "val"
 
 
+def test_named_scene_holdout_validates_on_unseen_scenes(tmp_path):
+    from amdcli.train.config import DataConfig
+    from amdcli.train.run_folder import load_sets
+
+    root = _as_dataset(write_synthetic_root(tmp_path / "eth", {"train": 120, "val": 8}), "eth-ucy", scenes=6)
+    p = select_parts(root, "train", "holdout:scene-0001,scene-0004")
+    assert (p.val_name, p.holdout, p.held_out) == ("train:holdout:scene-0001,scene-0004", True,
+                                                   ("scene-0001", "scene-0004"))
+    assert select_parts(root, "train", p.val_name) == p            # the saved name resolves the same (resume)
+    train, val = load_sets(p, DataConfig())
+    assert set(val.scene_id) == {"scene-0001", "scene-0004"} and len(train) + len(val) == 120
+    assert not set(train.scene_id) & set(val.scene_id)
+    held = holdout_scenes(np.array(["x_train", "y_val", "x_val", "z"]), ("x",))
+    assert held.tolist() == [True, False, True, False]
+    for bad, says in (("holdout:nope", "no scene id starts with nope"),
+                      ("holdout:scene", "leaves nothing to train on")):
+        with pytest.raises(AmdInputError, match=says):
+            load_sets(select_parts(root, "train", bad), DataConfig())
+    with pytest.raises(AmdInputError, match="name the scenes"):
+        select_parts(root, "train", "holdout:")
+
+
 def test_rng_states_round_trip_through_a_weights_only_checkpoint(tmp_path):
     g = torch.Generator().manual_seed(5)
     torch.manual_seed(1), np.random.seed(2), random.seed(3)

@@ -43,7 +43,8 @@ def train(
     train_part: Annotated[Optional[str], typer.Option(help="Part to train on, e.g. eth/train (default: the part "
                                                       "DATA_DIR is, else 'train', else the one '<split>/train').")] = None,
     val_part: Annotated[Optional[str], typer.Option(help="Part to validate on (default: the train part's 'val' "
-                                                    "sibling where it exists; 'none' = no validation).")] = None,
+                                                    "sibling where it exists; 'none' = no validation; 'holdout:PREFIX,...' = the "
+                                                    "train part's scenes whose id starts so, left out of training).")] = None,
     epochs: Annotated[Optional[int], typer.Option(help="Epochs (config key epochs).")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Samples per step and process (batch_size).")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Random seed (seed).")] = None,

@@ -9,6 +9,10 @@ hold-out of the train part (HOLDOUT, below); else the sibling "val" ("train" -> 
 "eth/val"; absent: no validation). "none" turns validation off; "holdout" asks for the hold-out anywhere.
 No default selects a checkpoint on the data it is scored on.
 
+"holdout:PREFIX[,PREFIX...]" holds out the train part's scenes whose id starts with a PREFIX instead: validation
+on scenes the model never saw, as the leave-one-out test scene is (e.g. `--train-part eth/train --val-part
+holdout:crowds_zara01` validates the eth split's model on zara1's windows and trains on the other scenes).
+
 The hold-out: the train part's scenes whose CRC-32 of the scene id is 0 modulo HOLDOUT_MODULUS (about one
 in ten, the same scenes on every machine and run) are the validation set and are left out of training.
 """
@@ -38,6 +42,7 @@ class RunParts:
     val_name: str | None
     val_dir: Path | None
     holdout: bool = False          # val = a scene hold-out of the train part (val_dir is train_dir)
+    held_out: tuple[str, ...] = ()  # scene-id prefixes of that hold-out; () = the CRC-32 tenth
 
 
 def _sibling(name: str, sibling: str) -> str:
@@ -45,10 +50,14 @@ def _sibling(name: str, sibling: str) -> str:
     return f"{head}/{sibling}" if head else sibling
 
 
-def holdout_scenes(scene_id: np.ndarray) -> np.ndarray:
-    """[S] bool: the samples whose scene is in the hold-out (CRC-32 of the scene id % HOLDOUT_MODULUS == 0)."""
+def holdout_scenes(scene_id: np.ndarray, prefixes: tuple[str, ...] = ()) -> np.ndarray:
+    """[S] bool: the samples whose scene is in the hold-out: its id starts with one of `prefixes`, or, with
+    none, its CRC-32 % HOLDOUT_MODULUS == 0."""
     scenes, inverse = np.unique(np.asarray(scene_id).astype(str), return_inverse=True)
-    held = np.array([zlib.crc32(s.encode()) % HOLDOUT_MODULUS == 0 for s in scenes], bool)  # per scene, not row
+    if prefixes:
+        held = np.char.startswith(scenes[:, None], np.array(prefixes)[None, :]).any(1)   # [scenes]
+    else:
+        held = np.array([zlib.crc32(s.encode()) % HOLDOUT_MODULUS == 0 for s in scenes], bool)  # per scene
     return held[inverse]
 
 
@@ -79,6 +88,12 @@ def select_parts(data_dir: Path, train_part: str = "", val_part: str = "") -> Ru
         val = None
     elif val_part == HOLDOUT or val_part == f"{train}:{HOLDOUT}":
         return _holdout(train, everything[train])
+    elif val_part.removeprefix(f"{train}:").startswith(f"{HOLDOUT}:"):
+        names = tuple(n for n in val_part.removeprefix(f"{train}:")[len(HOLDOUT) + 1:].split(",") if n)
+        if not names:
+            raise AmdInputError(data_dir, f"--val-part {val_part}: name the scenes to hold out "
+                                          f"({HOLDOUT}:PREFIX[,PREFIX...])")
+        return _holdout(train, everything[train], names)
     elif val_part:
         if val_part not in everything:
             raise AmdInputError(data_dir, f"no part '{val_part}' (parts: {', '.join(sorted(everything))})")
@@ -93,5 +108,6 @@ def select_parts(data_dir: Path, train_part: str = "", val_part: str = "") -> Ru
     return RunParts(train, everything[train], val, everything[val] if val else None)
 
 
-def _holdout(train: str, train_dir: Path) -> RunParts:
-    return RunParts(train, train_dir, f"{train}:{HOLDOUT}", train_dir, holdout=True)
+def _holdout(train: str, train_dir: Path, names: tuple[str, ...] = ()) -> RunParts:
+    name = f"{train}:{HOLDOUT}" + (f":{','.join(names)}" if names else "")
+    return RunParts(train, train_dir, name, train_dir, holdout=True, held_out=names)
