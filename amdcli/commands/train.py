@@ -61,6 +61,7 @@ def train(
     Example: amd train --ablation noDCL   (the one data set in data/ -> runs/<dataset>-noDCL)
     Resume:  amd train --ablation noDCL --resume
     ETH/UCY: amd train data/eth-ucy --train-part zara1/train --epochs 30   (-> runs/eth-ucy-zara1-full)
+    Unseen-scene validation: amd train data/eth-ucy --train-part eth/train --val-part holdout:crowds_zara01
     On a CPU it trains in one worker process per core (--set processes=N; processes=1: in this process).
     Several machines: torchrun --nnodes 2 --nproc-per-node 2 ... -m amdcli.cli train data/eth-ucy --out runs/zara1
     """
