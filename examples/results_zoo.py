@@ -34,7 +34,7 @@ class ZooSections:
                 "examples/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer RESULTS",
                 ".venv/bin/python examples/make_results.py --zoo RESULTS --out docs/results.md --readme README.md"
                 + (f" --ablations ABLATIONS/ablations/{self.abl_dir.name}" if self.abl_dir else ""),
-                "# retrain, score and ship every model from scratch (about two hours on 2 cores):",
+                "# retrain, score and ship every model from scratch (about three hours on 2 cores):",
                 "examples/train_zoo.sh ../shared/data/eth_ucy "
                 "../shared/data/nuscenes_pred_agentformer RESULTS",
                 "# or one model's training run (then examples/ship_model.py RUN NAME --test-report REPORT):"]

@@ -9,10 +9,11 @@
 #
 #   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
-# NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules: ETH_EPOCHS (default 12; the five shipped
-# leave-one-out models trained 24, docs/model.md "Schedules: ETH/UCY") and NUS_EPOCHS (default 60, as the shipped
-# nuScenes model) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
-# NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
+# NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules, each defaulting to what the shipped model
+# trained: ETH_EPOCHS (24, the five leave-one-out models; docs/model.md "Schedules: ETH/UCY"), ALL_EPOCHS (12, the
+# all-scenes model) and NUS_EPOCHS (60, nuScenes) epochs; extra `amd train` settings in ETH_SET / NUS_SET (e.g.
+# ETH_SET="data.max_neighbors=8"; NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the
+# shipped nuScenes model trained).
 # ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
 # where that gave the better val minADE_20 at 12 epochs and so the models shipped; docs/model.md "Random mirror").
 # ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "zara1", where that gave the
@@ -21,10 +22,10 @@
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-[[ $# -ge 3 ]] || { sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+[[ $# -ge 3 ]] || { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
-ETH_EPOCHS="${ETH_EPOCHS:-12}" ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-zara1}"
+ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-12}" ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-zara1}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
@@ -66,7 +67,7 @@ if [[ "$RAW_ETH" != - ]]; then
         [[ -f "$OUT/data/eth-ucy-all/manifest.json" ]] || timed "preprocess eth-ucy-all" "$AMD" preprocess eth-ucy "$OUT/raw-all" --out "$OUT/data/eth-ucy-all"
         [[ -f "$OUT/data/eth-ucy-all.tails" ]] || { timed "label-tail eth-ucy-all" "$AMD" label-tail "$OUT/data/eth-ucy-all"; touch "$OUT/data/eth-ucy-all.tails"; }
         ship eth-ucy-all "$OUT/data/eth-ucy-all" "--train-part all/train --val-part none" all/test "${ETH_SET:-}" \
-            "$ETH_EPOCHS" "--scene none"
+            "$ALL_EPOCHS" "--scene none"
     fi
 fi
 if [[ "$RAW_NUS" != - ]]; then
