@@ -115,8 +115,8 @@ def test_init_labels_must_cover_the_training_samples(data, tmp_path):
 
 
 def test_refused_runs_write_nothing(data, tmp_path):
-    for extra in (["--set", "batch_size=4096"], ["--ablation", "nope"],    # a large queue is clamped instead
-                  ["--val-part", "holdout:no-such-scene"]):
+    for extra in (["--set", "batch_size=4096"],                 # a large queue is clamped instead
+                  ["--ablation", "nope"], ["--val-part", "holdout:no-such-scene"]):
         res = runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "r"), *SETS, *extra])
         assert res.exit_code == 2, res.output
         assert not (tmp_path / "r").exists()
