@@ -84,13 +84,12 @@ def select_parts(data_dir: Path, train_part: str = "", val_part: str = "") -> Ru
             raise AmdInputError(data_dir, f"cannot tell which part to train on ({listed}); "
                                           "choose one with --train-part")
         train = candidates[0]
+    asked = val_part.removeprefix(f"{train}:")           # "holdout[:PREFIX,...]", as given or as a run saved it
     if val_part == NO_VALIDATION:
         val = None
-    elif val_part == HOLDOUT or val_part == f"{train}:{HOLDOUT}":
-        return _holdout(train, everything[train])
-    elif val_part.removeprefix(f"{train}:").startswith(f"{HOLDOUT}:"):
-        names = tuple(n for n in val_part.removeprefix(f"{train}:")[len(HOLDOUT) + 1:].split(",") if n)
-        if not names:
+    elif asked == HOLDOUT or asked.startswith(f"{HOLDOUT}:"):
+        names = tuple(n for n in asked[len(HOLDOUT) + 1:].split(",") if n)
+        if asked != HOLDOUT and not names:
             raise AmdInputError(data_dir, f"--val-part {val_part}: name the scenes to hold out "
                                           f"({HOLDOUT}:PREFIX[,PREFIX...])")
         return _holdout(train, everything[train], names)

@@ -43,15 +43,15 @@ def load_sets(parts: RunParts, data: DataConfig) -> tuple[SampleSet, SampleSet |
     val = None
     if parts.holdout:                                   # the hold-out scenes validate and do not train
         held = holdout_scenes(train.scene_id, parts.held_out)
-        named = ",".join(parts.held_out)
-        if parts.held_out and not held.any():
+        if held.all() or not held.any():
+            named = ",".join(parts.held_out)
+            if not parts.held_out:
+                raise AmdInputError(parts.train_dir, f"a scene hold-out needs several scenes; the part has "
+                                                     f"{len(np.unique(train.scene_id))} (name a --val-part)")
+            if held.all():
+                raise AmdInputError(parts.train_dir, f"holding out the scenes {named} leaves nothing to train on")
             raise AmdInputError(parts.train_dir, f"no scene id starts with {named} (scenes: "
                                                  f"{', '.join(np.unique(train.scene_id.astype(str))[:12])})")
-        if parts.held_out and held.all():
-            raise AmdInputError(parts.train_dir, f"holding out the scenes {named} leaves nothing to train on")
-        if held.all() or not held.any():
-            raise AmdInputError(parts.train_dir, f"a scene hold-out needs several scenes; the part has "
-                                                 f"{len(np.unique(train.scene_id))} (name a --val-part)")
         train, val = train.subset(np.flatnonzero(~held)), train.subset(np.flatnonzero(held))
     elif parts.val_dir:
         val = SampleSet.from_part(parts.val_dir, **kw)
