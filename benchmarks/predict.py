@@ -2,7 +2,8 @@
 
 Prints: per-scene latency at batch size 1 (median, p95) and throughput at a large batch, for the AMD model
 (default ModelConfig, K = 10; modes ranked by probability, by coverage as `amd predict` does by default, and
-by coverage of the pooled modes of each scene and its mirror image, `--mirror on`)
+by coverage of the pooled modes of each scene and its mirror image, `--mirror on`, and with those 2K modes
+merged into K by k-means, `--aggregate on`)
 and the constant-velocity baseline in the same run; then evaluate over
 9,041 samples x 10 modes, against nuscenes-devkit's metric functions looped per sample as the baseline.
 
@@ -29,8 +30,8 @@ from amdcli.model.config import ModelConfig
 from amdcli.predict.predictors import forecast_batch
 
 
-def _amd_step(model, samples, idx, ranking="probability", mirror=False):
-    prob, loc, _, _ = forecast_batch(model, samples.batch(idx), ranking, mirror)
+def _amd_step(model, samples, idx, ranking="probability", mirror=False, aggregate=False):
+    prob, loc, _, _ = forecast_batch(model, samples.batch(idx), ranking, mirror, aggregate)
     xy = to_global(loc.numpy(), samples.arrays["origin"][idx][:, None, None],
                    samples.arrays["rotation"][idx][:, None, None])
     return prob, xy
@@ -77,6 +78,8 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
             cov_tp = _throughput(lambda i: _amd_step(model, samples, i, "coverage"), len(samples), batch)
             mir_med, _ = _latency(lambda i: _amd_step(model, samples, i, "coverage", True), scenes)
             mir_tp = _throughput(lambda i: _amd_step(model, samples, i, "coverage", True), len(samples), batch)
+            agg_med, _ = _latency(lambda i: _amd_step(model, samples, i, "coverage", True, True), scenes)
+            agg_tp = _throughput(lambda i: _amd_step(model, samples, i, "coverage", True, True), len(samples), batch)
         cv_med, cv_p95 = _latency(lambda i: _cv_step(samples, i), scenes)
         cv_tp = _throughput(lambda i: _cv_step(samples, i), len(samples), batch)
         print(f" torch threads {t}:")
@@ -87,6 +90,8 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
               f"{cov_tp:,.0f} scenes/s ({amd_tp / cov_tp:.2f}x the time of ranking by probability)")
         print(f"  AMD mirrored + coverage (--mirror on): latency median {mir_med:.2f} ms, throughput "
               f"{mir_tp:,.0f} scenes/s ({cov_tp / mir_tp:.2f}x the time of coverage alone)")
+        print(f"  AMD mirrored, aggregated + coverage (--aggregate on): latency median {agg_med:.2f} ms, throughput "
+              f"{agg_tp:,.0f} scenes/s ({mir_tp / agg_tp:.2f}x the time of mirrored + coverage)")
     torch.set_num_threads(threads)
 
 

@@ -2,9 +2,10 @@
 
 For each target: which mode wins (lowest ADE), how probable the model thinks it is, and what the k first
 modes score when ranked by the model's probability, by coverage (amdcli/predict/mode_ranking.py), by coverage
-of the pooled modes of each scene and its mirror image (`amd predict --mirror on`) and by an oracle (MR_K, the
-floor of MR_5 for any ranking). Default: the shipped nuScenes model on the scene hold-out
-of data/nuscenes/train (the validation set of its run; never the evaluation set val).
+of the pooled modes of each scene and its mirror image (`amd predict --mirror on`), with those pooled modes
+merged into K (`--aggregate on`), and by an oracle (MR_K, the floor of MR_5 for any ranking of those K modes).
+Default: the shipped nuScenes model on the scene hold-out of data/nuscenes/train (the validation set of its
+run; never the evaluation set val).
 
     .venv/bin/python examples/mode_ranking.py data/nuscenes/train
     .venv/bin/python examples/mode_ranking.py data/nuscenes/train --checkpoint runs/nuscenes-full/best.pt
@@ -73,13 +74,17 @@ def main(argv: list[str] | None = None) -> None:
         _scores(f"ranked by {ranking:11s}", loc, gt, mask)
     mirrored = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True)
     _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask)
+    merged = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True, aggregate=True)
+    _scores("mirrored, aggregated (--aggregate on)", torch.from_numpy(merged.loc)[keep], gt, mask)
 
 
 def _scores(label: str, loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> None:
     k = loc.shape[1]
     print(f"  {label}: minADE_5 {float(min_ade(loc, gt, mask, 5).mean()):.3f}  minADE_{k} "
-          f"{float(min_ade(loc, gt, mask, k).mean()):.3f}  minFDE_1 {float(min_fde(loc, gt, mask, 1).mean()):.3f}  "
-          f"MR_5 {float(miss_rate(loc, gt, mask, 5).double().mean()):.3f}")
+          f"{float(min_ade(loc, gt, mask, k).mean()):.3f}  minFDE_{k} {float(min_fde(loc, gt, mask, k).mean()):.3f}  "
+          f"minFDE_1 {float(min_fde(loc, gt, mask, 1).mean()):.3f}  "
+          f"MR_5 {float(miss_rate(loc, gt, mask, 5).double().mean()):.3f}  "
+          f"MR_{k} {float(miss_rate(loc, gt, mask, k).double().mean()):.3f}")
 
 
 if __name__ == "__main__":

@@ -12,6 +12,9 @@ check from a new report of its predictions (weights and provenance unchanged):
 
     .venv/bin/python examples/ship_model.py --rescore eth-ucy-zara1 --test-report reports/zara1/report.json
 
+A model whose test predictions were made with `amd predict --aggregate on` (chosen on its run's validation
+part) records that with --aggregate on, so that `amd predict`'s auto does the same for its users.
+
 Names in use: eth-ucy-<scene> (the leave-one-out model that held <scene> out), eth-ucy-all (every scene),
 nuscenes. The held-out scene is read from the run's train part ("zara1/train" -> zara1); --scene overrides it.
 """
@@ -45,20 +48,24 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--commit", default=None, help="code commit the run was trained at (default: this "
                                                    "checkout's HEAD, '-dirty' with local changes)")
     ap.add_argument("--zoo", type=Path, default=None, help="zoo folder (default: amdcli/zoo/models, or $AMD_ZOO_DIR)")
+    ap.add_argument("--aggregate", choices=("on", "off"), default=None,
+                    help="record `amd predict --aggregate` for the model's auto (default: off; with --rescore: "
+                         "keep what it records)")
     ap.add_argument("--overwrite", action="store_true", help="replace a shipped model of the same name")
     args = ap.parse_args(argv)
     if args.rescore and args.run_dir is not None:
         ap.error("--rescore takes no RUN_DIR / NAME")
     if not args.rescore and (args.run_dir is None or args.name is None):
         ap.error("give RUN_DIR and NAME (or --rescore NAME)")
+    predict = None if args.aggregate is None else {"aggregate": args.aggregate}
     try:
         if args.rescore:
             entry = rescore_shipped(args.rescore, args.test_report, zoo=args.zoo, test_data=args.test_data,
-                                    report_model=args.report_model)
+                                    report_model=args.report_model, predict=predict)
         else:
             entry = ship_run(args.run_dir, args.name, args.test_report, zoo=args.zoo, test_data=args.test_data,
                              scene=args.scene, report_model=args.report_model, commit=args.commit,
-                             overwrite=args.overwrite)
+                             overwrite=args.overwrite, predict=predict)
     except AmdInputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

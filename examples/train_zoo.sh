@@ -18,36 +18,39 @@
 # where that gave the better val minADE_20 at 12 epochs and so the models shipped; docs/model.md "Random mirror").
 # ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "eth hotel zara1 zara2",
 # where that gave the better val minADE_20 at 24 epochs; docs/model.md "Schedules: ETH/UCY").
+# NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
+# "--aggregate on", which gave the better hold-out figures; docs/model.md "Mode aggregation").
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-[[ $# -ge 3 ]] || { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+[[ $# -ge 3 ]] || { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-12}"
 ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2}"
-NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}"
+NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 
 wanted() { [[ ${#ONLY[@]} -eq 0 ]] || [[ " ${ONLY[*]} " == *" $1 "* ]]; }
 sets() { local kv; for kv in $1; do printf -- '--set\n%s\n' "$kv"; done; }
 
-# ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS]: train, predict the test part with best.pt,
-# evaluate, pack.
+# ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS [PREDICT_ARGS]]: train, predict the test part
+# with best.pt (PREDICT_ARGS, which the shipped model records), evaluate, pack.
 ship() {
-    local name="$1" data="$2" train_args="$3" test="$4" settings="$5" epochs="$6" ship_args="${7:-}"
+    local name="$1" data="$2" train_args="$3" test="$4" settings="$5" epochs="$6" ship_args="${7:-}" predict_args="${8:-}"
     wanted "$name" || return 0
     local run="$OUT/runs/$name" pred="$OUT/preds/$name.parquet" report="$OUT/reports/$name"
     mapfile -t extra < <(sets "$settings")
     # shellcheck disable=SC2086
     train_run "$name" "$run" "$epochs" "$data" $train_args --seed 0 "${extra[@]}"
-    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" --checkpoint "$run/best.pt" --out "$pred"
+    # shellcheck disable=SC2086
+    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" --checkpoint "$run/best.pt" --out "$pred" $predict_args
     [[ -f "$report/report.json" ]] || timed "$name evaluate" "$AMD" evaluate "$pred" --data "$data/$test" --out "$report"
     # shellcheck disable=SC2086
     timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" --test-report "$report/report.json" \
-        --overwrite $ship_args
+        --overwrite $ship_args $predict_args
 }
 
 if [[ "$RAW_ETH" != - ]]; then
@@ -75,6 +78,6 @@ if [[ "$RAW_NUS" != - ]]; then
     [[ -f "$OUT/data/nuscenes/manifest.json" ]] || timed "preprocess nuscenes" "$AMD" preprocess nuscenes "$RAW_NUS" --out "$OUT/data/nuscenes"
     # Top k% ranked by the Kalman FDE at 2 s, as examples/results_from_zoo.sh (the paper's nuScenes Table 1 horizon)
     [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes" --set prediction_error.horizon_steps=4; touch "$OUT/data/nuscenes.tails"; }
-    ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "$NUS_SET" "$NUS_EPOCHS"
+    ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "$NUS_SET" "$NUS_EPOCHS" "" "$NUS_PREDICT"
 fi
 log "done: $OUT (runs/, preds/, reports/); \`amd models\` lists what is shipped"

@@ -284,3 +284,29 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
     assert all(torch.equal(new["model"][k], old["model"][k]) for k in old["model"])
     assert _ship_model_script().main(["--rescore", "nope", "--test-report", str(tmp_path / "x.json"),
                                       "--zoo", str(zoo)]) == 2
+
+
+def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
+    """--aggregate on is recorded only from predictions made so, and then `amd predict`'s auto follows it."""
+    zoo = tmp_path / "zoo"
+    shutil.copytree(packed["zoo"], zoo)
+    script = _ship_model_script()
+    plain_report = packed["tmp"] / "report" / "report.json"          # predicted without aggregation
+    assert script.main(["--rescore", NAME, "--test-report", str(plain_report), "--zoo", str(zoo),
+                        "--aggregate", "on"]) == 2
+    preds = tmp_path / "amd.parquet"
+    run_predict(packed["test"], preds, PredictConfig(mirror="on", aggregate="on"), get(NAME, zoo).path, quiet=True)
+    run_evaluate([preds], packed["test"], tmp_path / "report", EvaluateConfig(figures=False), quiet=True)
+    assert script.main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
+                        "--zoo", str(zoo), "--aggregate", "on"]) == 0
+    entry = next(e for e in json.loads((zoo / "index.json").read_text())["models"] if e["name"] == NAME)
+    assert entry["predict"] == {"aggregate": "on"} == read_shipped(zoo / entry["file"])["predict"]
+    shipped = get(NAME, zoo).path
+    for cfg, expected in ((PredictConfig(mirror="on"), True), (PredictConfig(mirror="on", aggregate="off"), False),
+                          (PredictConfig(mirror="off"), False)):
+        out = tmp_path / f"{expected}-{cfg.mirror}.parquet"
+        run_predict(packed["test"], out, cfg, shipped, quiet=True)
+        assert load_predictions(out).meta["aggregate"] is expected, cfg
+    check = get(NAME, zoo).metrics["check"]                          # the slice check predicted so as well
+    got = rescore(AMDPredictor(shipped), packed["test"], check)
+    assert got == check["scores"]

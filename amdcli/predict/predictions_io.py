@@ -4,7 +4,7 @@ Columns (docs/evaluate.md): `sample_id` str, `mode` int32 (0 = ranked first), `p
 1 per sample), `pred_x`/`pred_y` [T_f] global frame, `local_x`/`local_y` [T_f] target frame, `scale_x`/
 `scale_y` [T_f] Laplace scales (metres); with `ranking = "coverage"` also `model_prob` float64, the
 model's own mode probability (`prob` is then the ranking weight of predict/mode_ranking.py). Metadata
-kind="predictions", stage="predict", extras `model`, `future_steps`, `dt_s`, `checkpoint`, `ranking`, `mirror`.
+kind="predictions", stage="predict", extras `model`, `future_steps`, `dt_s`, `checkpoint`, `ranking`, `mirror`, `aggregate`.
 Plain Parquet: pandas reads it without amdcli.
 """
 

@@ -18,6 +18,7 @@ from amdcli.baselines import constant_velocity, kalman_cv
 from amdcli.console import progress
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
+from amdcli.predict.mode_aggregation import aggregate_modes
 from amdcli.predict.mode_ranking import pooled_mixture, rank_modes
 
 BASELINE_SCALE_M = 1.0
@@ -51,20 +52,26 @@ def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
     return ModeForecast(np.ones((len(samples), 1)), fut, np.full_like(fut, BASELINE_SCALE_M))
 
 
-def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False):
+def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False, aggregate: bool = False):
     """One batch through an eval-mode AMD model, its modes ranked (mode_ranking.rank_modes); with `mirror`
-    the coverage is of the pooled modes of the scene and of its mirror image: -> (weight [B, K],
+    the coverage is of the pooled modes of the scene and of its mirror image, and with `aggregate` (mirror
+    only) the K modes are those pooled modes merged by k-means (mode_aggregation.py): -> (weight [B, K],
     loc [B, K, T_f, 2], scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
     from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
 
+    if aggregate and not mirror:
+        raise ValueError("aggregating the modes needs the mirrored prediction")
     out = model(batch)
-    prob, loc = torch.softmax(out.logits.double(), -1), out.loc.double()               # [B, K], [B, K, T_f, 2]
+    prob, loc, scale = torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double()  # [B, K], [B, K, T_f, 2] x2
     mixture = None
     if mirror:
         m = model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=loc.device)))
         mixture = pooled_mixture(prob, loc, torch.softmax(m.logits.double(), -1),
                                  reflect_y(m.loc.double()))                          # [B, 2K], [B, 2K, T_f, 2]
-    return rank_modes(ranking, prob, loc, out.scale.double(), mixture)
+        if aggregate:
+            mix_scale = torch.cat([scale, m.scale.double()], 1)                      # [B, 2K, T_f, 2] (y-symmetric)
+            prob, loc, scale = aggregate_modes(*mixture, mix_scale, loc, scale)
+    return rank_modes(ranking, prob, loc, scale, mixture)
 
 
 class AMDPredictor:
@@ -102,9 +109,10 @@ class AMDPredictor:
 
     @torch.inference_mode()
     def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,
-                ranking: str = "probability", mirror: bool = False) -> ModeForecast:
+                ranking: str = "probability", mirror: bool = False, aggregate: bool = False) -> ModeForecast:
         """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS). With `mirror` (coverage
-        ranking only) the model also predicts each mirrored scene, and its modes join the covered mixture."""
+        ranking only) the model also predicts each mirrored scene, and its modes join the covered mixture;
+        with `aggregate` the K modes are that mixture merged by k-means (mode_aggregation.py)."""
         self.check_compatible(samples)
         s = len(samples)
         probs, locs, scales, model_probs = [], [], [], []
@@ -112,7 +120,7 @@ class AMDPredictor:
             task = bar.add_task("predict", total=s, info="", visible=show_progress)
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
-                ranked = forecast_batch(self.model, batch, ranking, mirror)
+                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate)
                 for acc, value in zip((probs, locs, scales, model_probs), ranked):
                     acc.append(value.cpu())
                 bar.advance(task, len(batch))

@@ -30,16 +30,30 @@ class PredictConfig:
     ranking: str = "coverage"   # which AMD modes come first: coverage | probability (predict/mode_ranking.py)
     mirror: str = "auto"        # cover the modes of the scene and of its mirror image: on | off | auto (= on for a
                                 # model trained with contrastive.augment.random_mirror, under the coverage ranking)
+    aggregate: str = "auto"     # the K modes predicted = the mirrored prediction's 2K modes merged by k-means
+                                # (predict/mode_aggregation.py): on | off | auto (= what a shipped model records)
     batch_size: int = 256
     device: str = "cpu"
 
 
 MIRROR_CHOICES = ("auto", "on", "off")
+AGGREGATE_CHOICES = MIRROR_CHOICES
 
 
 def uses_mirror(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
     """Whether `cfg.mirror` asks `predictor` for test-time mirroring (which only the coverage ranking uses)."""
     return cfg.mirror == "on" or (cfg.mirror == "auto" and cfg.ranking == "coverage" and predictor.trained_mirrored)
+
+
+def uses_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
+    """Whether the modes are aggregated: `cfg.aggregate`, where auto follows the shipped model's recorded
+    choice (`amd models --json`; a run's checkpoint records none). Refuses on without the mirrored prediction."""
+    mirror = uses_mirror(cfg, predictor)
+    if cfg.aggregate == "on" and not mirror:
+        raise AmdInputError(None, 'aggregate = "on" needs the mirrored prediction (mirror on, or auto for a '
+                                  'model trained on mirrored scenes, with the coverage ranking)')
+    recorded = (predictor.meta.get("predict") or {}).get("aggregate") == "on"
+    return mirror and (cfg.aggregate == "on" or (cfg.aggregate == "auto" and recorded))
 
 
 def config_path_for(out: Path) -> Path:
@@ -56,6 +70,8 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor 
         raise AmdInputError(None, f"unknown ranking {cfg.ranking!r} (choose from {', '.join(RANKINGS)})")
     if cfg.mirror not in MIRROR_CHOICES:
         raise AmdInputError(None, f"unknown mirror {cfg.mirror!r} (choose from {', '.join(MIRROR_CHOICES)})")
+    if cfg.aggregate not in AGGREGATE_CHOICES:
+        raise AmdInputError(None, f"unknown aggregate {cfg.aggregate!r} (choose from {', '.join(AGGREGATE_CHOICES)})")
     if cfg.mirror == "on" and cfg.ranking != "coverage":
         raise AmdInputError(None, f"mirror = \"on\" needs the coverage ranking, not {cfg.ranking!r}")
     if cfg.model != "amd":
@@ -64,7 +80,9 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor 
         return None
     if checkpoint is None:
         raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
-    return AMDPredictor(checkpoint, resolve_device(cfg.device))
+    predictor = AMDPredictor(checkpoint, resolve_device(cfg.device))
+    uses_aggregate(cfg, predictor)                                   # refuse aggregate = on without the mirror
+    return predictor
 
 
 def load_samples(input_path: Path, predictor: AMDPredictor | None) -> SampleSet:
@@ -84,10 +102,11 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
              show_progress: bool = True) -> tuple[ModeForecast, str, dict]:
     """Run the configured predictor: (forecast in the target frame, model name, metadata extras)."""
     if predictor is not None:
-        mirror = uses_mirror(cfg, predictor)
-        fc = predictor.predict(samples, cfg.batch_size, show_progress, cfg.ranking, mirror)
+        mirror, aggregate = uses_mirror(cfg, predictor), uses_aggregate(cfg, predictor)
+        fc = predictor.predict(samples, cfg.batch_size, show_progress, cfg.ranking, mirror, aggregate)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
-                 "epoch": predictor.meta.get("epoch"), "ranking": cfg.ranking, "mirror": mirror}
+                 "epoch": predictor.meta.get("epoch"), "ranking": cfg.ranking, "mirror": mirror,
+                 "aggregate": aggregate}
         return fc, predictor.name, extra
     return predict_baseline(cfg.model, samples), cfg.model, {"checkpoint": "", "baseline_scale_m": BASELINE_SCALE_M}
 

@@ -137,7 +137,8 @@ def load_model(checkpoint_path: Path, device: torch.device | str = "cpu"):
     a shipped `.amdw` file, or a shipped model's name (amdcli.zoo).
 
     meta: config (resolved dict), history_steps, future_steps, dt_s, ablation, epoch, step, train_part,
-    val_part, checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint).
+    val_part, checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint), predict (the
+    `amd predict` settings a shipped model was validated with, e.g. {"aggregate": "on"}; {} for a run's).
     """
     from amdcli.model.amd import AMDModel
     from amdcli.zoo.index import resolve_checkpoint
@@ -158,4 +159,5 @@ def load_model(checkpoint_path: Path, device: torch.device | str = "cpu"):
                                       "step", "train_part", "val_part")}
     meta["checkpoint"] = str(path)
     meta["shipped"] = state.get("name") if path.suffix == SHIPPED_SUFFIX else None
+    meta["predict"] = dict(state.get("predict") or {})     # a shipped model's recorded `amd predict` choices
     return model, meta

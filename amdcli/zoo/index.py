@@ -1,10 +1,12 @@
 """The zoo's index.json: which shipped models exist, their files, checksums, data, provenance and metrics.
 
     {"format": "amdcli-zoo-index", "version": 1,
-     "models": [{"name", "file", "sha256", "bytes", "dataset", "scene", "contract", "provenance", "metrics"}]}
+     "models": [{"name", "file", "sha256", "bytes", "dataset", "scene", "contract", "provenance", "metrics",
+                 "predict"}]}
 
 `dataset` is the manifest's dataset name ("nuscenes", "eth-ucy"); `scene` is the ETH/UCY scene a
 leave-one-out model held out (its test scene), null for nuScenes and for the model trained on every scene.
+`predict` (optional) holds the `amd predict` settings the model's auto options follow, e.g. {"aggregate": "on"}.
 The zoo folder is amdcli/zoo/models/ inside the installed package, or $AMD_ZOO_DIR when set (tests).
 """
 

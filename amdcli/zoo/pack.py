@@ -23,6 +23,7 @@ from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_shipped, shipped_state,
 BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
 REPO = Path(__file__).resolve().parents[2]
+PREDICT_KEYS = {"aggregate": ("on", "off")}   # `amd predict` settings a shipped model may record (its auto)
 
 
 def git_commit(repo: Path = REPO) -> str:
@@ -112,6 +113,26 @@ def config_overrides(config: dict) -> list[str]:
     return [f"{k}={json.dumps(v)}" for k, v in run.items() if k not in skip and default.get(k, object()) != v]
 
 
+def check_predict(predict: dict | None) -> dict:
+    """The `amd predict` choices to record with a shipped model (validated on its run's validation part)."""
+    predict = dict(predict or {})
+    for key, value in predict.items():
+        if value not in PREDICT_KEYS.get(key, ()):
+            raise AmdInputError(None, f"cannot record predict setting {key}={value!r} with a shipped model "
+                                      f"(recordable: {', '.join(f'{k}={v}' for k, vs in PREDICT_KEYS.items() for v in vs)})")
+    return predict
+
+
+def _check_made_as(inputs: list[dict], predict: dict, report_path: Path) -> None:
+    """Refuse a report whose predictions were not made with the aggregation the model is to record."""
+    want = predict.get("aggregate") == "on"
+    made = {bool(i.get("meta", {}).get("aggregate", False)) for i in inputs}
+    if made != {want}:
+        have, should = ("off", "on") if want else ("on", "off")
+        raise AmdInputError(report_path, f"its predictions were made with aggregate {have}, but the model is to "
+                                         f"record aggregate {should}: predict again with --aggregate {should}")
+
+
 def provenance_for(state: dict, run_dir: Path, ckpt: Path, commit: str | None) -> dict:
     """Code commit, data parts, schedule and seed of the run (relative names only, no machine paths)."""
     cfg = state["config"]
@@ -151,12 +172,15 @@ def _read_report(test_report: Path, report_model: str | None) -> tuple[dict, str
 
 def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
              scene: str | None = None, report_model: str | None = None, commit: str | None = None,
-             check_samples: int = CHECK_SAMPLES, overwrite: bool = False) -> dict:
+             check_samples: int = CHECK_SAMPLES, overwrite: bool = False, predict: dict | None = None) -> dict:
     """Write zoo/NAME.amdw from RUN_DIR's checkpoint and the report.json of its test predictions; returns
-    the index entry. The file is read back through the zoo (weights_only, checksum) before this returns."""
+    the index entry. `predict` records the `amd predict` settings its auto follows (e.g. {"aggregate": "on"});
+    the test predictions must have been made so. The file is read back through the zoo (weights_only,
+    checksum) before this returns."""
     from amdcli.predict.predictors import AMDPredictor
 
     run_dir, test_report, folder = Path(run_dir), Path(test_report), zoo_dir(zoo)
+    predict = check_predict(predict)
     if not NAME_PATTERN.match(name):
         raise AmdInputError(None, f"model name {name!r}: use lower-case letters, digits, '.', '_' and '-'")
     entries = read_index(folder)
@@ -167,26 +191,30 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     state = read_checkpoint(ckpt)
     test_dir = _test_dir(inputs, test_data, test_report)
     contract = contract_for(state, test_dir, scene)
+    _check_made_as(inputs, predict, test_report)
     metrics = metrics_for(report, model, inputs)
     predictor = AMDPredictor(ckpt)
+    predictor.meta["predict"] = predict                  # the slice check predicts as the shipped model will
     metrics["check"] = check_record(predictor, test_dir, inputs[0]["part"], check_samples)
-    shipped = shipped_state(state, name, contract, provenance_for(state, run_dir, ckpt, commit), metrics)
+    shipped = shipped_state(state, name, contract, provenance_for(state, run_dir, ckpt, commit), metrics, predict)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}{SHIPPED_SUFFIX}"
     sha = write_shipped(shipped, path)
     entry = {"name": name, "file": path.name, "sha256": sha, "bytes": path.stat().st_size,
              "dataset": contract["dataset"], "scene": contract["scene"], "contract": contract,
-             "provenance": shipped["provenance"], "metrics": metrics}
+             "provenance": shipped["provenance"], "metrics": metrics, "predict": predict}
     write_index([e for e in entries if e["name"] != name] + [entry], folder)
     read_shipped(path)                                  # through the index: checksum and contract
     return entry
 
 
 def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
-                    report_model: str | None = None, check_samples: int = CHECK_SAMPLES) -> dict:
+                    report_model: str | None = None, check_samples: int = CHECK_SAMPLES,
+                    predict: dict | None = None) -> dict:
     """Re-record a shipped model's test metrics and slice check from a new `amd evaluate` report of its
-    predictions (after a change to how predictions are ranked or scored); weights, contract and provenance
-    stay as shipped. Rewrites NAME.amdw and its index entry; returns the entry."""
+    predictions (after a change to how predictions are ranked or scored, or with the recorded `amd predict`
+    settings replaced by `predict`); weights, contract and provenance stay as shipped. Rewrites NAME.amdw
+    and its index entry; returns the entry."""
     from amdcli.predict.predictors import AMDPredictor
 
     folder, test_report = zoo_dir(zoo), Path(test_report)
@@ -197,12 +225,18 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     report, model, inputs = _read_report(test_report, report_model)
     path = folder / entry["file"]
     state = read_shipped(path)
+    if predict is not None:
+        state["predict"] = check_predict(predict)
+    _check_made_as(inputs, dict(state.get("predict") or {}), test_report)
     metrics = metrics_for(report, model, inputs)
-    metrics["check"] = check_record(AMDPredictor(path), _test_dir(inputs, test_data, test_report),
-                                    inputs[0]["part"], check_samples)
+    predictor = AMDPredictor(path)
+    predictor.meta["predict"] = dict(state.get("predict") or {})
+    metrics["check"] = check_record(predictor, _test_dir(inputs, test_data, test_report), inputs[0]["part"],
+                                    check_samples)
     state["metrics"] = metrics
     sha = write_shipped(state, path)
-    entry = {**entry, "sha256": sha, "bytes": path.stat().st_size, "metrics": metrics}
+    entry = {**entry, "sha256": sha, "bytes": path.stat().st_size, "metrics": metrics,
+             "predict": dict(state.get("predict") or {})}
     write_index([entry if e["name"] == name else e for e in entries], folder)
     read_shipped(path)
     return entry

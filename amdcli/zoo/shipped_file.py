@@ -13,6 +13,7 @@ queue, no RNG state):
                          max_neighbors / max_lanes, lanes, and the preprocessing (layout, params, raw folder)
     provenance           commit, data parts trained / validated on, schedule (epochs, batch, steps), seed
     metrics              the `amd evaluate` records of its test predictions (+ the slice check, see check.py)
+    predict              the `amd predict` settings its auto options follow, e.g. {"aggregate": "on"} (optional)
 
 The file's own sha256 is listed in the zoo's index.json and checked when a listed file is loaded.
 """
@@ -57,13 +58,13 @@ def weights_sha256(state_dict: dict[str, torch.Tensor]) -> str:
 
 
 def shipped_state(checkpoint: dict[str, Any], name: str, contract: dict, provenance: dict,
-                  metrics: dict) -> dict[str, Any]:
+                  metrics: dict, predict: dict | None = None) -> dict[str, Any]:
     """A training checkpoint (last.pt / best.pt) stripped to what inference needs, plus the zoo records."""
     model = {k: v.detach().cpu().clone() for k, v in checkpoint["model"].items()}
     state = {k: checkpoint.get(k) for k in CHECKPOINT_KEYS}
     return {"format": SHIPPED_FORMAT, "version": SHIPPED_VERSION, "name": name, "model": model,
             "weights_sha256": weights_sha256(model), **state, "contract": contract, "provenance": provenance,
-            "metrics": metrics}
+            "metrics": metrics, "predict": dict(predict or {})}
 
 
 def write_shipped(state: dict[str, Any], path: Path) -> str:
