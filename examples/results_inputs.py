@@ -74,7 +74,8 @@ class Report:
         metas = [i.get("meta") or {} for i in self.inputs if i["model"] == model]
         rankings = sorted({m.get("ranking", "probability") for m in metas})
         text = " / ".join(f"by {r}" for r in rankings)
-        return text + (", over the scene and its mirror image" if any(m.get("mirror") for m in metas) else "")
+        text += ", over the scene and its mirror image" if any(m.get("mirror") for m in metas) else ""
+        return text + (", their 2K modes merged into K (--aggregate on)" if any(m.get("aggregate") for m in metas) else "")
 
     def samples(self, model: str, part: str) -> int:
         return sum(int(i["samples"]) for i in self.inputs if i["model"] == model and i["part"] == part)

@@ -86,15 +86,35 @@ def test_weights_only_file_holds_no_training_state(packed):
     assert state["format"] == "amdcli-shipped-model" and state["name"] == NAME
     best = torch.load(packed["run"] / "best.pt", map_location="cpu", weights_only=True)
     assert state["model"].keys() == best["model"].keys()
-    assert all(torch.equal(state["model"][k], best["model"][k]) for k in best["model"])
+    for k, v in best["model"].items():         # floating weights stored as float16 (half the file), the rest as is
+        assert torch.equal(state["model"][k], v.half() if v.is_floating_point() else v), k
+
+
+def test_float16_weights_move_the_predictions_by_well_under_a_centimetre(packed):
+    from amdcli.evaluate.metrics import min_ade
+    from amdcli.predict.run import forecast, load_samples
+
+    run, shipped = AMDPredictor(packed["run"] / "best.pt"), AMDPredictor(get(NAME, packed["zoo"]).path)
+    samples = load_samples(packed["test"], run)
+    gt = torch.from_numpy(samples.arrays["target_fut"].astype(np.float64))
+    mask = torch.from_numpy(samples.arrays["target_fut_mask"])
+    full, half = (torch.from_numpy(forecast(samples, PredictConfig(), p, False)[0].loc) for p in (run, shipped))
+    assert abs(float(min_ade(full, gt, mask).mean() - min_ade(half, gt, mask).mean())) < 1e-3
 
 
 def test_shipped_file_predicts_as_its_run(packed, tmp_path, monkeypatch):
+    """By name, the shipped file predicts as its run does with the weights rounded to float16."""
+    from amdcli.zoo.shipped_file import stored_weights
+
     monkeypatch.setenv(ZOO_ENV, str(packed["zoo"]))
-    out = tmp_path / "named.parquet"
+    out, rounded = tmp_path / "named.parquet", tmp_path / "rounded.pt"
     res = runner.invoke(app, ["predict", str(packed["test"]), "--checkpoint", NAME, "--out", str(out)])
     assert res.exit_code == 0, res.output
-    a, b = load_predictions(out), load_predictions(packed["preds"])
+    best = torch.load(packed["run"] / "best.pt", map_location="cpu", weights_only=True)
+    best["model"] = {k: v.float() if v.is_floating_point() else v for k, v in stored_weights(best["model"]).items()}
+    torch.save(best, rounded)
+    run_predict(packed["test"], tmp_path / "run.parquet", PredictConfig(), rounded, quiet=True)
+    a, b = load_predictions(out), load_predictions(tmp_path / "run.parquet")
     np.testing.assert_array_equal(a.sample_id, b.sample_id)
     np.testing.assert_allclose(a.prob, b.prob, atol=1e-12)
     np.testing.assert_allclose(a.xy, b.xy, atol=1e-9)

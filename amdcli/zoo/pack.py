@@ -18,7 +18,8 @@ from amdcli.errors import AmdInputError
 from amdcli.train.checkpoint import BEST, LAST, read_checkpoint
 from amdcli.zoo.check import CHECK_SAMPLES, check_record
 from amdcli.zoo.index import ETH_UCY_SCENES, read_index, write_index, zoo_dir
-from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_shipped, shipped_state, write_shipped
+from amdcli.zoo.shipped_file import (SHIPPED_SUFFIX, read_shipped, shipped_state, stored_weights, weights_sha256,
+                                     write_shipped)
 
 BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
@@ -194,7 +195,8 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     _check_made_as(inputs, predict, test_report)
     metrics = metrics_for(report, model, inputs)
     predictor = AMDPredictor(ckpt)
-    predictor.meta["predict"] = predict                  # the slice check predicts as the shipped model will
+    predictor.model.load_state_dict(stored_weights(state["model"]))    # the slice check predicts as the
+    predictor.meta["predict"] = predict                                # shipped file will: its weights, its auto
     metrics["check"] = check_record(predictor, test_dir, inputs[0]["part"], check_samples)
     shipped = shipped_state(state, name, contract, provenance_for(state, run_dir, ckpt, commit), metrics, predict)
     folder.mkdir(parents=True, exist_ok=True)
@@ -213,8 +215,8 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
                     predict: dict | None = None) -> dict:
     """Re-record a shipped model's test metrics and slice check from a new `amd evaluate` report of its
     predictions (after a change to how predictions are ranked or scored, or with the recorded `amd predict`
-    settings replaced by `predict`); weights, contract and provenance stay as shipped. Rewrites NAME.amdw
-    and its index entry; returns the entry."""
+    settings replaced by `predict`); weights (float16 from now on, if shipped before), contract and provenance
+    stay as shipped. Rewrites NAME.amdw and its index entry; returns the entry."""
     from amdcli.predict.predictors import AMDPredictor
 
     folder, test_report = zoo_dir(zoo), Path(test_report)
@@ -227,9 +229,12 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     state = read_shipped(path)
     if predict is not None:
         state["predict"] = check_predict(predict)
+    state["model"] = stored_weights(state["model"])       # a file shipped before float16 storage is halved here
+    state["weights_sha256"] = weights_sha256(state["model"])
     _check_made_as(inputs, dict(state.get("predict") or {}), test_report)
     metrics = metrics_for(report, model, inputs)
     predictor = AMDPredictor(path)
+    predictor.model.load_state_dict(state["model"])       # the check predicts with what ships
     predictor.meta["predict"] = dict(state.get("predict") or {})
     metrics["check"] = check_record(predictor, _test_dir(inputs, test_data, test_report), inputs[0]["part"],
                                     check_samples)

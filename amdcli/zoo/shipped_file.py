@@ -5,7 +5,8 @@ queue, no RNG state):
 
     format, version      "amdcli-shipped-model", SHIPPED_VERSION
     name                 the zoo name, e.g. "eth-ucy-zara1"
-    model                the AMDModel state_dict (float32 tensors)
+    model                the AMDModel state_dict, floating tensors stored as float16 (half the file; the
+                         model computes in float32, and its outputs move by ~1e-4 m: docs/shipped-models.md)
     weights_sha256       sha256 over the state_dict's names, dtypes, shapes and bytes (checked on every load)
     config               the run's resolved TrainConfig as a dict (model sizes, data limits, schedule)
     history_steps, future_steps, dt_s, ablation, epoch, step, train_part, val_part   as in a checkpoint
@@ -57,10 +58,16 @@ def weights_sha256(state_dict: dict[str, torch.Tensor]) -> str:
     return h.hexdigest()
 
 
+def stored_weights(state_dict: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+    """The weights as a shipped file holds them: floating tensors in float16, the rest as they are."""
+    return {k: (v.detach().cpu().half() if v.is_floating_point() else v.detach().cpu()).clone()
+            for k, v in state_dict.items()}
+
+
 def shipped_state(checkpoint: dict[str, Any], name: str, contract: dict, provenance: dict,
                   metrics: dict, predict: dict | None = None) -> dict[str, Any]:
     """A training checkpoint (last.pt / best.pt) stripped to what inference needs, plus the zoo records."""
-    model = {k: v.detach().cpu().clone() for k, v in checkpoint["model"].items()}
+    model = stored_weights(checkpoint["model"])
     state = {k: checkpoint.get(k) for k in CHECKPOINT_KEYS}
     return {"format": SHIPPED_FORMAT, "version": SHIPPED_VERSION, "name": name, "model": model,
             "weights_sha256": weights_sha256(model), **state, "contract": contract, "provenance": provenance,
