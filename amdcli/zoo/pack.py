@@ -134,6 +134,16 @@ def _check_made_as(inputs: list[dict], predict: dict, report_path: Path) -> None
                                          f"record aggregate {should}: predict again with --aggregate {should}")
 
 
+def _check_as_shipped(path: Path, weights: dict, predict: dict, test_dir: Path, part: str, n: int) -> dict:
+    """The slice check, predicted as the shipped file will: its (float16) weights, its recorded predict settings."""
+    from amdcli.predict.predictors import AMDPredictor
+
+    predictor = AMDPredictor(path)
+    predictor.model.load_state_dict(weights)
+    predictor.meta["predict"] = dict(predict)
+    return check_record(predictor, test_dir, part, n)
+
+
 def provenance_for(state: dict, run_dir: Path, ckpt: Path, commit: str | None) -> dict:
     """Code commit, data parts, schedule and seed of the run (relative names only, no machine paths)."""
     cfg = state["config"]
@@ -178,8 +188,6 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     the index entry. `predict` records the `amd predict` settings its auto follows (e.g. {"aggregate": "on"});
     the test predictions must have been made so. The file is read back through the zoo (weights_only,
     checksum) before this returns."""
-    from amdcli.predict.predictors import AMDPredictor
-
     run_dir, test_report, folder = Path(run_dir), Path(test_report), zoo_dir(zoo)
     predict = check_predict(predict)
     if not NAME_PATTERN.match(name):
@@ -194,10 +202,8 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     contract = contract_for(state, test_dir, scene)
     _check_made_as(inputs, predict, test_report)
     metrics = metrics_for(report, model, inputs)
-    predictor = AMDPredictor(ckpt)
-    predictor.model.load_state_dict(stored_weights(state["model"]))    # the slice check predicts as the
-    predictor.meta["predict"] = predict                                # shipped file will: its weights, its auto
-    metrics["check"] = check_record(predictor, test_dir, inputs[0]["part"], check_samples)
+    metrics["check"] = _check_as_shipped(ckpt, stored_weights(state["model"]), predict, test_dir, inputs[0]["part"],
+                                         check_samples)
     shipped = shipped_state(state, name, contract, provenance_for(state, run_dir, ckpt, commit), metrics, predict)
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}{SHIPPED_SUFFIX}"
@@ -217,8 +223,6 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     predictions (after a change to how predictions are ranked or scored, or with the recorded `amd predict`
     settings replaced by `predict`); weights (float16 from now on, if shipped before), contract and provenance
     stay as shipped. Rewrites NAME.amdw and its index entry; returns the entry."""
-    from amdcli.predict.predictors import AMDPredictor
-
     folder, test_report = zoo_dir(zoo), Path(test_report)
     entries = read_index(folder)
     entry = next((e for e in entries if e["name"] == name), None)
@@ -227,21 +231,16 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     report, model, inputs = _read_report(test_report, report_model)
     path = folder / entry["file"]
     state = read_shipped(path)
-    if predict is not None:
-        state["predict"] = check_predict(predict)
+    state["predict"] = check_predict(state.get("predict") if predict is None else predict)
     state["model"] = stored_weights(state["model"])       # a file shipped before float16 storage is halved here
     state["weights_sha256"] = weights_sha256(state["model"])
-    _check_made_as(inputs, dict(state.get("predict") or {}), test_report)
+    _check_made_as(inputs, state["predict"], test_report)
     metrics = metrics_for(report, model, inputs)
-    predictor = AMDPredictor(path)
-    predictor.model.load_state_dict(state["model"])       # the check predicts with what ships
-    predictor.meta["predict"] = dict(state.get("predict") or {})
-    metrics["check"] = check_record(predictor, _test_dir(inputs, test_data, test_report), inputs[0]["part"],
-                                    check_samples)
+    metrics["check"] = _check_as_shipped(path, state["model"], state["predict"],
+                                         _test_dir(inputs, test_data, test_report), inputs[0]["part"], check_samples)
     state["metrics"] = metrics
     sha = write_shipped(state, path)
-    entry = {**entry, "sha256": sha, "bytes": path.stat().st_size, "metrics": metrics,
-             "predict": dict(state.get("predict") or {})}
+    entry = {**entry, "sha256": sha, "bytes": path.stat().st_size, "metrics": metrics, "predict": state["predict"]}
     write_index([entry if e["name"] == name else e for e in entries], folder)
     read_shipped(path)
     return entry
