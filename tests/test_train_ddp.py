@@ -4,9 +4,12 @@ identical weights, rank 0 alone writes the run folder, and the MoCo queue is the
 from __future__ import annotations
 
 import os
+import signal
 import socket
 import subprocess
 import sys
+import time
+from pathlib import Path
 
 import pytest
 
@@ -115,3 +118,50 @@ def test_two_worker_processes_resume_exactly(tmp_path):
     a, b = read_checkpoint(tmp_path / "straight" / "last.pt"), read_checkpoint(tmp_path / "resumed" / "last.pt")
     assert a["rank_rng"]["world_size"] == b["rank_rng"]["world_size"] == 2
     assert a["step"] == b["step"] == 4 and a["rank_weights"] == b["rank_weights"]
+
+
+def _workers(parent: int) -> list[int]:
+    """The spawned training workers (not multiprocessing's resource tracker) of process `parent`, from /proc."""
+    found = []
+    for d in Path("/proc").iterdir():
+        try:
+            ppid = int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) if d.name.isdigit() else None
+            cmdline = (d / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):
+            continue
+        if ppid == parent and b"spawn_main" in cmdline and b"resource_tracker" not in cmdline:
+            found.append(int(d.name))
+    return found
+
+
+def _running(pid: int) -> bool:
+    try:
+        return (Path("/proc") / str(pid) / "stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except (OSError, IndexError):
+        return False
+
+
+@pytest.mark.real_data
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["sigterm", "sigkill"])
+def test_stopping_amd_train_stops_its_workers(tmp_path, sig):
+    """A killed `amd train` leaves no worker training on (and writing the run folder): SIGTERM stops them and
+    exits 143 with a line saying to resume; after SIGKILL the workers get their parent-death signal."""
+    root = make_eth_slice(tmp_path)
+    cmd = [sys.executable, "-m", "amdcli.cli", "train", str(root), "--out", str(tmp_path / "run"), "--quiet",
+           "--epochs", "500", *[a for kv in TINY + ["processes=2"] for a in ("--set", kv)]]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    deadline, workers = time.time() + 120, []
+    while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
+        workers = _workers(proc.pid)
+        time.sleep(0.2)
+    assert len(workers) == 2, proc.stderr.read() if proc.poll() is not None else "no workers"
+    time.sleep(2)
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    if sig == signal.SIGTERM:
+        assert proc.returncode == 143 and "continue with --resume" in err, err[-2000:]
+    deadline = time.time() + 30
+    while any(_running(w) for w in workers) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not any(_running(w) for w in workers)

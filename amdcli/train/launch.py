@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import signal
 import socket
 import sys
 import time
@@ -66,9 +67,33 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict) -> None:
+def _die_with(parent: int) -> None:
+    """Ask Linux to SIGTERM this worker when its parent dies, even by SIGKILL (prctl PR_SET_PDEATHSIG), so
+    that no orphan trains on and writes the run folder; exit at once if the parent is already gone."""
+    if sys.platform.startswith("linux"):
+        import ctypes
+
+        try:
+            ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)          # 1 = PR_SET_PDEATHSIG
+        except (OSError, AttributeError):                                      # no prctl: the parent's handler
+            pass
+    if os.getppid() != parent:
+        sys.exit(1)
+
+
+class _Terminated(Exception):
+    """SIGTERM reached the supervising parent."""
+
+
+def _raise_terminated(signum, frame):
+    raise _Terminated()
+
+
+def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict, parent: int = 0) -> None:
     """One rank: torchrun's environment, then the ordinary `run_training` (which sees a torchrun launch).
     Rank 0 alone reports a bad input (as every command does: one line, exit 2) and draws progress."""
+    if parent:
+        _die_with(parent)
     os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world), LOCAL_WORLD_SIZE=str(world),
                       MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), OMP_NUM_THREADS=str(threads))
     import typer
@@ -98,15 +123,21 @@ def run_workers(world: int, kwargs: dict) -> int:
     """Train with `world` worker processes (kwargs of run_training); -> the exit code (0 when all succeed).
 
     A worker that fails stops the others (the rest would wait for it in the next collective); a worker
-    killed by a signal gives exit code 1 with a line saying so."""
+    killed by a signal gives exit code 1 with a line saying so. SIGTERM to the parent stops the workers
+    (exit code 143; continue with --resume), and a worker whose parent dies stops too."""
     threads = max(1, usable_cores() // world)
     port = _free_port()
     ctx = mp.get_context("spawn")
-    procs = [ctx.Process(target=_worker, args=(r, world, port, threads, dict(kwargs))) for r in range(world)]
-    for p in procs:
-        p.start()
+    procs = [ctx.Process(target=_worker, args=(r, world, port, threads, dict(kwargs), os.getpid()))
+             for r in range(world)]
     code = 0
     try:
+        previous = signal.signal(signal.SIGTERM, _raise_terminated)
+    except ValueError:                           # not the main thread: the workers' parent-death signal remains
+        previous = None
+    try:
+        for p in procs:
+            p.start()
         while any(p.is_alive() for p in procs):
             failed = [p for p in procs if p.exitcode not in (None, 0)]
             if failed:
@@ -117,14 +148,23 @@ def run_workers(world: int, kwargs: dict) -> int:
         code = 130
         for p in procs:
             p.join(60)
-    for p in procs:
+    except _Terminated:
+        code = 143
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+    started = [p for p in procs if p.pid is not None]
+    for p in started:
         if p.is_alive():
             p.terminate()
         p.join()
-    code = code or next((p.exitcode for p in procs if p.exitcode), 0)
-    if code < 0:
-        from amdcli.console import err_console
+    from amdcli.console import err_console
 
+    if code == 143:
+        err_console.print("error: training stopped by SIGTERM; continue with --resume", highlight=False)
+        return code
+    code = code or next((p.exitcode for p in started if p.exitcode), 0)
+    if code < 0:
         err_console.print(f"error: a training process was killed by signal {-code}; continue with --resume",
                           highlight=False)
         return 1
