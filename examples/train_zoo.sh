@@ -33,7 +33,8 @@ NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PR
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 
-wanted() { [[ ${#ONLY[@]} -eq 0 ]] || [[ " ${ONLY[*]} " == *" $1 "* ]]; }
+listed() { [[ " $1 " == *" $2 "* ]]; }                  # listed "a b c" b: is the word in the list
+wanted() { [[ ${#ONLY[@]} -eq 0 ]] || listed "${ONLY[*]}" "$1"; }
 sets() { local kv; for kv in $1; do printf -- '--set\n%s\n' "$kv"; done; }
 
 # ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS [PREDICT_ARGS]]: train, predict the test part
@@ -58,10 +59,10 @@ if [[ "$RAW_ETH" != - ]]; then
     [[ -f "$OUT/data/eth-ucy.tails" ]] || { timed "label-tail eth-ucy" "$AMD" label-tail "$OUT/data/eth-ucy"; touch "$OUT/data/eth-ucy.tails"; }
     for scene in eth hotel univ zara1 zara2; do
         settings="${ETH_SET:-}"
-        [[ " $ETH_MIRROR " == *" $scene "* ]] && settings+=" contrastive.augment.random_mirror=true"
-        [[ " $ETH_WIDE " == *" $scene "* ]] && settings+=" model.hidden_dim=128"
+        listed "$ETH_MIRROR" "$scene" && settings+=" contrastive.augment.random_mirror=true"
+        listed "$ETH_WIDE" "$scene" && settings+=" model.hidden_dim=128"
         epochs="$ETH_EPOCHS"
-        [[ " $ETH_LONG " == *" $scene "* ]] && epochs="$ETH_LONG_EPOCHS"
+        listed "$ETH_LONG" "$scene" && epochs="$ETH_LONG_EPOCHS"
         ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$settings" "$epochs"
     done
     if wanted eth-ucy-all; then       # raw/ of the Social-GAN download: every scene's train and val files

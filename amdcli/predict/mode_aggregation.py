@@ -23,14 +23,12 @@ def aggregate_modes(mix_prob: torch.Tensor, mix_loc: torch.Tensor, mix_scale: to
     -> (prob [B, K] summing to 1, loc [B, K, T, 2], scale [B, K, T, 2]): the K centres of the mixture."""
     k = init_loc.shape[1]
     loc = init_loc
-    member = None
     for _ in range(max(iterations, 1)):
         dist = torch.linalg.vector_norm(mix_loc[:, :, None] - loc[:, None], dim=-1).mean(-1)  # [B, J, K] ADE
         member = torch.nn.functional.one_hot(dist.argmin(2), k).to(mix_prob.dtype) * mix_prob[..., None]  # [B, J, K]
         mass = member.sum(1)                                                                  # [B, K]
         moved = torch.einsum("bjk,bjtd->bktd", member, mix_loc) / mass.clamp_min(1e-300)[:, :, None, None]
         loc = torch.where(mass[:, :, None, None] > 0, moved, loc)                             # [B, K, T, 2]
-    mass = member.sum(1)                                                                      # [B, K]
     scale = torch.einsum("bjk,bjtd->bktd", member, mix_scale) / mass.clamp_min(1e-300)[:, :, None, None]
     scale = torch.where(mass[:, :, None, None] > 0, scale, init_scale)                       # [B, K, T, 2]
     return mass / mass.sum(1, keepdim=True), loc, scale

@@ -89,11 +89,10 @@ def _raise_terminated(signum, frame):
     raise _Terminated()
 
 
-def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict, parent: int = 0) -> None:
+def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict, parent: int) -> None:
     """One rank: torchrun's environment, then the ordinary `run_training` (which sees a torchrun launch).
     Rank 0 alone reports a bad input (as every command does: one line, exit 2) and draws progress."""
-    if parent:
-        _die_with(parent)
+    _die_with(parent)
     os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world), LOCAL_WORLD_SIZE=str(world),
                       MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), OMP_NUM_THREADS=str(threads))
     import typer
@@ -147,7 +146,8 @@ def run_workers(world: int, kwargs: dict) -> int:
     except KeyboardInterrupt:                    # the workers got the same SIGINT and stop on their own
         code = 130
         for p in procs:
-            p.join(60)
+            if p.pid is not None:                # started (SIGINT may come while they start)
+                p.join(60)
     except _Terminated:
         code = 143
     finally:

@@ -6,7 +6,7 @@ queue, no RNG state):
     format, version      "amdcli-shipped-model", SHIPPED_VERSION
     name                 the zoo name, e.g. "eth-ucy-zara1"
     model                the AMDModel state_dict, floating tensors stored as float16 (half the file; the
-                         model computes in float32, and its outputs move by ~1e-4 m: docs/shipped-models.md)
+                         model computes in float32; minADE moves by well under 1 mm: docs/shipped-models.md)
     weights_sha256       sha256 over the state_dict's names, dtypes, shapes and bytes (checked on every load)
     config               the run's resolved TrainConfig as a dict (model sizes, data limits, schedule)
     history_steps, future_steps, dt_s, ablation, epoch, step, train_part, val_part   as in a checkpoint
