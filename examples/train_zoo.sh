@@ -38,7 +38,8 @@ wanted() { [[ ${#ONLY[@]} -eq 0 ]] || listed "${ONLY[*]}" "$1"; }
 sets() { local kv; for kv in $1; do printf -- '--set\n%s\n' "$kv"; done; }
 
 # ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS [PREDICT_ARGS]]: train, predict the test part
-# with best.pt (PREDICT_ARGS, which the shipped model records), evaluate, pack.
+# with best.pt (PREDICT_ARGS, which the shipped model records), evaluate, pack; then predict and evaluate the test
+# part once more with the shipped (float16) file and re-record its test metrics from those (docs/shipped-models.md).
 ship() {
     local name="$1" data="$2" train_args="$3" test="$4" settings="$5" epochs="$6" ship_args="${7:-}" predict_args="${8:-}"
     wanted "$name" || return 0
@@ -52,6 +53,13 @@ ship() {
     # shellcheck disable=SC2086
     timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" --test-report "$report/report.json" \
         --overwrite $ship_args $predict_args
+    local shipped_pred="$OUT/preds/$name.shipped.parquet" shipped_report="$OUT/reports/$name.shipped"
+    # shellcheck disable=SC2086
+    timed "$name predict shipped" "$AMD" predict "$data/$test" --checkpoint "$name" --out "$shipped_pred" --overwrite \
+        $predict_args
+    timed "$name evaluate shipped" "$AMD" evaluate "$shipped_pred" --data "$data/$test" --out "$shipped_report" --overwrite
+    timed "$name rescore" "$PYTHON" "$REPO/examples/ship_model.py" --rescore "$name" \
+        --test-report "$shipped_report/report.json"
 }
 
 if [[ "$RAW_ETH" != - ]]; then

@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import importlib.util
 import json
+import os
 import shutil
+import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -330,3 +332,41 @@ def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
     check = get(NAME, zoo).metrics["check"]                          # the slice check predicted so as well
     got = rescore(AMDPredictor(shipped), packed["test"], check)
     assert got == check["scores"]
+
+
+def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
+    """examples/train_zoo.sh ships from best.pt's predictions, then predicts with the shipped (float16) file, with
+    the same recorded predict options, and re-records the test metrics from those (stub amd and python)."""
+    calls, out = tmp_path / "calls.txt", tmp_path / "out"
+    for stub in ("amd", "python"):
+        (tmp_path / stub).write_text(
+            f'#!/usr/bin/env bash\necho "{stub} $*" >> {calls}\n'
+            'while [[ $# -gt 0 ]]; do\n'
+            '  if [[ "$1" == --out && "$2" == *.parquet ]]; then touch "$2"\n'
+            '  elif [[ "$1" == --out ]]; then mkdir -p "$2"; touch "$2/report.json"; fi; shift\n'
+            'done\n')
+        (tmp_path / stub).chmod(0o755)
+    run = out / "runs" / "nuscenes"                      # a finished run and its best.pt predictions: skipped
+    run.mkdir(parents=True)
+    (run / "best.pt").touch()
+    (run / "metrics.csv").write_text("epoch\n" + "".join(f"{e}\n" for e in range(1, 61)))
+    (out / "data" / "nuscenes").mkdir(parents=True)
+    (out / "data" / "nuscenes" / "manifest.json").touch()
+    (out / "data" / "nuscenes.tails").touch()
+    res = subprocess.run(["bash", "examples/train_zoo.sh", "-", str(tmp_path), str(out), "nuscenes"], cwd=REPO,
+                         env={**os.environ, "AMD": str(tmp_path / "amd"), "PYTHON": str(tmp_path / "python")},
+                         capture_output=True, text=True, timeout=60, check=False)
+    assert res.returncode == 0, res.stderr
+    data, preds, reports = out / "data" / "nuscenes", out / "preds", out / "reports"
+    assert calls.read_text().splitlines() == [
+        f"amd predict {data}/val --checkpoint {run}/best.pt --out {preds}/nuscenes.parquet --aggregate on",
+        f"amd evaluate {preds}/nuscenes.parquet --data {data}/val --out {reports}/nuscenes",
+        f"python {REPO}/examples/ship_model.py {run} nuscenes --test-report {reports}/nuscenes/report.json "
+        "--overwrite --aggregate on",
+        f"amd predict {data}/val --checkpoint nuscenes --out {preds}/nuscenes.shipped.parquet --overwrite "
+        "--aggregate on",
+        f"amd evaluate {preds}/nuscenes.shipped.parquet --data {data}/val --out {reports}/nuscenes.shipped "
+        "--overwrite",
+        f"python {REPO}/examples/ship_model.py --rescore nuscenes --test-report "
+        f"{reports}/nuscenes.shipped/report.json",
+    ]
