@@ -334,10 +334,9 @@ def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
     assert got == check["scores"]
 
 
-def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
-    """examples/train_zoo.sh ships from best.pt's predictions, then predicts with the shipped (float16) file, with
-    the same recorded predict options, and re-records the test metrics from those (stub amd and python)."""
-    calls, out = tmp_path / "calls.txt", tmp_path / "out"
+def _train_zoo_calls(tmp_path, args: list[str], env: dict | None = None) -> list[str]:
+    """Run examples/train_zoo.sh with stub `amd` and python that log their arguments and write their --out."""
+    calls = tmp_path / "calls.txt"
     for stub in ("amd", "python"):
         (tmp_path / stub).write_text(
             f'#!/usr/bin/env bash\necho "{stub} $*" >> {calls}\n'
@@ -346,6 +345,17 @@ def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
             '  elif [[ "$1" == --out ]]; then mkdir -p "$2"; touch "$2/report.json"; fi; shift\n'
             'done\n')
         (tmp_path / stub).chmod(0o755)
+    res = subprocess.run(["bash", "examples/train_zoo.sh", *args], cwd=REPO, capture_output=True, text=True,
+                         env={**os.environ, "AMD": str(tmp_path / "amd"), "PYTHON": str(tmp_path / "python"),
+                              **(env or {})}, timeout=60, check=False)
+    assert res.returncode == 0, res.stderr
+    return calls.read_text().splitlines()
+
+
+def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
+    """examples/train_zoo.sh ships from best.pt's predictions, then predicts with the shipped (float16) file, with
+    the same recorded predict options, and re-records the test metrics from those."""
+    out = tmp_path / "out"
     run = out / "runs" / "nuscenes"                      # a finished run and its best.pt predictions: skipped
     run.mkdir(parents=True)
     (run / "best.pt").touch()
@@ -353,12 +363,9 @@ def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
     (out / "data" / "nuscenes").mkdir(parents=True)
     (out / "data" / "nuscenes" / "manifest.json").touch()
     (out / "data" / "nuscenes.tails").touch()
-    res = subprocess.run(["bash", "examples/train_zoo.sh", "-", str(tmp_path), str(out), "nuscenes"], cwd=REPO,
-                         env={**os.environ, "AMD": str(tmp_path / "amd"), "PYTHON": str(tmp_path / "python")},
-                         capture_output=True, text=True, timeout=60, check=False)
-    assert res.returncode == 0, res.stderr
+    calls = _train_zoo_calls(tmp_path, ["-", str(tmp_path), str(out), "nuscenes"])
     data, preds, reports = out / "data" / "nuscenes", out / "preds", out / "reports"
-    assert calls.read_text().splitlines() == [
+    assert calls == [
         f"amd predict {data}/val --checkpoint {run}/best.pt --out {preds}/nuscenes.parquet --aggregate on",
         f"amd evaluate {preds}/nuscenes.parquet --data {data}/val --out {reports}/nuscenes",
         f"python {REPO}/examples/ship_model.py {run} nuscenes --test-report {reports}/nuscenes/report.json "
@@ -370,3 +377,19 @@ def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
         f"python {REPO}/examples/ship_model.py --rescore nuscenes --test-report "
         f"{reports}/nuscenes.shipped/report.json",
     ]
+
+
+def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
+    """ETH_LONG's SCENE=EPOCHS words override ETH_EPOCHS per held-out scene; ETH_MIRROR / ETH_WIDE add settings."""
+    out = tmp_path / "out"
+    (out / "data" / "eth-ucy").mkdir(parents=True)
+    (out / "data" / "eth-ucy" / "manifest.json").touch()
+    (out / "data" / "eth-ucy.tails").touch()
+    names = [f"eth-ucy-{scene}" for scene in ("eth", "hotel", "univ", "zara1", "zara2")]
+    calls = _train_zoo_calls(tmp_path, [str(tmp_path), "-", str(out), *names],
+                             {"ETH_LONG": "univ=48 eth=36", "ETH_MIRROR": "eth", "ETH_WIDE": "zara2"})
+    trains = {line.split("--train-part ")[1].split("/")[0]: line for line in calls if line.startswith("amd train")}
+    epochs = {scene: line.split("--epochs ")[1].split()[0] for scene, line in trains.items()}
+    assert epochs == {"eth": "36", "hotel": "24", "univ": "48", "zara1": "24", "zara2": "24"}
+    assert [s for s, line in trains.items() if "random_mirror=true" in line] == ["eth"]
+    assert [s for s, line in trains.items() if "hidden_dim=128" in line] == ["zara2"]
