@@ -19,6 +19,7 @@ import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
+from tests.command_stubs import write_stub
 from tests.conftest import real_data
 
 REPO = Path(__file__).resolve().parents[1]
@@ -171,10 +172,8 @@ def test_scripts_refuse_an_unknown_option_and_a_missing_raw(tmp_path, args, mess
 
 def test_predict_models_predicts_the_model_anew_and_the_baselines_once(tmp_path):
     """Re-running a script after the checkpoint changed replaces its predictions; the baselines are kept."""
-    calls, stub = tmp_path / "calls.txt", tmp_path / "amd"
-    stub.write_text(f'#!/usr/bin/env bash\necho "$*" >> {calls}\n'
-                    'while [[ $# -gt 0 ]]; do [[ "$1" == --out ]] && touch "$2"; shift; done\n')
-    stub.chmod(0o755)
+    calls = tmp_path / "calls.txt"
+    stub = write_stub(tmp_path / "amd", calls)
     script = f'source examples/lib.sh; OUT={tmp_path}; for i in 1 2; do predict_models part {tmp_path}/p ckpt; done'
     res = subprocess.run(["bash", "-c", script], check=False, cwd=REPO, env={**_env(), "AMD": str(stub)},
                          capture_output=True, text=True, timeout=60)

@@ -143,24 +143,31 @@ def _running(pid: int) -> bool:
 
 @pytest.mark.real_data
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
-@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL], ids=["sigterm", "sigkill"])
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL, signal.SIGINT], ids=["sigterm", "sigkill", "ctrl-c"])
 def test_stopping_amd_train_stops_its_workers(tmp_path, sig):
     """A killed `amd train` leaves no worker training on (and writing the run folder): SIGTERM stops them and
-    exits 143 with a line saying to resume; after SIGKILL the workers get their parent-death signal."""
+    exits 143 with a line saying to resume; after SIGKILL the workers get their parent-death signal; Ctrl-C (SIGINT
+    to the whole process group) stops every process, exit 130."""
     root = make_eth_slice(tmp_path)
     cmd = [sys.executable, "-m", "amdcli.cli", "train", str(root), "--out", str(tmp_path / "run"), "--quiet",
            "--epochs", "500", *[a for kv in TINY + ["processes=2"] for a in ("--set", kv)]]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
+                            start_new_session=True)                  # its own process group, as a terminal's job
     deadline, workers = time.time() + 120, []
     while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
         workers = _workers(proc.pid)
         time.sleep(0.2)
     assert len(workers) == 2, proc.stderr.read() if proc.poll() is not None else "no workers"
     time.sleep(2)
-    proc.send_signal(sig)
+    if sig == signal.SIGINT:
+        os.killpg(proc.pid, sig)
+    else:
+        proc.send_signal(sig)
     _, err = proc.communicate(timeout=60)
     if sig == signal.SIGTERM:
         assert proc.returncode == 143 and "continue with --resume" in err, err[-2000:]
+    if sig == signal.SIGINT:
+        assert proc.returncode == 130, err[-2000:]
     deadline = time.time() + 30
     while any(_running(w) for w in workers) and time.time() < deadline:
         time.sleep(0.2)

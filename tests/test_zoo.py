@@ -30,6 +30,7 @@ from amdcli.zoo.check import preprocess_slice, rescore
 from amdcli.zoo.index import ZOO_ENV, write_index
 from amdcli.zoo.pack import ship_run
 from amdcli.zoo.shipped_file import file_sha256, read_shipped
+from command_stubs import write_stub
 from test_train_fixtures import TINY
 
 runner = CliRunner()
@@ -337,17 +338,9 @@ def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
 def _train_zoo_calls(tmp_path, args: list[str], env: dict | None = None) -> list[str]:
     """Run examples/train_zoo.sh with stub `amd` and python that log their arguments and write their --out."""
     calls = tmp_path / "calls.txt"
-    for stub in ("amd", "python"):
-        (tmp_path / stub).write_text(
-            f'#!/usr/bin/env bash\necho "{stub} $*" >> {calls}\n'
-            'while [[ $# -gt 0 ]]; do\n'
-            '  if [[ "$1" == --out && "$2" == *.parquet ]]; then touch "$2"\n'
-            '  elif [[ "$1" == --out ]]; then mkdir -p "$2"; touch "$2/report.json"; fi; shift\n'
-            'done\n')
-        (tmp_path / stub).chmod(0o755)
+    stubs = {var: str(write_stub(tmp_path / name, calls, name)) for var, name in (("AMD", "amd"), ("PYTHON", "python"))}
     res = subprocess.run(["bash", "examples/train_zoo.sh", *args], cwd=REPO, capture_output=True, text=True,
-                         env={**os.environ, "AMD": str(tmp_path / "amd"), "PYTHON": str(tmp_path / "python"),
-                              **(env or {})}, timeout=60, check=False)
+                         env={**os.environ, **stubs, **(env or {})}, timeout=60, check=False)
     assert res.returncode == 0, res.stderr
     return calls.read_text().splitlines()
 

@@ -143,18 +143,17 @@ def run_workers(world: int, kwargs: dict) -> int:
                 code = failed[0].exitcode
                 break
             time.sleep(0.2)
-    except KeyboardInterrupt:                    # the workers got the same SIGINT and stop on their own
+    except KeyboardInterrupt:
         code = 130
-        for p in procs:
-            if p.pid is not None:                # started (SIGINT may come while they start)
-                p.join(60)
     except _Terminated:
         code = 143
     finally:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
-    started = [p for p in procs if p.pid is not None]
+    started = [p for p in procs if p.pid is not None]       # a signal may come while they start
     for p in started:
+        if code == 130:
+            p.join(60)                           # the workers got the same SIGINT and stop on their own
         if p.is_alive():
             p.terminate()
         p.join()
