@@ -6,6 +6,8 @@
     embedding    = ProjectionHead(context of the target)  -> MoCo-DT, DCL, iterative clustering
     F_cross      = SceneInteraction.modes(...)            Eq. 4
     loc, scale, logits = MultiModalDecoder(F_cross)       Laplace MDN
+    loc, scale, logits = ModeRefinement(F_cross, loc, ...) with `model.refine`: the decoder's paths
+                         become proposals, corrected once more against the scene (QCNet)
 
 `forward` and `encode` accept an override of the target's history: the augmented views of the
 contrastive branch change only the target's trajectory, never its neighbours or the map.
@@ -24,6 +26,7 @@ from amdcli.model.config import ModelConfig
 from amdcli.model.decoder import MultiModalDecoder
 from amdcli.model.lane_encoder import LaneEncoder
 from amdcli.model.projection import ProjectionHead
+from amdcli.model.refinement import ModeRefinement
 from amdcli.model.scene_interaction import LANE, NEIGHBOUR, TARGET, SceneInteraction
 
 
@@ -33,6 +36,8 @@ class ModelOutput:
     scale: torch.Tensor      # [B, K, T_f, 2] Laplace scales (> 0)
     logits: torch.Tensor     # [B, K] mode logits (softmax = mode probabilities)
     embedding: torch.Tensor  # [B, D] L2-normalised contrastive feature
+    proposal_loc: torch.Tensor | None = None    # [B, K, T_f, 2] the decoder's paths before refinement
+    proposal_scale: torch.Tensor | None = None  # [B, K, T_f, 2] (None without `model.refine`)
 
 
 class AMDModel(nn.Module):
@@ -48,6 +53,8 @@ class AMDModel(nn.Module):
         self.interaction = SceneInteraction(d, cfg.num_heads, cfg.num_modes, cfg.scene_layers, cfg.dropout)
         self.projection = ProjectionHead(d, cfg.embedding_dim)
         self.decoder = MultiModalDecoder(d, future_steps, cfg.min_scale)
+        self.refinement = (ModeRefinement(d, cfg.num_heads, future_steps, cfg.min_scale, cfg.dropout)
+                           if cfg.refine else None)
 
     def scene_context(self, batch: AgentBatch, target_hist: torch.Tensor | None = None,
                       target_hist_mask: torch.Tensor | None = None,
@@ -83,12 +90,17 @@ class AMDModel(nn.Module):
     def forward(self, batch: AgentBatch, target_hist: torch.Tensor | None = None,
                 target_hist_mask: torch.Tensor | None = None, pick_winner=None) -> ModelOutput:
         """With `pick_winner(loc) -> [B]` (training), only the winning mode's path carries a gradient
-        (MultiModalDecoder.winner_paths): what winner-takes-all losses need, for less work."""
+        (MultiModalDecoder.winner_paths): what winner-takes-all losses need, for less work. With
+        `model.refine` the winner is picked among the proposals; every refined path carries a gradient."""
         context, valid = self.scene_context(batch, target_hist, target_hist_mask)  # [B, S, D]
         f_cross = self.interaction.modes(context, valid)                           # [B, K, D]
         if pick_winner is not None and torch.is_grad_enabled():
             loc, scale = self.decoder.winner_paths(f_cross, pick_winner)
         else:
             loc, scale = self.decoder.paths(f_cross)
-        logits = self.decoder.logits(f_cross)
-        return ModelOutput(loc=loc, scale=scale, logits=logits, embedding=self.projection(context[:, 0]))
+        embedding = self.projection(context[:, 0])
+        if self.refinement is None:
+            return ModelOutput(loc=loc, scale=scale, logits=self.decoder.logits(f_cross), embedding=embedding)
+        loc_r, scale_r, f_refined = self.refinement(f_cross, loc, context, valid)  # [B, K, T_f, 2] x2, [B, K, D]
+        return ModelOutput(loc=loc_r, scale=scale_r, logits=self.decoder.logits(f_refined), embedding=embedding,
+                           proposal_loc=loc, proposal_scale=scale)

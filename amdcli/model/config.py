@@ -22,6 +22,7 @@ class ModelConfig:
     embedding_dim: int = 64         # size of the L2-normalised contrastive embedding (projection head output)
     dropout: float = 0.0             # off by default: ~8 % of CPU time at 0.1; TA and the contrastive terms regularise
     min_scale: float = 1e-3         # floor of the Laplace scales, metres
+    refine: bool = False            # propose-then-refine: a second stage corrects each path (amdcli/model/refinement.py)
 
 
 @dataclass

@@ -78,12 +78,17 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     # query view; only the winning mode's path is decoded with autograd (the WTA terms train no other)
     out = model(batch, pick_winner=lambda loc: mode_errors(loc, gt, gt_mask, loss_cfg.winner).argmin(dim=1))
     errors = mode_errors(out.loc.detach(), gt, gt_mask, loss_cfg.winner)     # [B, K] metres
-    winner = errors.argmin(dim=1)                                            # [B]
+    refined = out.proposal_loc is not None
+    # with refinement the winner is the best proposal (QCNet): both stages train the same mode
+    winner = (mode_errors(out.proposal_loc.detach(), gt, gt_mask, loss_cfg.winner) if refined else errors).argmin(dim=1)
     l_target = target_loss(out.loc, gt, gt_mask, winner)
     l_reg = laplace_nll(out.loc, out.scale, gt, gt_mask, winner)
     cls_target = winner if loss_cfg.cls_target == "hard" else soft_mode_targets(errors, loss_cfg.cls_temperature_m)
     l_cls = mode_classification(out.logits, cls_target, gt_mask)
     total = loss_cfg.target_weight * l_target + loss_cfg.gamma1 * l_reg + loss_cfg.gamma2 * l_cls
+    if refined:  # the proposals keep their own winner-takes-all terms
+        total = total + (loss_cfg.target_weight * target_loss(out.proposal_loc, gt, gt_mask, winner)
+                         + loss_cfg.gamma1 * laplace_nll(out.proposal_loc, out.proposal_scale, gt, gt_mask, winner))
     # Keeps the projection head in the graph when no contrastive term uses it (DDP wants every
     # parameter to get a gradient each step); adds exactly 0.
     total = total + 0.0 * out.embedding.sum()
