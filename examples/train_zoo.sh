@@ -11,13 +11,14 @@
 #
 # NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules, each defaulting to what the shipped model
 # trained: ETH_EPOCHS (24, the leave-one-out models; docs/model.md "Schedules: ETH/UCY") but the SCENE=EPOCHS words
-# of ETH_LONG ("univ=48 eth=36 hotel=36 zara2=36") for those held-out scenes, ALL_EPOCHS (12, the all-scenes model) and
+# of ETH_LONG ("univ=48 eth=36 hotel=36 zara2=36") for those held-out scenes, ALL_EPOCHS (24, the all-scenes model) and
 # NUS_EPOCHS (60, nuScenes); extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
 # NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
 # ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
 # where that gave the better val minADE_20 at 12 epochs and so the models shipped; docs/model.md "Random mirror").
 # ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "eth hotel zara1 zara2",
-# where that gave the better val minADE_20 at 24 epochs; docs/model.md "Schedules: ETH/UCY").
+# where that gave the better val minADE_20 at 24 epochs; docs/model.md "Schedules: ETH/UCY"), and "all" for the
+# all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose.
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
 # "--aggregate on", which gave the better hold-out figures; docs/model.md "Mode aggregation").
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
@@ -27,8 +28,8 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 [[ $# -ge 3 ]] || { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
-ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-12}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
-ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2}"
+ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
+ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
@@ -81,7 +82,9 @@ if [[ "$RAW_ETH" != - ]]; then
         ln -sfn "$(cd "$RAW_ETH/raw/val" && pwd)" "$all/test"      # scored on, never selected on (no validation)
         [[ -f "$OUT/data/eth-ucy-all/manifest.json" ]] || timed "preprocess eth-ucy-all" "$AMD" preprocess eth-ucy "$OUT/raw-all" --out "$OUT/data/eth-ucy-all"
         [[ -f "$OUT/data/eth-ucy-all.tails" ]] || { timed "label-tail eth-ucy-all" "$AMD" label-tail "$OUT/data/eth-ucy-all"; touch "$OUT/data/eth-ucy-all.tails"; }
-        ship eth-ucy-all "$OUT/data/eth-ucy-all" "--train-part all/train --val-part none" all/test "${ETH_SET:-}" \
+        settings="${ETH_SET:-}"
+        listed "$ETH_WIDE" all && settings+=" model.hidden_dim=128"
+        ship eth-ucy-all "$OUT/data/eth-ucy-all" "--train-part all/train --val-part none" all/test "$settings" \
             "$ALL_EPOCHS" "--scene none"
     fi
 fi

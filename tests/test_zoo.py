@@ -386,3 +386,20 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     assert epochs == {"eth": "36", "hotel": "24", "univ": "48", "zara1": "24", "zara2": "24"}
     assert [s for s, line in trains.items() if "random_mirror=true" in line] == ["eth"]
     assert [s for s, line in trains.items() if "hidden_dim=128" in line] == ["zara2"]
+
+
+def test_train_zoo_all_scenes_model_takes_the_wide_setting(tmp_path):
+    """The all-scenes model (no validation part) is 128 wide where ETH_WIDE lists "all", at ALL_EPOCHS."""
+    for raw in ("train", "val"):
+        (tmp_path / "raw" / raw).mkdir(parents=True)
+    for case, (env, wide) in enumerate((({}, True), ({"ETH_WIDE": "eth", "ALL_EPOCHS": "12"}, False))):
+        here = tmp_path / f"case{case}"
+        out = here / "out"
+        (out / "data" / "eth-ucy-all").mkdir(parents=True)
+        (out / "data" / "eth-ucy-all" / "manifest.json").touch()
+        (out / "data" / "eth-ucy-all.tails").touch()
+        train = [line for line in _train_zoo_calls(here, [str(tmp_path), "-", str(out), "eth-ucy-all"], env)
+                 if line.startswith("amd train")]
+        assert len(train) == 1 and "--train-part all/train --val-part none" in train[0]
+        assert ("hidden_dim=128" in train[0]) == wide
+        assert train[0].split("--epochs ")[1].split()[0] == env.get("ALL_EPOCHS", "24")
