@@ -15,7 +15,7 @@ import pytest
 
 from amdcli.train.checkpoint import read_checkpoint
 from amdcli.train.loop import weights_hash
-from test_train_fixtures import TINY, make_eth_slice
+from test_train_fixtures import TINY, deaf_to_ctrl_c, make_eth_slice
 
 
 def _free_port() -> int:
@@ -172,3 +172,19 @@ def test_stopping_amd_train_stops_its_workers(tmp_path, sig):
     while any(_running(w) for w in workers) and time.time() < deadline:
         time.sleep(0.2)
     assert not any(_running(w) for w in workers)
+
+
+def test_workers_that_miss_ctrl_c_are_stopped_after_the_grace():
+    """After Ctrl-C the workers get CTRL_C_GRACE_S in all to end on their own; one that does not is terminated."""
+    import multiprocessing as mp
+
+    from amdcli.train.launch import stop_workers
+
+    ctx = mp.get_context("spawn")
+    procs = [ctx.Process(target=deaf_to_ctrl_c) for _ in range(2)]
+    for p in procs:
+        p.start()
+    t0 = time.monotonic()
+    stop_workers(procs, grace_s=1.0)
+    assert time.monotonic() - t0 < 5.0
+    assert all(p.exitcode == -signal.SIGTERM for p in procs)

@@ -46,3 +46,12 @@ def test_slice_has_real_train_and_val_windows(tmp_path):
     # real pedestrians move: the mean observed speed is a walking pace, not zero and not synthetic noise
     step = np.linalg.norm(np.diff(train.arrays["target_hist"], axis=1), axis=-1).mean() / train.dt_s
     assert 0.2 < step < 2.5
+
+
+def deaf_to_ctrl_c(seconds: float = 120.0) -> None:
+    """A stand-in worker that ignores SIGINT and keeps going, as one waiting in a collective does."""
+    import signal
+    import time
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    time.sleep(seconds)

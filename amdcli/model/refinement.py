@@ -23,7 +23,7 @@ class ModeRefinement(nn.Module):
     def __init__(self, hidden_dim: int, num_heads: int, future_steps: int, min_scale: float, dropout: float):
         super().__init__()
         d = hidden_dim
-        self.future_steps, self.min_scale = future_steps, min_scale
+        self.min_scale = min_scale
         self.path_embed = MLP(2 * future_steps, d, d)
         self.query_norm = nn.LayerNorm(d)
         self.cross_attention = nn.MultiheadAttention(d, num_heads, dropout=dropout, batch_first=True)

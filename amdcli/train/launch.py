@@ -118,6 +118,25 @@ def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict, parent
         sys.exit(130)
 
 
+CTRL_C_GRACE_S = 10.0  # after Ctrl-C, how long the workers have to stop on their own (all together) before SIGTERM
+
+
+def stop_workers(procs: list, grace_s: float) -> None:
+    """Wait `grace_s` in all for the started processes to end on their own (after Ctrl-C every worker got the
+    SIGINT, but one may sit in a collective whose peer is gone), then SIGTERM what is left, SIGKILL after as long
+    again, and reap them all."""
+    deadline = time.monotonic() + grace_s
+    for p in procs:
+        p.join(max(0.0, deadline - time.monotonic()))
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+            p.join(max(grace_s, 1.0))
+        if p.is_alive():
+            p.kill()
+        p.join()
+
+
 def run_workers(world: int, kwargs: dict) -> int:
     """Train with `world` worker processes (kwargs of run_training); -> the exit code (0 when all succeed).
 
@@ -151,12 +170,7 @@ def run_workers(world: int, kwargs: dict) -> int:
         if previous is not None:
             signal.signal(signal.SIGTERM, previous)
     started = [p for p in procs if p.pid is not None]       # a signal may come while they start
-    for p in started:
-        if code == 130:
-            p.join(60)                           # the workers got the same SIGINT and stop on their own
-        if p.is_alive():
-            p.terminate()
-        p.join()
+    stop_workers(started, CTRL_C_GRACE_S if code == 130 else 0.0)
     from amdcli.console import err_console
 
     if code == 143:
