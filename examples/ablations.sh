@@ -17,7 +17,6 @@
 #          --variants "base noTA ..." (default: all six).
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-usage() { sed -n '2,17p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 [[ $# -ge 2 ]] || usage
 RAW="$1" OUT="$2"; shift 2
 EPOCHS="" LIMIT_TRAIN="" LIMIT_VAL=1000 SPLIT=zara1 SEED=0 SMOKE=0 VARIANTS="base noTA noMoCo noIC noDCL full"

@@ -27,6 +27,9 @@ code_commit() {
 
 log() { printf '[%s] %s\n' "$(date -u +%H:%M:%S)" "$*" >&2; }
 
+# usage: print the calling script's header comment (line 2 up to its first line that is no comment), exit 2.
+usage() { awk 'NR > 1 { if (!/^#/) exit; sub(/^# ?/, ""); print }' "$0" >&2; exit 2; }
+
 # timed STEP_NAME CMD...: run CMD, append "STEP_NAME<TAB>seconds<TAB>CMD" to $OUT/timings.tsv.
 timed() {
     local name="$1"; shift

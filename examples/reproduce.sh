@@ -21,7 +21,6 @@
 # Re-running with the same OUT skips what is done; a larger --epochs continues the runs (amd train --resume).
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-usage() { sed -n '2,22p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 [[ $# -ge 3 ]] || usage
 DATASET="$1" RAW="$2" OUT="$3"; shift 3
 EPOCHS="" LIMIT_TRAIN="" LIMIT_VAL=1000 SPLITS="eth hotel univ zara1 zara2" SEED=0 SMOKE=0

@@ -12,7 +12,6 @@
 # preprocessing. Re-running with the same OUT reuses the preprocessed data and the tails.
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-usage() { sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
 [[ $# -eq 3 ]] || usage
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"
 mkdir -p "$OUT"

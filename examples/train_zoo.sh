@@ -18,14 +18,15 @@
 # where that gave the better val minADE_20 at 12 epochs and so the models shipped; docs/model.md "Random mirror").
 # ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "eth hotel zara1 zara2",
 # where that gave the better val minADE_20 at 24 epochs; docs/model.md "Schedules: ETH/UCY"), and "all" for the
-# all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose.
+# all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose
+# (ETH_MIRROR may name "all" too; by default it does not).
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
 # "--aggregate on", which gave the better hold-out figures; docs/model.md "Mode aggregation").
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-[[ $# -ge 3 ]] || { sed -n '2,24p' "$0" | sed 's/^# \{0,1\}//' >&2; exit 2; }
+[[ $# -ge 3 ]] || usage
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
@@ -37,6 +38,13 @@ OUT="$(cd "$OUT" && pwd)"
 listed() { [[ " $1 " == *" $2 "* ]]; }                  # listed "a b c" b: is the word in the list
 wanted() { [[ ${#ONLY[@]} -eq 0 ]] || listed "${ONLY[*]}" "$1"; }
 sets() { local kv; for kv in $1; do printf -- '--set\n%s\n' "$kv"; done; }
+# eth_settings SCENE: the `amd train` settings of the model holding SCENE out ("all": the all-scenes model)
+eth_settings() {
+    local settings="${ETH_SET:-}"
+    listed "$ETH_MIRROR" "$1" && settings+=" contrastive.augment.random_mirror=true"
+    listed "$ETH_WIDE" "$1" && settings+=" model.hidden_dim=128"
+    printf '%s' "$settings"
+}
 
 # ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS [PREDICT_ARGS]]: train, predict the test part
 # with best.pt (PREDICT_ARGS, which the shipped model records), evaluate, pack; then predict and evaluate the test
@@ -67,12 +75,10 @@ if [[ "$RAW_ETH" != - ]]; then
     [[ -f "$OUT/data/eth-ucy/manifest.json" ]] || timed "preprocess eth-ucy" "$AMD" preprocess eth-ucy "$RAW_ETH" --out "$OUT/data/eth-ucy"
     [[ -f "$OUT/data/eth-ucy.tails" ]] || { timed "label-tail eth-ucy" "$AMD" label-tail "$OUT/data/eth-ucy"; touch "$OUT/data/eth-ucy.tails"; }
     for scene in eth hotel univ zara1 zara2; do
-        settings="${ETH_SET:-}"
-        listed "$ETH_MIRROR" "$scene" && settings+=" contrastive.augment.random_mirror=true"
-        listed "$ETH_WIDE" "$scene" && settings+=" model.hidden_dim=128"
         epochs="$ETH_EPOCHS"
         for kv in $ETH_LONG; do [[ "${kv%%=*}" == "$scene" ]] && epochs="${kv#*=}"; done
-        ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$settings" "$epochs"
+        ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$(eth_settings "$scene")" \
+            "$epochs"
     done
     if wanted eth-ucy-all; then       # raw/ of the Social-GAN download: every scene's train and val files
         all="$OUT/raw-all/all"
@@ -82,10 +88,8 @@ if [[ "$RAW_ETH" != - ]]; then
         ln -sfn "$(cd "$RAW_ETH/raw/val" && pwd)" "$all/test"      # scored on, never selected on (no validation)
         [[ -f "$OUT/data/eth-ucy-all/manifest.json" ]] || timed "preprocess eth-ucy-all" "$AMD" preprocess eth-ucy "$OUT/raw-all" --out "$OUT/data/eth-ucy-all"
         [[ -f "$OUT/data/eth-ucy-all.tails" ]] || { timed "label-tail eth-ucy-all" "$AMD" label-tail "$OUT/data/eth-ucy-all"; touch "$OUT/data/eth-ucy-all.tails"; }
-        settings="${ETH_SET:-}"
-        listed "$ETH_WIDE" all && settings+=" model.hidden_dim=128"
-        ship eth-ucy-all "$OUT/data/eth-ucy-all" "--train-part all/train --val-part none" all/test "$settings" \
-            "$ALL_EPOCHS" "--scene none"
+        ship eth-ucy-all "$OUT/data/eth-ucy-all" "--train-part all/train --val-part none" all/test \
+            "$(eth_settings all)" "$ALL_EPOCHS" "--scene none"
     fi
 fi
 if [[ "$RAW_NUS" != - ]]; then

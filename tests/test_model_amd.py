@@ -130,29 +130,37 @@ def test_real_nuscenes_mini_with_lanes(nuscenes_pred_raw, tmp_path):
     assert np.mean(task[-3:]) < np.mean(task[:3])
 
 
-def test_winner_paths_give_the_full_decoders_values_and_gradients(tmp_path):
-    """Decoding only the winner with autograd changes no output and no gradient of a winner-takes-all loss."""
+def check_winner_paths(model: AMDModel, batch) -> None:
+    """Decoding only the winner with autograd changes no output and no gradient of the winner-takes-all terms
+    (with `model.refine`, the winner is the best proposal and both stages' terms count)."""
     from amdcli.losses.laplace_nll import laplace_nll
     from amdcli.losses.target_loss import target_loss
     from amdcli.losses.winner import mode_errors
 
-    root = write_synthetic_root(tmp_path, {"train": 8}, lanes=True)
-    batch = SampleSet.from_part(root / "train").batch(np.arange(8))
     gt, mask = batch.target_fut, batch.target_fut_mask
-    torch.manual_seed(0)
-    model = AMDModel(CFG, batch.target_hist.shape[1], batch.target_fut.shape[1]).train()
     params = list(model.parameters())
 
     def run(**kw):
         out = model(batch, **kw)
-        winner = mode_errors(out.loc.detach(), gt, mask).argmin(1)
-        loss = target_loss(out.loc, gt, mask, winner) + laplace_nll(out.loc, out.scale, gt, mask, winner) \
-            + out.logits.logsumexp(1).mean()
+        stages = [(out.loc, out.scale)] + ([(out.proposal_loc, out.proposal_scale)] if out.proposal_loc is not None
+                                           else [])
+        winner = mode_errors(stages[-1][0].detach(), gt, mask).argmin(1)
+        loss = out.logits.logsumexp(1).mean()
+        for loc, scale in stages:
+            loss = loss + target_loss(loc, gt, mask, winner) + laplace_nll(loc, scale, gt, mask, winner)
         return out, torch.autograd.grad(loss, params, allow_unused=True)
 
     full, g_full = run()
     fast, g_fast = run(pick_winner=lambda loc: mode_errors(loc, gt, mask).argmin(1))
-    for name in ("loc", "scale", "logits"):
-        torch.testing.assert_close(getattr(fast, name), getattr(full, name), rtol=1e-5, atol=1e-5)
+    for name in ("loc", "scale", "logits", "proposal_loc"):
+        if getattr(full, name) is not None:
+            torch.testing.assert_close(getattr(fast, name), getattr(full, name), rtol=1e-5, atol=1e-5)
     for a, b in zip(g_fast, g_full):
         torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+
+
+def test_winner_paths_give_the_full_decoders_values_and_gradients(tmp_path):
+    root = write_synthetic_root(tmp_path, {"train": 8}, lanes=True)
+    batch = SampleSet.from_part(root / "train").batch(np.arange(8))
+    torch.manual_seed(0)
+    check_winner_paths(AMDModel(CFG, batch.target_hist.shape[1], batch.target_fut.shape[1]).train(), batch)

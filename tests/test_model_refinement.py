@@ -19,6 +19,7 @@ from amdcli.model.amd import AMDModel
 from amdcli.model.config import ContrastiveConfig, LossConfig, ModelConfig
 from amdcli.train.ablations import ABLATIONS
 from amdcli.train.objective import compute_losses
+from test_model_amd import check_winner_paths
 
 CFG = ModelConfig(hidden_dim=32, num_heads=4, num_modes=6, embedding_dim=16, refine=True)
 
@@ -70,24 +71,7 @@ def test_padding_stays_invisible_to_the_refinement(batch):
 
 
 def test_winner_paths_give_the_full_decoders_values_and_gradients_with_refinement(batch):
-    gt, mask = batch.target_fut, batch.target_fut_mask
-    model = _model(batch).train()
-    params = list(model.parameters())
-
-    def run(**kw):
-        out = model(batch, **kw)
-        winner = mode_errors(out.proposal_loc.detach(), gt, mask).argmin(1)
-        loss = out.logits.logsumexp(1).mean()
-        for loc, scale in ((out.loc, out.scale), (out.proposal_loc, out.proposal_scale)):
-            loss = loss + target_loss(loc, gt, mask, winner) + laplace_nll(loc, scale, gt, mask, winner)
-        return out, torch.autograd.grad(loss, params, allow_unused=True)
-
-    full, g_full = run()
-    fast, g_fast = run(pick_winner=lambda loc: mode_errors(loc, gt, mask).argmin(1))
-    for name in ("loc", "scale", "logits", "proposal_loc"):
-        torch.testing.assert_close(getattr(fast, name), getattr(full, name), rtol=1e-5, atol=1e-5)
-    for a, b in zip(g_fast, g_full):
-        torch.testing.assert_close(a, b, rtol=1e-4, atol=1e-6)
+    check_winner_paths(_model(batch).train(), batch)
 
 
 def test_objective_trains_both_stages(batch):

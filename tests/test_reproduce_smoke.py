@@ -170,6 +170,17 @@ def test_scripts_refuse_an_unknown_option_and_a_missing_raw(tmp_path, args, mess
         assert not (tmp_path / "o").exists()
 
 
+@pytest.mark.parametrize("script", ["reproduce.sh", "ablations.sh", "results_from_zoo.sh", "train_zoo.sh"])
+def test_scripts_without_arguments_print_their_whole_header(script):
+    """The usage text is the script's header comment, all of it and nothing after it (exit 2)."""
+    lines = (REPO / "examples" / script).read_text().splitlines()
+    header = [line[2:] if line.startswith("# ") else line[1:] for line in
+              lines[1:next(i for i, line in enumerate(lines[1:], 1) if not line.startswith("#"))]]
+    res = subprocess.run(["bash", f"examples/{script}"], check=False, cwd=REPO, env=_env(), capture_output=True,
+                         text=True, timeout=60)
+    assert res.returncode == 2 and res.stderr.splitlines() == header, res.stderr
+
+
 def test_predict_models_predicts_the_model_anew_and_the_baselines_once(tmp_path):
     """Re-running a script after the checkpoint changed replaces its predictions; the baselines are kept."""
     calls = tmp_path / "calls.txt"
