@@ -130,9 +130,10 @@ def test_real_nuscenes_mini_with_lanes(nuscenes_pred_raw, tmp_path):
     assert np.mean(task[-3:]) < np.mean(task[:3])
 
 
-def check_winner_paths(model: AMDModel, batch) -> None:
+def check_winner_paths(model: AMDModel, batch, nested: tuple[int, ...] = ()) -> None:
     """Decoding only the winner with autograd changes no output and no gradient of the winner-takes-all terms
-    (with `model.refine`, the winner is the best proposal and both stages' terms count)."""
+    (with `model.refine`, the winner is the best proposal and both stages' terms count; with `nested`, the
+    winner among the first k modes for each k as well, so several winners per sample, often the same mode)."""
     from amdcli.losses.laplace_nll import laplace_nll
     from amdcli.losses.target_loss import target_loss
     from amdcli.losses.winner import mode_errors
@@ -144,14 +145,19 @@ def check_winner_paths(model: AMDModel, batch) -> None:
         out = model(batch, **kw)
         stages = [(out.loc, out.scale)] + ([(out.proposal_loc, out.proposal_scale)] if out.proposal_loc is not None
                                            else [])
-        winner = mode_errors(stages[-1][0].detach(), gt, mask).argmin(1)
+        winners = pick(stages[-1][0].detach()).T                                  # [W, B]
         loss = out.logits.logsumexp(1).mean()
         for loc, scale in stages:
-            loss = loss + target_loss(loc, gt, mask, winner) + laplace_nll(loc, scale, gt, mask, winner)
+            for winner in winners:
+                loss = loss + target_loss(loc, gt, mask, winner) + laplace_nll(loc, scale, gt, mask, winner)
         return out, torch.autograd.grad(loss, params, allow_unused=True)
 
+    def pick(loc):                                                                  # -> [B, W]
+        err = mode_errors(loc, gt, mask)
+        return torch.stack([err.argmin(1)] + [err[:, :k].argmin(1) for k in nested], 1)
+
     full, g_full = run()
-    fast, g_fast = run(pick_winner=lambda loc: mode_errors(loc, gt, mask).argmin(1))
+    fast, g_fast = run(pick_winner=pick if nested else lambda loc: pick(loc)[:, 0])
     for name in ("loc", "scale", "logits", "proposal_loc"):
         if getattr(full, name) is not None:
             torch.testing.assert_close(getattr(fast, name), getattr(full, name), rtol=1e-5, atol=1e-5)
@@ -164,3 +170,10 @@ def test_winner_paths_give_the_full_decoders_values_and_gradients(tmp_path):
     batch = SampleSet.from_part(root / "train").batch(np.arange(8))
     torch.manual_seed(0)
     check_winner_paths(AMDModel(CFG, batch.target_hist.shape[1], batch.target_fut.shape[1]).train(), batch)
+
+
+def test_winner_paths_with_nested_winners_give_the_full_decoders_values_and_gradients(tmp_path):
+    root = write_synthetic_root(tmp_path, {"train": 8}, lanes=True)
+    batch = SampleSet.from_part(root / "train").batch(np.arange(8))
+    torch.manual_seed(0)
+    check_winner_paths(AMDModel(CFG, batch.target_hist.shape[1], batch.target_fut.shape[1]).train(), batch, (1, 3))

@@ -37,6 +37,9 @@ class LossConfig:
     winner: str = "ade"             # how the winning mode is chosen: "ade" or "fde" to the ground truth
     cls_target: str = "soft"        # L_cls towards "soft" targets softmax(-error / T) (HiVT) or the "hard" winner
     cls_temperature_m: float = 0.2  # T of the soft targets, metres (HiVT uses 1 for vehicles)
+    # nested winner-takes-all: for each k, the winner among the first k modes also gets L_target and L_reg,
+    # so modes 0..k-1 are a best-of-k set of their own (e.g. [1, 5]: minFDE_1, minADE_5 / MR_5; docs/model.md)
+    nested_modes: list[int] = field(default_factory=list)
 
 
 @dataclass

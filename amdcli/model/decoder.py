@@ -42,16 +42,23 @@ class MultiModalDecoder(nn.Module):
         return torch.cumsum(step, dim=2), F.softplus(raw_scale) + self.min_scale
 
     def winner_paths(self, f_cross: torch.Tensor, pick_winner) -> tuple[torch.Tensor, torch.Tensor]:
-        """`paths`, with gradient through the winning mode's path alone: every mode decoded without autograd,
-        `pick_winner(loc [B, K, T_f, 2]) -> [B]` chooses one per sample, and that mode is decoded again
-        with autograd into its row. Winner-takes-all losses train only that row, so the gradients are those of
-        `paths` (the other rows' are zero) at about 1/K of the backward cost; the values are the same."""
+        """`paths`, with gradient through the winning modes' paths alone: every mode decoded without autograd,
+        `pick_winner(loc [B, K, T_f, 2]) -> [B]` (or [B, W] for several winners, e.g. nested winner-takes-all)
+        chooses the modes per sample, and those are decoded again with autograd into their rows, each distinct
+        mode once. Winner-takes-all losses train only those rows, so the gradients are those of `paths` (the
+        other rows' are zero) at about W/K of the backward cost; the values are the same."""
         with torch.no_grad():
             loc, scale = self.paths(f_cross)                                   # [B, K, T_f, 2] each
-        winner = pick_winner(loc)                                              # [B]
+        winner = pick_winner(loc)                                              # [B] or [B, W]
+        winner = winner[:, None] if winner.dim() == 1 else winner              # [B, W]
         b = torch.arange(f_cross.shape[0], device=f_cross.device)
-        loc_w, scale_w = self.paths(f_cross[b, winner][:, None])               # [B, 1, T_f, 2] each
-        return loc.index_put((b, winner), loc_w[:, 0]), scale.index_put((b, winner), scale_w[:, 0])
+        loc_w, scale_w = self.paths(f_cross[b[:, None], winner])               # [B, W, T_f, 2] each
+        for w in range(winner.shape[1]):
+            new = (winner[:, :w] != winner[:, w:w + 1]).all(1)                  # [B] not written yet
+            rows, cols = b[new], winner[new, w]
+            loc = loc.index_put((rows, cols), loc_w[new, w])
+            scale = scale.index_put((rows, cols), scale_w[new, w])
+        return loc, scale
 
     def logits(self, f_cross: torch.Tensor) -> torch.Tensor:
         """F_cross [B, K, D] -> [B, K] mode logits."""

@@ -17,6 +17,11 @@ nuScenes devkit expect. They rank; the model's own probabilities stay in `model_
 With a mirrored prediction (`amd predict --mirror`), the model also predicts the scene reflected y -> -y;
 its K modes, reflected back, join the K of the scene itself in the mixture the coverage is measured against
 (`mixture`, each view at weight 1/2), while the K modes ranked stay the model's own.
+
+A model trained with nested winner-takes-all (`loss.nested_modes`, e.g. [1, 5]) has modes 0..k-1 trained as a
+best-of-k set of their own; with the coverage ranking, `nested` keeps those sets first: ranks 0..k-1 are filled
+from modes 0..k-1 only (by coverage among themselves), then the next set, and so on. The probability ranking
+stays the model's probabilities alone.
 """
 
 from __future__ import annotations
@@ -26,13 +31,22 @@ import torch
 RANKINGS = ("probability", "coverage")
 
 
+def nested_blocks(k: int, nested: tuple[int, ...] | list[int], device=None) -> torch.Tensor:
+    """-> [K] long: which nested set each mode (and each rank) belongs to, 0 for the first (e.g. K = 10,
+    nested [1, 5]: 0, 1, 1, 1, 1, 2, ...)."""
+    idx = torch.arange(k, device=device)
+    return sum((idx >= n).long() for n in nested) if nested else torch.zeros(k, dtype=torch.long, device=device)
+
+
 def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor,
-                     mixture: tuple[torch.Tensor, torch.Tensor] | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+                     mixture: tuple[torch.Tensor, torch.Tensor] | None = None,
+                     nested: tuple[int, ...] | list[int] = ()) -> tuple[torch.Tensor, torch.Tensor]:
     """prob [B, K] (sums to 1), loc [B, K, T, 2] -> (order [B, K] mode indices, weight [B, K] in that order,
     non-increasing, sums to 1). The coverage is of `mixture` = (prob [B, J], loc [B, J, T, 2]), by default
     the modes' own. One step per mode, vectorised over the batch; identical modes keep the probability
-    order with their probabilities as weights."""
+    order with their probabilities as weights. With `nested`, rank r takes a mode of rank r's nested set."""
     b, k = prob.shape
+    block = nested_blocks(k, nested, prob.device)                                           # [K]
     mix_prob, mix_loc = (prob, loc) if mixture is None else mixture
     dist = torch.linalg.vector_norm(loc[:, :, None] - mix_loc[:, None], dim=-1).mean(-1)  # [B, K(c), J] ADE
     far = dist.max(1).values                                                           # [B, J] M_j
@@ -45,7 +59,7 @@ def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor,
     bonus = prob * 1e-9 * far.amax(1, keepdim=True).clamp_min(1e-12)                   # [B, K]
     for step in range(k):
         after = (torch.minimum(left[:, None], dist) * mix_prob[:, None]).sum(-1)        # [B, K(c)]
-        after = (after - bonus).masked_fill(taken, float("inf"))
+        after = (after - bonus).masked_fill(taken | (block != block[step]), float("inf"))
         c = after.argmin(1)                                                            # [B]
         gain[:, step] = ((left - torch.minimum(left, dist[rows, c])) * mix_prob).sum(-1)  # [B]
         left = torch.minimum(left, dist[rows, c])
@@ -55,7 +69,7 @@ def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor,
     flat = total[:, 0] <= 1e-12                                                        # all modes the same
     weight = gain / total.clamp_min(1e-300)
     if flat.any():
-        by_prob = prob[flat].argsort(dim=1, descending=True, stable=True)
+        by_prob = (block * 2.0 - prob[flat]).argsort(dim=1, stable=True)  # prob <= 1: most probable per set
         order[flat] = by_prob
         weight[flat] = prob[flat].gather(1, by_prob)
     weight = weight.clamp_min(0.0).cummin(dim=1).values          # the tie bonus may leave a 1e-9 rise: flatten it
@@ -63,9 +77,10 @@ def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor,
 
 
 def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor,
-               mixture: tuple[torch.Tensor, torch.Tensor] | None = None):
-    """Reorder the modes by `ranking` ("probability" | "coverage", of `mixture` where given): -> (weight [B, K],
-    loc, scale, model_prob [B, K]), all in the new order; `weight` is what predictions.parquet stores as `prob`."""
+               mixture: tuple[torch.Tensor, torch.Tensor] | None = None, nested: tuple[int, ...] | list[int] = ()):
+    """Reorder the modes by `ranking` ("probability" | "coverage", of `mixture` where given, within the
+    `nested` sets): -> (weight [B, K], loc, scale, model_prob [B, K]), all in the new order; `weight` is what
+    predictions.parquet stores as `prob`."""
     if ranking not in RANKINGS:
         raise ValueError(f"unknown ranking {ranking!r} (choose from {', '.join(RANKINGS)})")
     if mixture is not None and ranking != "coverage":
@@ -74,7 +89,7 @@ def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch
         order = prob.argsort(dim=1, descending=True, stable=True)                           # [B, K]
         weight = prob.gather(1, order)
     else:
-        order, weight = coverage_ranking(prob, loc, mixture)
+        order, weight = coverage_ranking(prob, loc, mixture, nested)
     idx = order[:, :, None, None].expand_as(loc)
     return weight, loc.gather(1, idx), scale.gather(1, idx), prob.gather(1, order)
 

@@ -52,8 +52,10 @@ def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
     return ModeForecast(np.ones((len(samples), 1)), fut, np.full_like(fut, BASELINE_SCALE_M))
 
 
-def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False, aggregate: bool = False):
-    """One batch through an eval-mode AMD model, its modes ranked (mode_ranking.rank_modes); with `mirror`
+def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False, aggregate: bool = False,
+                   nested: tuple[int, ...] | list[int] = ()):
+    """One batch through an eval-mode AMD model, its modes ranked (mode_ranking.rank_modes, within the model's
+    `nested` sets, `loss.nested_modes`); with `mirror`
     the coverage is of the pooled modes of the scene and of its mirror image, and with `aggregate` (mirror
     only) the K modes are those pooled modes merged by k-means (mode_aggregation.py): -> (weight [B, K],
     loc [B, K, T_f, 2], scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
@@ -71,7 +73,7 @@ def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = F
         if aggregate:
             mix_scale = torch.cat([scale, m.scale.double()], 1)                      # [B, 2K, T_f, 2] (y-symmetric)
             prob, loc, scale = aggregate_modes(*mixture, mix_scale, loc, scale)
-    return rank_modes(ranking, prob, loc, scale, mixture)
+    return rank_modes(ranking, prob, loc, scale, mixture, nested)
 
 
 class AMDPredictor:
@@ -107,6 +109,12 @@ class AMDPredictor:
         cfg = self.meta.get("config") or {}
         return bool(cfg.get("contrastive", {}).get("augment", {}).get("random_mirror", False))
 
+    @property
+    def nested_modes(self) -> list[int]:
+        """The nested best-of-k sets the model was trained with (`loss.nested_modes`), kept first by the ranking."""
+        cfg = self.meta.get("config") or {}
+        return list(cfg.get("loss", {}).get("nested_modes", []))
+
     @torch.inference_mode()
     def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,
                 ranking: str = "probability", mirror: bool = False, aggregate: bool = False) -> ModeForecast:
@@ -120,7 +128,7 @@ class AMDPredictor:
             task = bar.add_task("predict", total=s, info="", visible=show_progress)
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
-                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate)
+                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate, self.nested_modes)
                 for acc, value in zip((probs, locs, scales, model_probs), ranked):
                     acc.append(value.cpu())
                 bar.advance(task, len(batch))

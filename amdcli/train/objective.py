@@ -61,6 +61,20 @@ def _check(loss_cfg: LossConfig) -> None:
         raise AmdInputError(None, f"config key 'loss.cls_target' must be 'soft' or 'hard', got {loss_cfg.cls_target!r}")
 
 
+def check_nested_modes(nested: list[int], num_modes: int, refine: bool) -> None:
+    """`loss.nested_modes` must name set sizes 1..K-1 (K = `model.num_modes`), and not with `model.refine`."""
+    if any(not 1 <= k < num_modes for k in nested):
+        raise AmdInputError(None, f"config key 'loss.nested_modes' must hold sizes from 1 to {num_modes - 1} "
+                                  f"(model.num_modes - 1), got {list(nested)!r}")
+    if nested and refine:
+        raise AmdInputError(None, "config keys 'loss.nested_modes' and 'model.refine' cannot be combined")
+
+
+def pick_winners(errors: torch.Tensor, nested: list[int]) -> torch.Tensor:
+    """errors [B, K] -> [B, 1 + len(nested)]: the winner among all modes, then among the first k for each k."""
+    return torch.stack([errors.argmin(1)] + [errors[:, :k].argmin(1) for k in nested], dim=1)
+
+
 def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pseudo_labels: torch.Tensor | None,
                    flags: AblationFlags, loss_cfg: LossConfig, contrast_cfg: ContrastiveConfig, progress: float,
                    generator: torch.Generator) -> LossTerms:
@@ -76,9 +90,11 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
         batch = random_scale(batch, generator, aug.scale_min, aug.scale_max)
     gt, gt_mask = batch.target_fut, batch.target_fut_mask                    # [B, T_f, 2], [B, T_f]
     # query view; only the winning mode's path is decoded with autograd (the WTA terms train no other)
-    out = model(batch, pick_winner=lambda loc: mode_errors(loc, gt, gt_mask, loss_cfg.winner).argmin(dim=1))
+    nested = list(loss_cfg.nested_modes)
+    out = model(batch, pick_winner=lambda loc: pick_winners(mode_errors(loc, gt, gt_mask, loss_cfg.winner), nested))
     errors = mode_errors(out.loc.detach(), gt, gt_mask, loss_cfg.winner)     # [B, K] metres
     refined = out.proposal_loc is not None
+    check_nested_modes(nested, errors.shape[1], refined)
     # with refinement the winner is the best proposal (QCNet): both stages train the same mode
     winner = (mode_errors(out.proposal_loc.detach(), gt, gt_mask, loss_cfg.winner) if refined else errors).argmin(dim=1)
     l_target = target_loss(out.loc, gt, gt_mask, winner)
@@ -86,6 +102,10 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     cls_target = winner if loss_cfg.cls_target == "hard" else soft_mode_targets(errors, loss_cfg.cls_temperature_m)
     l_cls = mode_classification(out.logits, cls_target, gt_mask)
     total = loss_cfg.target_weight * l_target + loss_cfg.gamma1 * l_reg + loss_cfg.gamma2 * l_cls
+    for k in nested:  # nested winner-takes-all: modes 0..k-1 as a best-of-k set of their own
+        winner_k = errors[:, :k].argmin(dim=1)                              # [B]
+        total = total + (loss_cfg.target_weight * target_loss(out.loc, gt, gt_mask, winner_k)
+                         + loss_cfg.gamma1 * laplace_nll(out.loc, out.scale, gt, gt_mask, winner_k))
     if refined:  # the proposals keep their own winner-takes-all terms
         total = total + (loss_cfg.target_weight * target_loss(out.proposal_loc, gt, gt_mask, winner)
                          + loss_cfg.gamma1 * laplace_nll(out.proposal_loc, out.proposal_scale, gt, gt_mask, winner))
