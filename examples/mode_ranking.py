@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from amdcli.evaluate.metrics import ade, min_ade, min_fde, miss_rate
-from amdcli.predict.mode_ranking import RANKINGS, rank_modes
+from amdcli.predict.mode_ranking import RANKINGS
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
 from amdcli.train.parts import holdout_scenes
@@ -45,13 +45,12 @@ def main(argv: list[str] | None = None) -> None:
     keep = mask.any(-1)
     gt, mask = gt[keep], mask[keep]
     print(f"{args.checkpoint} on {args.part}{'' if args.all else ' (scene hold-out)'}: {int(keep.sum())} targets")
-    fc = predictor.predict(samples, show_progress=False, ranking="probability")      # one forward pass
-    by_prob = torch.from_numpy(fc.prob)[keep], torch.from_numpy(fc.loc)[keep]       # [S, K], [S, K, T_f, 2]
-    for ranking in RANKINGS:
-        _, loc, _, _ = rank_modes(ranking, by_prob[0], by_prob[1], by_prob[1])       # [S, K, T_f, 2] ranked
+    for ranking in RANKINGS:     # the coverage keeps a nested model's sets first (loss.nested_modes)
+        fc = predictor.predict(samples, show_progress=False, ranking=ranking)
+        loc = torch.from_numpy(fc.loc)[keep]                                          # [S, K, T_f, 2] ranked
         k = loc.shape[1]
         if ranking == "probability":
-            prob = by_prob[0]                                                         # [S, K] sorted
+            prob = torch.from_numpy(fc.prob)[keep]                                    # [S, K] sorted
             winner = ade(loc, gt, mask).argmin(1)                                     # [S] rank of the winner
             freq = np.bincount(winner.numpy(), minlength=k) / len(winner)
             entropy = float(-(prob * prob.clamp_min(1e-12).log()).sum(1).mean())

@@ -153,3 +153,43 @@ def test_predict_mirrors_by_default_only_a_model_trained_on_mirrored_scenes(tmp_
                                        str(tmp_path / "x.parquet"), *option])
         assert res.exit_code == 2 and message in res.output, res.output
     assert not (tmp_path / "x.parquet").exists()
+
+
+def test_nested_sets_come_first_hand_computed():
+    # modes at x = 0, 1, 10, 2 with p = .1, .2, .3, .4: alone, mode 3 leaves the least expected ADE (2.8 against
+    # 4.0, 3.2, 6.0). With nested [1] rank 0 must be mode 0; it leaves [0, 1, 10, 2]; then mode 2 leaves .2 + .8
+    # = 1.0 (mode 1: 3.1, mode 3: 2.6), then mode 3 (.2 against .4), then 1. M = [10, 9, 10, 8]: gains .1*10 +
+    # .2*8 + .4*6 = 5.0, .3*10 = 3.0, .4*2 = .8, .2*1 = .2, of 9.0.
+    prob, loc = torch.tensor([[0.1, 0.2, 0.3, 0.4]], dtype=torch.float64), _constant_paths([0, 1, 10, 2])
+    assert coverage_ranking(prob, loc)[0][0, 0] == 3
+    order, weight = coverage_ranking(prob, loc, nested=[1])
+    assert order.tolist() == [[0, 2, 3, 1]]
+    np.testing.assert_allclose(weight.numpy(), [[5 / 9, 3 / 9, 0.8 / 9, 0.2 / 9]], atol=1e-12)
+    assert rank_modes("probability", prob, loc, loc, nested=[1])[1][0, 0, 0, 0] == 2   # probability: unchanged
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 4), st.integers(4, 9), st.integers(0, 10_000))
+def test_nested_sets_fill_their_own_ranks(b, k, seed):
+    g = torch.Generator().manual_seed(seed)
+    loc = torch.randn(b, k, 4, 2, generator=g, dtype=torch.float64) * 3
+    prob = torch.softmax(torch.randn(b, k, generator=g, dtype=torch.float64), -1)
+    order, weight = coverage_ranking(prob, loc, nested=[1, 3])
+    assert (order[:, 0] == 0).all() and (order[:, 1:3].sort(1).values == torch.tensor([1, 2])).all()
+    assert (order[:, 3:] >= 3).all() and (order.sort(1).values == torch.arange(k)).all()
+    assert (weight.diff(dim=1) <= 1e-12).all() and (weight >= 0).all()
+    np.testing.assert_allclose(weight.sum(1).numpy(), 1.0, atol=1e-12)
+
+
+def test_predictor_keeps_the_nested_sets_of_its_model_first(tmp_path):
+    from amdcli.data.samples import SampleSet
+
+    samples = SampleSet.from_part(write_synthetic_root(tmp_path / "data", {"test": 8}, lanes=True) / "test")
+    model = _checkpoint(tmp_path / "best.pt").eval()
+    predictor = AMDPredictor(tmp_path / "best.pt")
+    assert predictor.nested_modes == []
+    predictor.meta["config"]["loss"] = {"nested_modes": [1]}        # as a run trained with loss.nested_modes saves
+    fc = predictor.predict(samples, show_progress=False, ranking="coverage")
+    with torch.inference_mode():
+        ref = model(samples.batch(np.arange(8)))
+    np.testing.assert_allclose(fc.loc[:, 0], ref.loc[:, 0].double().numpy(), atol=1e-5)   # mode 0 ranked first

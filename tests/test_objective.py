@@ -15,7 +15,7 @@ from amdcli.data.synthetic import write_synthetic_root
 from amdcli.model.amd import AMDModel
 from amdcli.model.config import AugmentConfig, ContrastiveConfig, LossConfig, ModelConfig
 from amdcli.train.ablations import ABLATIONS, TABLE6_MODEL, ablation_flags
-from amdcli.train.objective import compute_losses
+from amdcli.train.objective import compute_losses, pick_winners
 from amdcli.errors import AmdInputError
 
 MODEL = ModelConfig(hidden_dim=32, num_heads=4, num_modes=5, embedding_dim=16, dropout=0.0)
@@ -160,6 +160,41 @@ def test_hard_and_soft_mode_targets_and_bad_settings(samples):
     for bad in (LossConfig(cls_target="x"), LossConfig(winner="x")):
         with pytest.raises(AmdInputError):
             compute_losses(model, moco, batch, None, ABLATIONS["base"], bad, CONTRAST, 0.0, g)
+
+
+def test_pick_winners_hand_computed():
+    errors = torch.tensor([[3.0, 1.0, 2.0, 0.5], [0.2, 5.0, 1.0, 4.0]])
+    assert pick_winners(errors, [1, 2]).tolist() == [[3, 0, 1], [0, 0, 0]]
+    assert pick_winners(errors, []).tolist() == [[3], [0]]
+
+
+def test_nested_winner_takes_all_adds_the_first_k_modes_terms(samples):
+    # nested [1, 3]: the total gains L_target + L_reg of mode 0 (the only one of the first set) and of the
+    # winner among modes 0-2; the base ablation has no contrastive terms, so nothing else differs
+    from amdcli.losses.laplace_nll import laplace_nll
+    from amdcli.losses.target_loss import target_loss
+    from amdcli.losses.winner import mode_errors
+
+    model, moco = _setup(samples)
+    batch = samples.batch(np.arange(8))
+    g = torch.Generator().manual_seed(0)
+    plain = compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(), CONTRAST, 0.0, g)
+    nested = compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(nested_modes=[1, 3]),
+                            CONTRAST, 0.0, g)
+    with torch.no_grad():
+        out = model(batch)
+    gt, mask = batch.target_fut, batch.target_fut_mask
+    errors = mode_errors(out.loc, gt, mask)
+    extra = sum(target_loss(out.loc, gt, mask, errors[:, :k].argmin(1))
+                + laplace_nll(out.loc, out.scale, gt, mask, errors[:, :k].argmin(1)) for k in (1, 3))
+    assert float((nested.total - plain.total).detach()) == pytest.approx(float(extra), rel=1e-4, abs=1e-5)
+    assert nested.target == pytest.approx(plain.target)                 # the logged terms stay the main ones
+    for bad in ([0], [5], [1, 7]):
+        with pytest.raises(AmdInputError, match="nested_modes"):
+            compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(nested_modes=bad), CONTRAST, 0.0, g)
+    refined = AMDModel(dataclasses.replace(MODEL, refine=True), samples.history_steps, samples.future_steps).train()
+    with pytest.raises(AmdInputError, match="cannot be combined"):
+        compute_losses(refined, None, batch, None, ABLATIONS["base"], LossConfig(nested_modes=[1]), CONTRAST, 0.0, g)
 
 
 def test_random_rotation_flag(samples):

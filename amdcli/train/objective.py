@@ -91,10 +91,10 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     gt, gt_mask = batch.target_fut, batch.target_fut_mask                    # [B, T_f, 2], [B, T_f]
     # query view; only the winning mode's path is decoded with autograd (the WTA terms train no other)
     nested = list(loss_cfg.nested_modes)
+    check_nested_modes(nested, unwrap(model).cfg.num_modes, unwrap(model).cfg.refine)
     out = model(batch, pick_winner=lambda loc: pick_winners(mode_errors(loc, gt, gt_mask, loss_cfg.winner), nested))
     errors = mode_errors(out.loc.detach(), gt, gt_mask, loss_cfg.winner)     # [B, K] metres
     refined = out.proposal_loc is not None
-    check_nested_modes(nested, errors.shape[1], refined)
     # with refinement the winner is the best proposal (QCNet): both stages train the same mode
     winner = (mode_errors(out.proposal_loc.detach(), gt, gt_mask, loss_cfg.winner) if refined else errors).argmin(dim=1)
     l_target = target_loss(out.loc, gt, gt_mask, winner)
