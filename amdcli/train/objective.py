@@ -3,6 +3,8 @@
     L_task = L_target + gamma1 L_reg + gamma2 L_cls
     L      = L_task + lambda1 L_moco + lambda2 L_dcl
 
+(with `loss.nested_modes`, L_target and L_reg once more for the winner among the first k modes, each k).
+
 The two views of a sample:
 - query view: the raw history (only randomly rotated, mirrored or scaled, with the whole scene, if
   `augment.random_rotation`, `augment.random_mirror` or `augment.random_scale` is on). The query
@@ -102,8 +104,7 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     cls_target = winner if loss_cfg.cls_target == "hard" else soft_mode_targets(errors, loss_cfg.cls_temperature_m)
     l_cls = mode_classification(out.logits, cls_target, gt_mask)
     total = loss_cfg.target_weight * l_target + loss_cfg.gamma1 * l_reg + loss_cfg.gamma2 * l_cls
-    for k in nested:  # nested winner-takes-all: modes 0..k-1 as a best-of-k set of their own
-        winner_k = errors[:, :k].argmin(dim=1)                              # [B]
+    for winner_k in pick_winners(errors, nested)[:, 1:].T:  # nested WTA: modes 0..k-1 as a best-of-k set
         total = total + (loss_cfg.target_weight * target_loss(out.loc, gt, gt_mask, winner_k)
                          + loss_cfg.gamma1 * laplace_nll(out.loc, out.scale, gt, gt_mask, winner_k))
     if refined:  # the proposals keep their own winner-takes-all terms
