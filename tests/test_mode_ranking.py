@@ -26,6 +26,13 @@ def _constant_paths(xs, steps=3):
     return loc
 
 
+def _random_modes(b, k, seed):
+    """Random probabilities [B, K] and paths [B, K, 4, 2] from a seed."""
+    g = torch.Generator().manual_seed(seed)
+    loc = torch.randn(b, k, 4, 2, generator=g, dtype=torch.float64) * 3
+    return torch.softmax(torch.randn(b, k, generator=g, dtype=torch.float64), -1), loc
+
+
 def test_hand_computed_three_modes():
     # D = [[0, 1, 10], [1, 0, 9], [10, 9, 0]], p = [.4, .4, .2]: expected ADE 2.4, 2.2, 7.6 -> mode 1 first;
     # then mode 2 leaves .4 * 1 = 0.4, mode 0 leaves .2 * 9 = 1.8 -> mode 2; gains (M = [10, 9, 10]):
@@ -48,9 +55,7 @@ def test_identical_modes_keep_the_probability_order():
 @settings(max_examples=60, deadline=None)
 @given(st.integers(1, 4), st.integers(1, 8), st.integers(0, 10_000))
 def test_weights_sort_the_order_and_the_first_minimises_expected_ade(b, k, seed):
-    g = torch.Generator().manual_seed(seed)
-    loc = torch.randn(b, k, 4, 2, generator=g, dtype=torch.float64) * 3
-    prob = torch.softmax(torch.randn(b, k, generator=g, dtype=torch.float64), -1)
+    prob, loc = _random_modes(b, k, seed)
     weight, ranked, scale, model_prob = rank_modes("coverage", prob, loc, loc.abs())
     order = coverage_ranking(prob, loc)[0]
     assert sorted(order[0].tolist()) == list(range(k))                               # a permutation
@@ -171,9 +176,7 @@ def test_nested_sets_come_first_hand_computed():
 @settings(max_examples=40, deadline=None)
 @given(st.integers(1, 4), st.integers(4, 9), st.integers(0, 10_000))
 def test_nested_sets_fill_their_own_ranks(b, k, seed):
-    g = torch.Generator().manual_seed(seed)
-    loc = torch.randn(b, k, 4, 2, generator=g, dtype=torch.float64) * 3
-    prob = torch.softmax(torch.randn(b, k, generator=g, dtype=torch.float64), -1)
+    prob, loc = _random_modes(b, k, seed)
     order, weight = coverage_ranking(prob, loc, nested=[1, 3])
     assert (order[:, 0] == 0).all() and (order[:, 1:3].sort(1).values == torch.tensor([1, 2])).all()
     assert (order[:, 3:] >= 3).all() and (order.sort(1).values == torch.arange(k)).all()
