@@ -137,6 +137,7 @@ def check_winner_paths(model: AMDModel, batch, nested: tuple[int, ...] = ()) -> 
     from amdcli.losses.laplace_nll import laplace_nll
     from amdcli.losses.target_loss import target_loss
     from amdcli.losses.winner import mode_errors
+    from amdcli.train.objective import pick_winners
 
     gt, mask = batch.target_fut, batch.target_fut_mask
     params = list(model.parameters())
@@ -153,8 +154,7 @@ def check_winner_paths(model: AMDModel, batch, nested: tuple[int, ...] = ()) -> 
         return out, torch.autograd.grad(loss, params, allow_unused=True)
 
     def pick(loc):                                                                  # -> [B, W]
-        err = mode_errors(loc, gt, mask)
-        return torch.stack([err.argmin(1)] + [err[:, :k].argmin(1) for k in nested], 1)
+        return pick_winners(mode_errors(loc, gt, mask), list(nested))
 
     full, g_full = run()
     fast, g_fast = run(pick_winner=pick if nested else lambda loc: pick(loc)[:, 0])

@@ -34,8 +34,8 @@ RANKINGS = ("probability", "coverage")
 def nested_blocks(k: int, nested: tuple[int, ...] | list[int], device=None) -> torch.Tensor:
     """-> [K] long: which nested set each mode (and each rank) belongs to, 0 for the first (e.g. K = 10,
     nested [1, 5]: 0, 1, 1, 1, 1, 2, ...)."""
-    idx = torch.arange(k, device=device)
-    return sum((idx >= n).long() for n in nested) if nested else torch.zeros(k, dtype=torch.long, device=device)
+    return torch.bucketize(torch.arange(k, device=device), torch.tensor(list(nested), dtype=torch.long, device=device),
+                           right=True)
 
 
 def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor,

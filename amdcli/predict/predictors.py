@@ -55,9 +55,9 @@ def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
 def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False, aggregate: bool = False,
                    nested: tuple[int, ...] | list[int] = ()):
     """One batch through an eval-mode AMD model, its modes ranked (mode_ranking.rank_modes, within the model's
-    `nested` sets, `loss.nested_modes`); with `mirror`
-    the coverage is of the pooled modes of the scene and of its mirror image, and with `aggregate` (mirror
-    only) the K modes are those pooled modes merged by k-means (mode_aggregation.py): -> (weight [B, K],
+    `nested` sets, `loss.nested_modes`); with `mirror` the coverage is of the pooled modes of the scene and of
+    its mirror image, and with `aggregate` (mirror only) the K modes are those pooled modes merged by k-means
+    (mode_aggregation.py): -> (weight [B, K],
     loc [B, K, T_f, 2], scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
     from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
 
@@ -124,11 +124,12 @@ class AMDPredictor:
         self.check_compatible(samples)
         s = len(samples)
         probs, locs, scales, model_probs = [], [], [], []
+        nested = self.nested_modes
         with progress(transient=True) as bar:
             task = bar.add_task("predict", total=s, info="", visible=show_progress)
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
-                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate, self.nested_modes)
+                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate, nested)
                 for acc, value in zip((probs, locs, scales, model_probs), ranked):
                     acc.append(value.cpu())
                 bar.advance(task, len(batch))
