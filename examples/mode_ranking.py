@@ -9,6 +9,7 @@ run; never the evaluation set val).
 
     .venv/bin/python examples/mode_ranking.py data/nuscenes/train
     .venv/bin/python examples/mode_ranking.py data/nuscenes/train --checkpoint runs/nuscenes-full/best.pt
+    .venv/bin/python examples/mode_ranking.py data/nuscenes/train --checkpoint runs/a/best.pt --checkpoint runs/b/best.pt
 """
 
 from __future__ import annotations
@@ -33,10 +34,12 @@ SPEED_BINS = ((0.0, 0.5), (0.5, 3.0), (3.0, 8.0), (8.0, 30.0))   # m/s, the targ
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("part", type=Path, help="a preprocessed part folder (e.g. data/nuscenes/train)")
-    ap.add_argument("--checkpoint", default="nuscenes", help="run checkpoint or shipped model name")
+    ap.add_argument("--checkpoint", action="append", default=None,
+                    help="run checkpoint or shipped model name (default: nuscenes); repeat for an ensemble")
     ap.add_argument("--all", action="store_true", help="every sample of the part, not only its scene hold-out")
     args = ap.parse_args(argv)
-    predictor = AMDPredictor(resolve_checkpoint(args.checkpoint))
+    checkpoints = [resolve_checkpoint(c) for c in args.checkpoint or ["nuscenes"]]
+    predictor = AMDPredictor(checkpoints if len(checkpoints) > 1 else checkpoints[0])
     samples = load_samples(args.part, predictor)
     if not args.all:
         samples = samples.subset(np.flatnonzero(holdout_scenes(samples.scene_id)))
@@ -44,7 +47,7 @@ def main(argv: list[str] | None = None) -> None:
     mask = torch.from_numpy(samples.arrays["target_fut_mask"])                        # [S, T_f]
     keep = mask.any(-1)
     gt, mask = gt[keep], mask[keep]
-    print(f"{args.checkpoint} on {args.part}{'' if args.all else ' (scene hold-out)'}: {int(keep.sum())} targets")
+    print(f"{' + '.join(args.checkpoint or ['nuscenes'])} on {args.part}{'' if args.all else ' (scene hold-out)'}: {int(keep.sum())} targets")
     for ranking in RANKINGS:     # the coverage keeps a nested model's sets first (loss.nested_modes)
         fc = predictor.predict(samples, show_progress=False, ranking=ranking)
         loc = torch.from_numpy(fc.loc)[keep]                                          # [S, K, T_f, 2] ranked

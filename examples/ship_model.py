@@ -7,6 +7,10 @@ part (for the data contract and the slice check). Afterwards commit the two file
     .venv/bin/python examples/ship_model.py runs/zara1 eth-ucy-zara1 --test-report reports/zara1/report.json
     git add amdcli/zoo/models/eth-ucy-zara1.amdw amdcli/zoo/models/index.json
 
+An ensemble of runs ships as one model: predict its test part with one --checkpoint per run, then
+
+    .venv/bin/python examples/ship_model.py runs/a nuscenes --member runs/b --member runs/c --test-report R
+
 After a change to how predictions are ranked or scored, re-record a shipped model's test metrics and slice
 check from a new report of its predictions (weights and provenance unchanged):
 
@@ -51,10 +55,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--aggregate", choices=("on", "off"), default=None,
                     help="record `amd predict --aggregate` for the model's auto (default: off; with --rescore: "
                          "keep what it records)")
+    ap.add_argument("--member", type=Path, action="append", default=[], metavar="RUN_DIR",
+                    help="another run of an ensemble shipped as one model (repeat; the report's predictions "
+                         "must come from `amd predict --checkpoint RUN_DIR/best.pt --checkpoint MEMBER/best.pt ...`)")
     ap.add_argument("--overwrite", action="store_true", help="replace a shipped model of the same name")
     args = ap.parse_args(argv)
-    if args.rescore and args.run_dir is not None:
-        ap.error("--rescore takes no RUN_DIR / NAME")
+    if args.rescore and (args.run_dir is not None or args.member):
+        ap.error("--rescore takes no RUN_DIR / NAME / --member")
     if not args.rescore and (args.run_dir is None or args.name is None):
         ap.error("give RUN_DIR and NAME (or --rescore NAME)")
     predict = None if args.aggregate is None else {"aggregate": args.aggregate}
@@ -65,7 +72,7 @@ def main(argv: list[str] | None = None) -> int:
         else:
             entry = ship_run(args.run_dir, args.name, args.test_report, zoo=args.zoo, test_data=args.test_data,
                              scene=args.scene, report_model=args.report_model, commit=args.commit,
-                             overwrite=args.overwrite, predict=predict)
+                             overwrite=args.overwrite, predict=predict, members=args.member)
     except AmdInputError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

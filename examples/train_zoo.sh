@@ -46,9 +46,11 @@ eth_settings() {
     printf '%s' "$settings"
 }
 
-# ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS [PREDICT_ARGS]]: train, predict the test part
-# with best.pt (PREDICT_ARGS, which the shipped model records), evaluate, pack; then predict and evaluate the test
-# part once more with the shipped (float16) file and re-record its test metrics from those (docs/shipped-models.md).
+# ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS [PREDICT_ARGS [MEMBERS]]]: train (seed 0), predict
+# the test part with best.pt (PREDICT_ARGS, which the shipped model records), evaluate, pack; then predict and
+# evaluate the test part once more with the shipped (float16) file and re-record its test metrics from those
+# (docs/shipped-models.md). MEMBERS: more runs of an ensemble shipped as NAME, words TAG:SEED[:KEY=VALUE+...]
+# (each trained as NAME plus those settings into runs/NAME-TAG; the test predictions are of them all).
 ship() {
     local name="$1" data="$2" train_args="$3" test="$4" settings="$5" epochs="$6" ship_args="${7:-}" predict_args="${8:-}"
     wanted "$name" || return 0
@@ -56,12 +58,21 @@ ship() {
     mapfile -t extra < <(sets "$settings")
     # shellcheck disable=SC2086
     train_run "$name" "$run" "$epochs" "$data" $train_args --seed 0 "${extra[@]}"
+    local checkpoints=(--checkpoint "$run/best.pt") member_args=() word tag seed more
+    for word in ${9:-}; do
+        IFS=: read -r tag seed more <<< "$word"
+        mapfile -t member_extra < <(sets "$settings ${more//+/ }")
+        # shellcheck disable=SC2086
+        train_run "$name-$tag" "$run-$tag" "$epochs" "$data" $train_args --seed "$seed" "${member_extra[@]}"
+        checkpoints+=(--checkpoint "$run-$tag/best.pt")
+        member_args+=(--member "$run-$tag")
+    done
     # shellcheck disable=SC2086
-    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" --checkpoint "$run/best.pt" --out "$pred" $predict_args
+    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" "${checkpoints[@]}" --out "$pred" $predict_args
     [[ -f "$report/report.json" ]] || timed "$name evaluate" "$AMD" evaluate "$pred" --data "$data/$test" --out "$report"
     # shellcheck disable=SC2086
-    timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" --test-report "$report/report.json" \
-        --overwrite $ship_args $predict_args
+    timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" "${member_args[@]}" \
+        --test-report "$report/report.json" --overwrite $ship_args $predict_args
     local shipped_pred="$OUT/preds/$name.shipped.parquet" shipped_report="$OUT/reports/$name.shipped"
     # shellcheck disable=SC2086
     timed "$name predict shipped" "$AMD" predict "$data/$test" --checkpoint "$name" --out "$shipped_pred" --overwrite \

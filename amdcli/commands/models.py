@@ -15,7 +15,8 @@ def models(
     as_json: Annotated[bool, typer.Option("--json", help="Print the index entries (provenance, every "
                                           "recorded metric) as JSON instead of the table.")] = False,
 ) -> None:
-    """List the shipped models: name, data, held-out scene, test part and headline test metrics.
+    """List the shipped models: name (and the runs of an ensemble), data, held-out scene, test part and headline
+    test metrics.
 
     Use a name with predict: amd predict data/eth-ucy/zara1/test --checkpoint eth-ucy-zara1
 
@@ -39,7 +40,8 @@ def models(
     rows = []
     for m in shipped:
         part, figures = headline(m)
-        rows.append((m.name, m.dataset, m.scene or "-", part, figures))
+        runs = len(m.provenance.get("members") or []) + 1                 # an ensemble ships several runs
+        rows.append((m.name + (f" ({runs} runs)" if runs > 1 else ""), m.dataset, m.scene or "-", part, figures))
     table = summary_table("shipped models (amd predict --checkpoint NAME)", ["name", "data", "held out", "test",
                                                                            "test metrics (m)"], rows, box.SIMPLE_HEAD)
     console.print(table)

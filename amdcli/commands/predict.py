@@ -20,10 +20,11 @@ def predict(
     out: Annotated[Optional[Path], typer.Option("--out", "-o", help="predictions.parquet to write (default: "
                                                 "<scene>.predictions.parquet beside a track file; "
                                                 "preds/<part>-<model>.parquet for a part).")] = None,
-    checkpoint: Annotated[Optional[Path], typer.Option(help="AMD checkpoint (RUN_DIR/best.pt) or a shipped "
-                                                       "model's name (`amd models`) for --model amd "
-                                                       "(default: the newest finished run in runs/ that fits the "
-                                                       "input, else the shipped model).")] = None,
+    checkpoint: Annotated[Optional[list[Path]], typer.Option(help="AMD checkpoint (RUN_DIR/best.pt) or a shipped "
+                                                             "model's name (`amd models`) for --model amd "
+                                                             "(default: the newest finished run in runs/ that fits "
+                                                             "the input, else the shipped model); given several "
+                                                             "times, an ensemble of them.")] = None,
     model: Annotated[Optional[str], typer.Option(help="amd (default), cv or kalman.")] = None,
     ranking: Annotated[Optional[str], typer.Option(help="Which AMD modes come first: coverage (default: the "
                                                    "modes that best cover the model's mixture, so the first k "
@@ -56,6 +57,7 @@ def predict(
     Example: amd predict scene.parquet --plot   (-> scene.predictions.parquet, scene.predictions.png)
     A part: amd predict data/nuscenes/val   (the newest fitting run -> preds/val-<run>.parquet)
     A shipped model: amd predict data/eth-ucy/zara1/test --checkpoint eth-ucy-zara1   (see `amd models`)
+    An ensemble of runs: amd predict data/nuscenes/val --checkpoint runs/a/best.pt --checkpoint runs/b/best.pt
     Baselines: amd predict data/eth-ucy/zara1/test --model cv
     """
     from amdcli.predict.auto import predict_input
@@ -74,7 +76,9 @@ def predict(
         if value is not None:
             overrides.append(f"{key}={value}" if key == "batch_size" else f'{key}="{value}"')
     cfg = load_config(PredictConfig, config, overrides)
-    result = predict_input(input_path, out, cfg, checkpoint, fps=fps, plot=plot, overwrite=overwrite)
+    if checkpoint:
+        checkpoint = checkpoint[0] if len(checkpoint) == 1 else list(checkpoint)
+    result = predict_input(input_path, out, cfg, checkpoint or None, fps=fps, plot=plot, overwrite=overwrite)
     if format_ == "nuscenes-challenge":
         from amdcli.console import console
 

@@ -24,14 +24,19 @@ from amdcli.workspace.models import choose_checkpoint
 from amdcli.workspace.predictions import PREDS_DIR
 
 
-def resolve_checkpoint(cfg: PredictConfig, checkpoint: Path | None, dataset: str | None, scene: str | None,
-                       window: tuple[int, int, float] | None, quiet: bool) -> Path | None:
-    """The typed --checkpoint (a shipped model's name -> its file), else (for --model amd) the newest fitting run
-    or the shipped model, said on stderr."""
+def resolve_checkpoint(cfg: PredictConfig, checkpoint: Path | list[Path] | None, dataset: str | None,
+                       scene: str | None, window: tuple[int, int, float] | None,
+                       quiet: bool) -> Path | list[Path] | None:
+    """The typed --checkpoint (a shipped model's name -> its file; a list: an ensemble), else (for --model amd)
+    the newest fitting run or the shipped model, said on stderr."""
     if checkpoint is not None:
         from amdcli.zoo import resolve_checkpoint as shipped_or_path
 
-        return shipped_or_path(checkpoint) if cfg.model == "amd" else checkpoint
+        if cfg.model != "amd":
+            return checkpoint
+        if isinstance(checkpoint, (list, tuple)):
+            return [shipped_or_path(c) for c in checkpoint]
+        return shipped_or_path(checkpoint)
     if cfg.model != "amd":
         return checkpoint
     choice = choose_checkpoint(dataset, scene, window)
@@ -63,10 +68,12 @@ def part_context(input_path: Path) -> tuple[str | None, str | None, tuple[int, i
     return dataset, split or None, window, name
 
 
-def model_tag(checkpoint: Path) -> str:
-    """A run's folder name, or a shipped model's name (its .amdw file's stem)."""
+def model_tag(checkpoint: Path | list[Path]) -> str:
+    """A run's folder name, or a shipped model's name (its .amdw file's stem); an ensemble's joined by '+'."""
     from amdcli.zoo.shipped_file import SHIPPED_SUFFIX
 
+    if isinstance(checkpoint, (list, tuple)):
+        return "+".join(model_tag(c) for c in checkpoint)
     path = Path(checkpoint)
     return path.stem if path.suffix == SHIPPED_SUFFIX else path.resolve().parent.name
 
@@ -79,7 +86,7 @@ def default_out(input_path: Path, part: str, model_tag: str) -> Path:
     return PREDS_DIR / f"{part.replace('/', '-')}-{model_tag}.parquet"
 
 
-def predict_input(input_path: Path, out: Path | None, cfg: PredictConfig, checkpoint: Path | None = None,
+def predict_input(input_path: Path, out: Path | None, cfg: PredictConfig, checkpoint: Path | list[Path] | None = None,
                   fps: float | None = None, plot: bool = False, quiet: bool = False, overwrite: bool = False) -> dict:
     """`amd predict`: a raw scene or a preprocessed part, with the defaults above."""
     input_path = Path(input_path)

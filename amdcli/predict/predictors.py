@@ -54,37 +54,43 @@ def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
 
 def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False, aggregate: bool = False,
                    nested: tuple[int, ...] | list[int] = ()):
-    """One batch through an eval-mode AMD model, its modes ranked (mode_ranking.rank_modes, within the model's
-    `nested` sets, `loss.nested_modes`); with `mirror` the coverage is of the pooled modes of the scene and of
-    its mirror image, and with `aggregate` (mirror only) the K modes are those pooled modes merged by k-means
-    (mode_aggregation.py): -> (weight [B, K],
+    """One batch through an eval-mode AMD model (or ModelEnsemble), its modes ranked (mode_ranking.rank_modes,
+    within the model's `nested` sets, `loss.nested_modes`); with `mirror` the coverage is of the pooled modes
+    of the scene and of its mirror image, and with `aggregate` (mirror only) the K modes are those pooled modes
+    merged by k-means (mode_aggregation.py); an ensemble's M x K modes are always merged so: -> (weight [B, K],
     loc [B, K, T_f, 2], scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
     from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
 
     if aggregate and not mirror:
         raise ValueError("aggregating the modes needs the mirrored prediction")
     out = model(batch)
-    prob, loc, scale = torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double()  # [B, K], [B, K, T_f, 2] x2
-    mixture = None
+    k = model.cfg.num_modes
+    # J = K modes for one model, M x K for an ensemble of M
+    prob, loc, scale = torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double()  # [B, J], [B, J, T_f, 2] x2
+    mixture, mix_scale = None, scale
     if mirror:
         m = model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=loc.device)))
         mixture = pooled_mixture(prob, loc, torch.softmax(m.logits.double(), -1),
-                                 reflect_y(m.loc.double()))                          # [B, 2K], [B, 2K, T_f, 2]
-        if aggregate:
-            mix_scale = torch.cat([scale, m.scale.double()], 1)                      # [B, 2K, T_f, 2] (y-symmetric)
-            prob, loc, scale = aggregate_modes(*mixture, mix_scale, loc, scale)
-    return rank_modes(ranking, prob, loc, scale, mixture, nested)
+                                 reflect_y(m.loc.double()))                          # [B, 2J], [B, 2J, T_f, 2]
+        mix_scale = torch.cat([scale, m.scale.double()], 1)                          # [B, 2J, T_f, 2] (y-symmetric)
+    if aggregate or loc.shape[1] > k:
+        mixture = mixture if mixture is not None else (prob, loc)
+        prob, loc, scale = aggregate_modes(*mixture, mix_scale, loc[:, :k], scale[:, :k])  # [B, K], [B, K, T_f, 2] x2
+    cover = mixture if mirror or ranking == "coverage" else None
+    return rank_modes(ranking, prob, loc, scale, cover, nested)
 
 
 class AMDPredictor:
     """An AMD checkpoint in eval mode on `device`; `predict` runs batched inference over a SampleSet."""
 
-    def __init__(self, checkpoint: Path, device: torch.device | str = "cpu"):
+    def __init__(self, checkpoint: Path | list[Path], device: torch.device | str = "cpu"):
+        """`checkpoint`: a run's checkpoint, a shipped model, or a list of several (an ensemble)."""
         from amdcli.train.checkpoint import load_model
 
         self.device = torch.device(device)
-        self.model, self.meta = load_model(Path(checkpoint), self.device)
-        self.checkpoint = Path(self.meta.get("checkpoint", checkpoint))
+        many = isinstance(checkpoint, (list, tuple))
+        self.model, self.meta = load_model([Path(c) for c in checkpoint] if many else Path(checkpoint), self.device)
+        self.checkpoint = Path(self.meta["checkpoint"])
 
     @property
     def name(self) -> str:
@@ -104,16 +110,21 @@ class AMDPredictor:
                                                 f"was trained at dt_s {dt}")
 
     @property
+    def configs(self) -> list[dict]:
+        """The config of each member (one for a single model)."""
+        return list(self.meta.get("member_configs") or []) or [self.meta.get("config") or {}]
+
+    @property
     def trained_mirrored(self) -> bool:
-        """Whether the model was trained on mirrored scenes (contrastive.augment.random_mirror)."""
-        cfg = self.meta.get("config") or {}
-        return bool(cfg.get("contrastive", {}).get("augment", {}).get("random_mirror", False))
+        """Whether the model (every member) was trained on mirrored scenes (contrastive.augment.random_mirror)."""
+        return all(c.get("contrastive", {}).get("augment", {}).get("random_mirror", False) for c in self.configs)
 
     @property
     def nested_modes(self) -> list[int]:
-        """The nested best-of-k sets the model was trained with (`loss.nested_modes`), kept first by the ranking."""
-        cfg = self.meta.get("config") or {}
-        return list(cfg.get("loss", {}).get("nested_modes", []))
+        """The nested best-of-k sets the model was trained with (`loss.nested_modes`), kept first by the ranking;
+        none for an ensemble, whose merged modes are no member's own."""
+        configs = self.configs
+        return list(configs[0].get("loss", {}).get("nested_modes", [])) if len(configs) == 1 else []
 
     @torch.inference_mode()
     def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,

@@ -62,7 +62,7 @@ def config_path_for(out: Path) -> Path:
     return out.with_name(f"{out.stem}.config.toml")
 
 
-def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor | None:
+def make_predictor(cfg: PredictConfig, checkpoint: Path | list[Path] | None) -> AMDPredictor | None:
     """The AMD predictor for --model amd (None for a baseline), refusing inconsistent options first."""
     if cfg.model not in MODELS:
         raise AmdInputError(None, f"unknown model {cfg.model!r} (choose from {', '.join(MODELS)})")
@@ -76,7 +76,8 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | None) -> AMDPredictor 
         raise AmdInputError(None, f"mirror = \"on\" needs the coverage ranking, not {cfg.ranking!r}")
     if cfg.model != "amd":
         if checkpoint is not None:
-            raise AmdInputError(checkpoint, f"--checkpoint only applies to --model amd, not {cfg.model}")
+            first = checkpoint[0] if isinstance(checkpoint, (list, tuple)) else checkpoint
+            raise AmdInputError(first, f"--checkpoint only applies to --model amd, not {cfg.model}")
         return None
     if checkpoint is None:
         raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
@@ -107,6 +108,8 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
                  "epoch": predictor.meta.get("epoch"), "ranking": cfg.ranking, "mirror": mirror,
                  "aggregate": aggregate}
+        if predictor.meta.get("members"):
+            extra["members"] = list(predictor.meta["members"])           # an ensemble of runs: every checkpoint
         return fc, predictor.name, extra
     return predict_baseline(cfg.model, samples), cfg.model, {"checkpoint": "", "baseline_scale_m": BASELINE_SCALE_M}
 
@@ -129,14 +132,15 @@ def check_out(out: Path, overwrite: bool) -> None:
                                  "choose another --out")
 
 
-def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Path | None = None,
+def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Path | list[Path] | None = None,
                 quiet: bool = False, overwrite: bool = False) -> dict:
     """Predict every sample of `input_path` (a part folder or any agents.parquet) and write `out`."""
     if cfg.batch_size < 1:
         raise AmdInputError(None, f"batch_size must be >= 1, got {cfg.batch_size}")
     check_out(out, overwrite)
     started = time.perf_counter()
-    with phase(f"loading {checkpoint or cfg.model} and {input_path}", not quiet):
+    what = " + ".join(map(str, checkpoint)) if isinstance(checkpoint, (list, tuple)) else checkpoint or cfg.model
+    with phase(f"loading {what} and {input_path}", not quiet):
         predictor = make_predictor(cfg, checkpoint)
         samples = load_samples(input_path, predictor)
     fc, name, extra = forecast(samples, cfg, predictor, show_progress=not quiet)

@@ -132,32 +132,73 @@ def model_config_from(state: dict[str, Any], path: Path):
         raise AmdInputError(path, f"checkpoint's model config is not understood: {exc.message}") from None
 
 
-def load_model(checkpoint_path: Path, device: torch.device | str = "cpu"):
-    """(AMDModel in eval mode on `device`, meta) from a run's last.pt / best.pt (or a run folder: best.pt),
-    a shipped `.amdw` file, or a shipped model's name (amdcli.zoo).
-
-    meta: config (resolved dict), history_steps, future_steps, dt_s, ablation, epoch, step, train_part,
-    val_part, checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint), predict (the
-    `amd predict` settings a shipped model was validated with, e.g. {"aggregate": "on"}; {} for a run's).
-    """
+def _model_from(state: dict[str, Any], path: Path, device):
+    """The AMDModel of a checkpoint's (or a shipped file's / ensemble member's) config and weights, in eval mode."""
     from amdcli.model.amd import AMDModel
-    from amdcli.zoo.index import resolve_checkpoint
-    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_shipped
 
-    path = resolve_checkpoint(checkpoint_path)
-    if path.is_dir():
-        path = path / BEST if (path / BEST).is_file() else path / LAST
-    state = read_shipped(path) if path.suffix == SHIPPED_SUFFIX else read_checkpoint(path)
     for key in ("config", "model", "history_steps", "future_steps"):
         if key not in state:
             raise AmdInputError(path, f"checkpoint lacks '{key}' (not written by `amd train`)")
     cfg = model_config_from(state, path)
     model = AMDModel(cfg, int(state["history_steps"]), int(state["future_steps"]))
     load_state_checked(model, state["model"], path, "checkpoint weights")
-    model.to(device).eval()
+    return model.to(device).eval()
+
+
+def _ensemble(members: list, path: Path):
+    from amdcli.model.ensemble import ModelEnsemble
+
+    try:
+        return ModelEnsemble(members)
+    except ValueError as exc:
+        raise AmdInputError(path, str(exc)) from None
+
+
+def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = "cpu"):
+    """(AMDModel in eval mode on `device`, meta) from a run's last.pt / best.pt (or a run folder: best.pt),
+    a shipped `.amdw` file, or a shipped model's name (amdcli.zoo); a list of several, or a shipped ensemble,
+    gives a ModelEnsemble (amdcli/model/ensemble.py) whose meta is its first member's.
+
+    meta: config (resolved dict), history_steps, future_steps, dt_s, ablation, epoch, step, train_part,
+    val_part, checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint), predict (the
+    `amd predict` settings a shipped model was validated with, e.g. {"aggregate": "on"}; {} for a run's),
+    members (the paths of a list's members, else []), member_configs (every member's config, [] for one model).
+    """
+    from amdcli.zoo.index import resolve_checkpoint
+    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_shipped
+
+    if isinstance(checkpoint_path, (list, tuple)):
+        if len(checkpoint_path) == 1:
+            return load_model(checkpoint_path[0], device)
+        loaded = [load_model(p, device) for p in checkpoint_path]
+        first = loaded[0][1]
+        def contract(meta):
+            data = meta["config"].get("data", {})
+            return {"dt_s": meta.get("dt_s"), "data.max_neighbors": data.get("max_neighbors"),
+                    "data.max_lanes": data.get("max_lanes")}
+        for _, meta in loaded[1:]:
+            diff = [f"{k} {v!r} (first member {contract(first)[k]!r})" for k, v in contract(meta).items()
+                    if v != contract(first)[k]]
+            if diff:
+                raise AmdInputError(Path(meta["checkpoint"]), f"cannot join the ensemble: {'; '.join(diff)}")
+        model = _ensemble([m for m, _ in loaded], Path(loaded[1][1]["checkpoint"]))
+        return model, {**first, "members": [meta["checkpoint"] for _, meta in loaded],
+                       "member_configs": [meta["config"] for _, meta in loaded]}
+    path = resolve_checkpoint(checkpoint_path)
+    if path.is_dir():
+        path = path / BEST if (path / BEST).is_file() else path / LAST
+    state = read_shipped(path) if path.suffix == SHIPPED_SUFFIX else read_checkpoint(path)
+    model = _model_from(state, path, device)
+    if state.get("members"):                   # a shipped ensemble: the other members' configs and weights
+        model = _ensemble([model] + [_model_from({**m, "history_steps": state["history_steps"],
+                                                  "future_steps": state["future_steps"]}, path, device)
+                                     for m in state["members"]], path)
     meta = {k: state.get(k) for k in ("config", "history_steps", "future_steps", "dt_s", "ablation", "epoch",
                                       "step", "train_part", "val_part")}
     meta["checkpoint"] = str(path)
     meta["shipped"] = state.get("name") if path.suffix == SHIPPED_SUFFIX else None
     meta["predict"] = dict(state.get("predict") or {})     # a shipped model's recorded `amd predict` choices
+    meta["members"] = []
+    meta["member_configs"] = ([state["config"]] + [m["config"] for m in state["members"]]
+                              if state.get("members") else [])
     return model, meta

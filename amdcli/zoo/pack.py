@@ -64,6 +64,19 @@ def _checkpoint_file(run_dir: Path, inputs: list[dict], report_path: Path) -> Pa
     return run_dir / name
 
 
+def _member_files(run_dirs: list[Path], inputs: list[dict], report_path: Path) -> list[Path]:
+    """The checkpoints of an ensemble's runs, in order, as its test predictions recorded them (`members`)."""
+    recorded = {tuple(i.get("meta", {}).get("members") or ()) for i in inputs}
+    if len(recorded) != 1 or len(next(iter(recorded))) != len(run_dirs):
+        raise AmdInputError(report_path, f"its predictions are not of one ensemble of these {len(run_dirs)} runs "
+                                         "(predict with one --checkpoint per run, in the same order)")
+    files = [Path(p) for p in next(iter(recorded))]
+    for run_dir, file in zip(run_dirs, files):
+        if file.name not in (BEST, LAST) or file.resolve() != (Path(run_dir) / file.name).resolve():
+            raise AmdInputError(report_path, f"its ensemble member {file} is not a checkpoint of {run_dir}")
+    return files
+
+
 def _test_dir(inputs: list[dict], test_data: Path | None, report_path: Path) -> Path:
     if test_data is not None:
         path = Path(test_data)
@@ -134,12 +147,16 @@ def _check_made_as(inputs: list[dict], predict: dict, report_path: Path) -> None
                                          f"record aggregate {should}: predict again with --aggregate {should}")
 
 
-def _check_as_shipped(path: Path, weights: dict, predict: dict, test_dir: Path, part: str, n: int) -> dict:
-    """The slice check, predicted as the shipped file will: its (float16) weights, its recorded predict settings."""
+def _check_as_shipped(path: Path | list[Path], weights: list[dict], predict: dict, test_dir: Path, part: str,
+                      n: int) -> dict:
+    """The slice check, predicted as the shipped file will: its (float16) weights (one state dict per ensemble
+    member), its recorded predict settings."""
     from amdcli.predict.predictors import AMDPredictor
 
     predictor = AMDPredictor(path)
-    predictor.model.load_state_dict(weights)
+    nets = getattr(predictor.model, "members", [predictor.model])
+    for net, state in zip(nets, weights, strict=True):
+        net.load_state_dict(state)
     predictor.meta["predict"] = dict(predict)
     return check_record(predictor, test_dir, part, n)
 
@@ -183,11 +200,13 @@ def _read_report(test_report: Path, report_model: str | None) -> tuple[dict, str
 
 def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
              scene: str | None = None, report_model: str | None = None, commit: str | None = None,
-             check_samples: int = CHECK_SAMPLES, overwrite: bool = False, predict: dict | None = None) -> dict:
+             check_samples: int = CHECK_SAMPLES, overwrite: bool = False, predict: dict | None = None,
+             members: list[Path] | tuple = ()) -> dict:
     """Write zoo/NAME.amdw from RUN_DIR's checkpoint and the report.json of its test predictions; returns
     the index entry. `predict` records the `amd predict` settings its auto follows (e.g. {"aggregate": "on"});
-    the test predictions must have been made so. The file is read back through the zoo (weights_only,
-    checksum) before this returns."""
+    the test predictions must have been made so. With `members` (more run folders) the file ships the
+    ensemble of RUN_DIR and them, whose test predictions the report holds (`amd predict --checkpoint` once per
+    run, in this order). The file is read back through the zoo (weights_only, checksum) before this returns."""
     run_dir, test_report, folder = Path(run_dir), Path(test_report), zoo_dir(zoo)
     predict = check_predict(predict)
     if not NAME_PATTERN.match(name):
@@ -196,15 +215,27 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     if any(e["name"] == name for e in entries) and not overwrite:
         raise AmdInputError(folder, f"already ships a model named {name!r} (pass --overwrite to replace it)")
     report, model, inputs = _read_report(test_report, report_model)
-    ckpt = _checkpoint_file(run_dir, inputs, test_report)
-    state = read_checkpoint(ckpt)
+    run_dirs = [run_dir, *map(Path, members)]
+    if members:
+        ckpts = _member_files(run_dirs, inputs, test_report)
+    else:
+        ckpts = [_checkpoint_file(run_dir, inputs, test_report)]
+    states = [read_checkpoint(c) for c in ckpts]
     test_dir = _test_dir(inputs, test_data, test_report)
-    contract = contract_for(state, test_dir, scene)
+    contract = contract_for(states[0], test_dir, scene)
+    for ckpt, state in zip(ckpts[1:], states[1:]):
+        if contract_for(state, test_dir, scene) != contract:
+            raise AmdInputError(ckpt, f"its data contract differs from the first ensemble member's ({ckpts[0]})")
     _check_made_as(inputs, predict, test_report)
     metrics = metrics_for(report, model, inputs)
-    metrics["check"] = _check_as_shipped(ckpt, stored_weights(state["model"]), predict, test_dir, inputs[0]["part"],
-                                         check_samples)
-    shipped = shipped_state(state, name, contract, provenance_for(state, run_dir, ckpt, commit), metrics, predict)
+    weights = [stored_weights(s["model"]) for s in states]
+    metrics["check"] = _check_as_shipped(ckpts if members else ckpts[0], weights, predict, test_dir,
+                                         inputs[0]["part"], check_samples)
+    provenance = [provenance_for(s, d, c, commit) for s, d, c in zip(states, run_dirs, ckpts)]
+    if members:
+        provenance[0]["members"] = provenance[1:]            # the other runs of the ensemble, in order
+    shipped = shipped_state(states[0], name, contract, provenance[0], metrics, predict,
+                            [s["config"] for s in states[1:]], weights[1:])
     folder.mkdir(parents=True, exist_ok=True)
     path = folder / f"{name}{SHIPPED_SUFFIX}"
     sha = write_shipped(shipped, path)
@@ -234,9 +265,13 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     state["predict"] = check_predict(state.get("predict") if predict is None else predict)
     state["model"] = stored_weights(state["model"])       # a file shipped before float16 storage is halved here
     state["weights_sha256"] = weights_sha256(state["model"])
+    members = state.get("members") or []
+    for member in members:
+        member["model"] = stored_weights(member["model"])
+        member["weights_sha256"] = weights_sha256(member["model"])
     _check_made_as(inputs, state["predict"], test_report)
     metrics = metrics_for(report, model, inputs)
-    metrics["check"] = _check_as_shipped(path, state["model"], state["predict"],
+    metrics["check"] = _check_as_shipped(path, [state["model"]] + [m["model"] for m in members], state["predict"],
                                          _test_dir(inputs, test_data, test_report), inputs[0]["part"], check_samples)
     state["metrics"] = metrics
     sha = write_shipped(state, path)

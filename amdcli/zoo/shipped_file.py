@@ -15,6 +15,8 @@ queue, no RNG state):
     provenance           commit, data parts trained / validated on, schedule (epochs, batch, steps), seed
     metrics              the `amd evaluate` records of its test predictions (+ the slice check, see check.py)
     predict              the `amd predict` settings its auto options follow, e.g. {"aggregate": "on"} (optional)
+    members              an ensemble's other members (optional; amdcli/model/ensemble.py), each {"model",
+                         "weights_sha256", "config"} as above; `model` and `config` are its first member's
 
 The file's own sha256 is listed in the zoo's index.json and checked when a listed file is loaded.
 """
@@ -65,13 +67,20 @@ def stored_weights(state_dict: dict[str, torch.Tensor]) -> dict[str, torch.Tenso
 
 
 def shipped_state(checkpoint: dict[str, Any], name: str, contract: dict, provenance: dict,
-                  metrics: dict, predict: dict | None = None) -> dict[str, Any]:
-    """A training checkpoint (last.pt / best.pt) stripped to what inference needs, plus the zoo records."""
+                  metrics: dict, predict: dict | None = None, member_configs: list[dict] = (),
+                  member_weights: list[dict] = ()) -> dict[str, Any]:
+    """A training checkpoint (last.pt / best.pt) stripped to what inference needs, plus the zoo records; with
+    the configs and weights of more members, an ensemble whose first member is `checkpoint`."""
     model = stored_weights(checkpoint["model"])
     state = {k: checkpoint.get(k) for k in CHECKPOINT_KEYS}
-    return {"format": SHIPPED_FORMAT, "version": SHIPPED_VERSION, "name": name, "model": model,
-            "weights_sha256": weights_sha256(model), **state, "contract": contract, "provenance": provenance,
-            "metrics": metrics, "predict": dict(predict or {})}
+    shipped = {"format": SHIPPED_FORMAT, "version": SHIPPED_VERSION, "name": name, "model": model,
+               "weights_sha256": weights_sha256(model), **state, "contract": contract, "provenance": provenance,
+               "metrics": metrics, "predict": dict(predict or {})}
+    members = [stored_weights(w) for w in member_weights]
+    if members:
+        shipped["members"] = [{"model": w, "weights_sha256": weights_sha256(w), "config": c}
+                              for w, c in zip(members, member_configs, strict=True)]
+    return shipped
 
 
 def write_shipped(state: dict[str, Any], path: Path) -> str:
@@ -100,8 +109,10 @@ def read_shipped(path: Path, sha256: str | None = None) -> dict[str, Any]:
     missing = [k for k in REQUIRED if k not in state]
     if missing:
         raise AmdInputError(path, f"shipped model lacks {', '.join(missing)} (contract of version {SHIPPED_VERSION})")
-    if weights_sha256(state["model"]) != state["weights_sha256"]:
-        raise AmdInputError(path, "weights do not match their recorded sha256 (file altered)")
+    for i, member in enumerate([state, *(state.get("members") or [])]):
+        if weights_sha256(member["model"]) != member.get("weights_sha256"):
+            what = "weights" if i == 0 else f"ensemble member {i}'s weights"
+            raise AmdInputError(path, f"{what} do not match their recorded sha256 (file altered)")
     contract = state["contract"]
     for key in ("history_steps", "future_steps"):
         if contract.get(key) != state[key]:
