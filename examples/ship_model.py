@@ -49,8 +49,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scene", default=None, help="held-out ETH/UCY scene; 'none' for an all-scenes or "
                                                   "nuScenes model (default: from the train part)")
     ap.add_argument("--report-model", default=None, help="the model's name in the report when it holds several")
-    ap.add_argument("--commit", default=None, help="code commit the run was trained at (default: this "
-                                                   "checkout's HEAD, '-dirty' with local changes)")
+    ap.add_argument("--commit", action="append", default=None,
+                    help="code commit the run was trained at (default: this checkout's HEAD, '-dirty' with local "
+                         "changes); for an ensemble once for all runs or once per run, in order")
     ap.add_argument("--zoo", type=Path, default=None, help="zoo folder (default: amdcli/zoo/models, or $AMD_ZOO_DIR)")
     ap.add_argument("--aggregate", choices=("on", "off"), default=None,
                     help="record `amd predict --aggregate` for the model's auto (default: off; with --rescore: "
@@ -71,7 +72,8 @@ def main(argv: list[str] | None = None) -> int:
                                     report_model=args.report_model, predict=predict)
         else:
             entry = ship_run(args.run_dir, args.name, args.test_report, zoo=args.zoo, test_data=args.test_data,
-                             scene=args.scene, report_model=args.report_model, commit=args.commit,
+                             scene=args.scene, report_model=args.report_model,
+                             commit=args.commit[0] if args.commit and len(args.commit) == 1 else args.commit,
                              overwrite=args.overwrite, predict=predict, members=args.member)
     except AmdInputError as exc:
         print(f"error: {exc}", file=sys.stderr)

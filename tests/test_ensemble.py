@@ -132,7 +132,8 @@ def shipped(runs):
     run_evaluate([preds], runs["test"], tmp / "report", EvaluateConfig(figures=False), quiet=True)
     zoo = tmp / "zoo"
     rc = _ship_model_script().main([str(a), NAME, "--member", str(b), "--test-report",
-                                    str(tmp / "report" / "report.json"), "--zoo", str(zoo), "--scene", "plaza"])
+                                    str(tmp / "report" / "report.json"), "--zoo", str(zoo), "--scene", "plaza",
+                                    "--commit", "abc", "--commit", "def"])
     assert rc == 0
     return {**runs, "preds": preds, "zoo": zoo, "report": tmp / "report" / "report.json"}
 
@@ -143,6 +144,7 @@ def test_shipped_ensemble_loads_and_predicts_as_its_runs(shipped, tmp_path, monk
     assert len(state["members"]) == 1 and state["members"][0]["config"]["seed"] == 4
     assert m.provenance["seed"] == 3 and [p["seed"] for p in m.provenance["members"]] == [4]
     assert m.provenance["members"][0]["run"] == "b"
+    assert (m.provenance["commit"], m.provenance["members"][0]["commit"]) == ("abc", "def")
     monkeypatch.setenv(ZOO_ENV, str(shipped["zoo"]))
     out = tmp_path / "named.parquet"
     res = runner.invoke(app, ["predict", str(shipped["test"]), "--checkpoint", NAME, "--out", str(out)])
@@ -179,6 +181,8 @@ def test_ship_refuses_a_report_of_other_runs(shipped, tmp_path):
     a, b = shipped["runs"]
     with pytest.raises(AmdInputError, match="not of one ensemble of these 3 runs"):
         ship_run(a, "other", shipped["report"], zoo=shipped["zoo"], members=[b, b])
+    with pytest.raises(AmdInputError, match="3 commits for 2 runs"):
+        ship_run(a, "other", shipped["report"], zoo=shipped["zoo"], members=[b], commit=["x", "y", "z"])
 
 
 def test_rescored_ensemble_keeps_its_members(shipped, tmp_path):

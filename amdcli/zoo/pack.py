@@ -199,14 +199,15 @@ def _read_report(test_report: Path, report_model: str | None) -> tuple[dict, str
 
 
 def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
-             scene: str | None = None, report_model: str | None = None, commit: str | None = None,
+             scene: str | None = None, report_model: str | None = None, commit: str | list[str] | None = None,
              check_samples: int = CHECK_SAMPLES, overwrite: bool = False, predict: dict | None = None,
              members: list[Path] | tuple = ()) -> dict:
     """Write zoo/NAME.amdw from RUN_DIR's checkpoint and the report.json of its test predictions; returns
     the index entry. `predict` records the `amd predict` settings its auto follows (e.g. {"aggregate": "on"});
     the test predictions must have been made so. With `members` (more run folders) the file ships the
     ensemble of RUN_DIR and them, whose test predictions the report holds (`amd predict --checkpoint` once per
-    run, in this order). The file is read back through the zoo (weights_only, checksum) before this returns."""
+    run, in this order; `commit`: one for all runs or one per run). The file is read back through the zoo
+    (weights_only, checksum) before this returns."""
     run_dir, test_report, folder = Path(run_dir), Path(test_report), zoo_dir(zoo)
     predict = check_predict(predict)
     if not NAME_PATTERN.match(name):
@@ -231,7 +232,10 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     weights = [stored_weights(s["model"]) for s in states]
     metrics["check"] = _check_as_shipped(ckpts if members else ckpts[0], weights, predict, test_dir,
                                          inputs[0]["part"], check_samples)
-    provenance = [provenance_for(s, d, c, commit) for s, d, c in zip(states, run_dirs, ckpts)]
+    commits = list(commit) if isinstance(commit, (list, tuple)) else [commit] * len(run_dirs)
+    if len(commits) != len(run_dirs):
+        raise AmdInputError(None, f"{len(commits)} commits for {len(run_dirs)} runs: give one, or one per run")
+    provenance = [provenance_for(s, d, c, k) for s, d, c, k in zip(states, run_dirs, ckpts, commits)]
     if members:
         provenance[0]["members"] = provenance[1:]            # the other runs of the ensemble, in order
     shipped = shipped_state(states[0], name, contract, provenance[0], metrics, predict,
