@@ -192,3 +192,11 @@ def test_rescored_ensemble_keeps_its_members(shipped, tmp_path):
     entry = rescore_shipped(NAME, shipped["report"], zoo=zoo)
     assert entry["metrics"]["check"]["scores"] == before["scores"]
     assert isinstance(AMDPredictor(get(NAME, zoo).path).model, ModelEnsemble)
+
+
+def test_retrain_commands_of_every_run(shipped):
+    from amdcli.zoo.retrain import retrain_commands
+
+    first, second = retrain_commands(get(NAME, shipped["zoo"]), "data/eth-ucy", "runs/ens")
+    assert "--seed 3 " in first and first.endswith("--out runs/ens")
+    assert "--seed 4 " in second and second.endswith("--out runs/ens-b")
