@@ -3,7 +3,7 @@
 Prints: per-scene latency at batch size 1 (median, p95) and throughput at a large batch, for the AMD model
 (default ModelConfig, K = 10; modes ranked by probability, by coverage as `amd predict` does by default, and
 by coverage of the pooled modes of each scene and its mirror image, `--mirror on`, and with those 2K modes
-merged into K by k-means, `--aggregate on`)
+merged into K by k-means, `--aggregate on`; and an ensemble of 3 such models, aggregated likewise)
 and the constant-velocity baseline in the same run; then evaluate over
 9,041 samples x 10 modes, against nuscenes-devkit's metric functions looped per sample as the baseline.
 
@@ -27,6 +27,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.model.amd import AMDModel
 from amdcli.model.config import ModelConfig
+from amdcli.model.ensemble import ModelEnsemble
 from amdcli.predict.predictors import forecast_batch
 
 
@@ -64,6 +65,8 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
                                 future_steps=12, dt_s=0.5, n_neighbors=8)
     samples = SampleSet.from_part(root / "val")
     model = AMDModel(ModelConfig(num_modes=10), samples.history_steps, samples.future_steps).eval()
+    ensemble = ModelEnsemble([model] + [AMDModel(ModelConfig(num_modes=10), samples.history_steps,
+                                                 samples.future_steps) for _ in range(2)]).eval()
     n_params = sum(p.numel() for p in model.parameters())
     print(f"predict: {scenes} scenes at batch 1, {len(samples)} at batch {batch}; 8 neighbours, 4 lanes x 10 "
           f"nodes, K=10, {n_params:,} parameters")
@@ -80,6 +83,9 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
             mir_tp = _throughput(lambda i: _amd_step(model, samples, i, "coverage", True), len(samples), batch)
             agg_med, _ = _latency(lambda i: _amd_step(model, samples, i, "coverage", True, True), scenes)
             agg_tp = _throughput(lambda i: _amd_step(model, samples, i, "coverage", True, True), len(samples), batch)
+            ens_med, _ = _latency(lambda i: _amd_step(ensemble, samples, i, "coverage", True, True), scenes)
+            ens_tp = _throughput(lambda i: _amd_step(ensemble, samples, i, "coverage", True, True), len(samples),
+                                 batch)
         cv_med, cv_p95 = _latency(lambda i: _cv_step(samples, i), scenes)
         cv_tp = _throughput(lambda i: _cv_step(samples, i), len(samples), batch)
         print(f" torch threads {t}:")
@@ -92,6 +98,8 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
               f"{mir_tp:,.0f} scenes/s ({cov_tp / mir_tp:.2f}x the time of coverage alone)")
         print(f"  AMD mirrored, aggregated + coverage (--aggregate on): latency median {agg_med:.2f} ms, throughput "
               f"{agg_tp:,.0f} scenes/s ({mir_tp / agg_tp:.2f}x the time of mirrored + coverage)")
+        print(f"  ensemble of 3, mirrored, aggregated + coverage: latency median {ens_med:.2f} ms, throughput "
+              f"{ens_tp:,.0f} scenes/s ({agg_tp / ens_tp:.2f}x the time of one model so)")
     torch.set_num_threads(threads)
 
 

@@ -154,6 +154,27 @@ def _ensemble(members: list, path: Path):
         raise AmdInputError(path, str(exc)) from None
 
 
+def _data_contract(meta: dict) -> dict:
+    data = (meta.get("config") or {}).get("data", {})
+    return {"dt_s": meta.get("dt_s"), "data.max_neighbors": data.get("max_neighbors"),
+            "data.max_lanes": data.get("max_lanes")}
+
+
+def _load_ensemble(paths: list[Path], device):
+    """load_model of each path, joined into a ModelEnsemble; members must share dt and the neighbour/lane caps."""
+    if len(paths) == 1:
+        return load_model(paths[0], device)
+    loaded = [load_model(p, device) for p in paths]
+    want = _data_contract(loaded[0][1])
+    for _, meta in loaded[1:]:
+        diff = [f"{k} {v!r} (first member {want[k]!r})" for k, v in _data_contract(meta).items() if v != want[k]]
+        if diff:
+            raise AmdInputError(Path(meta["checkpoint"]), f"cannot join the ensemble: {'; '.join(diff)}")
+    model = _ensemble([m for m, _ in loaded], Path(loaded[1][1]["checkpoint"]))
+    return model, {**loaded[0][1], "members": [meta["checkpoint"] for _, meta in loaded],
+                   "member_configs": [meta["config"] for _, meta in loaded]}
+
+
 def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = "cpu"):
     """(AMDModel in eval mode on `device`, meta) from a run's last.pt / best.pt (or a run folder: best.pt),
     a shipped `.amdw` file, or a shipped model's name (amdcli.zoo); a list of several, or a shipped ensemble,
@@ -168,22 +189,7 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_shipped
 
     if isinstance(checkpoint_path, (list, tuple)):
-        if len(checkpoint_path) == 1:
-            return load_model(checkpoint_path[0], device)
-        loaded = [load_model(p, device) for p in checkpoint_path]
-        first = loaded[0][1]
-        def contract(meta):
-            data = meta["config"].get("data", {})
-            return {"dt_s": meta.get("dt_s"), "data.max_neighbors": data.get("max_neighbors"),
-                    "data.max_lanes": data.get("max_lanes")}
-        for _, meta in loaded[1:]:
-            diff = [f"{k} {v!r} (first member {contract(first)[k]!r})" for k, v in contract(meta).items()
-                    if v != contract(first)[k]]
-            if diff:
-                raise AmdInputError(Path(meta["checkpoint"]), f"cannot join the ensemble: {'; '.join(diff)}")
-        model = _ensemble([m for m, _ in loaded], Path(loaded[1][1]["checkpoint"]))
-        return model, {**first, "members": [meta["checkpoint"] for _, meta in loaded],
-                       "member_configs": [meta["config"] for _, meta in loaded]}
+        return _load_ensemble(list(checkpoint_path), device)
     path = resolve_checkpoint(checkpoint_path)
     if path.is_dir():
         path = path / BEST if (path / BEST).is_file() else path / LAST
