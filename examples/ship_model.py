@@ -11,6 +11,9 @@ An ensemble of runs ships as one model: predict its test part with one --checkpo
 
     .venv/bin/python examples/ship_model.py runs/a nuscenes --member runs/b --member runs/c --test-report R
 
+(a shipped single model stands in for a run by its name, with its shipped weights and provenance:
+`ship_model.py nuscenes nuscenes --member runs/b --test-report R --overwrite`).
+
 After a change to how predictions are ranked or scored, re-record a shipped model's test metrics and slice
 check from a new report of its predictions (weights and provenance unchanged):
 
@@ -38,7 +41,8 @@ def main(argv: list[str] | None = None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter,
                                  epilog=__doc__.split("\n\n", 1)[1])
     ap.add_argument("run_dir", type=Path, nargs="?", help="the `amd train --out` folder (best.pt / last.pt, "
-                                                          "config.toml); not with --rescore")
+                                                          "config.toml), or with --member a shipped model's name; "
+                                                          "not with --rescore")
     ap.add_argument("name", nargs="?", help="the zoo name, e.g. eth-ucy-zara1, eth-ucy-all, nuscenes")
     ap.add_argument("--rescore", metavar="NAME", default=None,
                     help="re-record the shipped model NAME's metrics and slice check from --test-report")
@@ -57,7 +61,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="record `amd predict --aggregate` for the model's auto (default: off; with --rescore: "
                          "keep what it records)")
     ap.add_argument("--member", type=Path, action="append", default=[], metavar="RUN_DIR",
-                    help="another run of an ensemble shipped as one model (repeat; the report's predictions "
+                    help="another run (or shipped model) of an ensemble shipped as one model (repeat; the report's predictions "
                          "must come from `amd predict --checkpoint RUN_DIR/best.pt --checkpoint MEMBER/best.pt ...`)")
     ap.add_argument("--overwrite", action="store_true", help="replace a shipped model of the same name")
     args = ap.parse_args(argv)

@@ -200,3 +200,35 @@ def test_retrain_commands_of_every_run(shipped):
     first, second = retrain_commands(get(NAME, shipped["zoo"]), "data/eth-ucy", "runs/ens")
     assert "--seed 3 " in first and first.endswith("--out runs/ens")
     assert "--seed 4 " in second and second.endswith("--out runs/ens-b")
+
+
+def test_shipped_model_grows_into_an_ensemble(runs, tmp_path, monkeypatch):
+    """A shipped single model (its run folder gone) joins a new run: its float16 weights and provenance stand."""
+    (a, b), test, zoo = runs["runs"], runs["test"], tmp_path / "zoo"
+    monkeypatch.setenv(ZOO_ENV, str(zoo))
+    run_predict(test, tmp_path / "a.parquet", PredictConfig(), a / "best.pt", quiet=True)
+    run_evaluate([tmp_path / "a.parquet"], test, tmp_path / "ra", EvaluateConfig(figures=False), quiet=True)
+    ship_run(a, "tiny-a", tmp_path / "ra" / "report.json", zoo=zoo, scene="plaza", commit="abc")
+    with pytest.raises(AmdInputError, match="joins another only as an ensemble member"):
+        ship_run("tiny-a", "tiny-a", tmp_path / "ra" / "report.json", zoo=zoo, overwrite=True)
+    grown = tmp_path / "grown.parquet"
+    run_predict(test, grown, PredictConfig(), [Path("tiny-a"), b / "best.pt"], quiet=True)
+    run_evaluate([grown], test, tmp_path / "rg", EvaluateConfig(figures=False), quiet=True)
+    with pytest.raises(AmdInputError, match="is not a checkpoint of"):
+        ship_run(b, "tiny-a", tmp_path / "rg" / "report.json", zoo=zoo, members=[a], overwrite=True)
+    before = get("tiny-a", zoo).provenance
+    ship_run("tiny-a", "tiny-a", tmp_path / "rg" / "report.json", zoo=zoo, members=[b], overwrite=True,
+             commit="def")
+    m = get("tiny-a", zoo)
+    assert m.provenance == {**before, "members": m.provenance["members"]}     # the shipped one's commit stands
+    assert m.provenance["commit"] == "abc" and m.provenance["members"][0]["commit"] == "def"
+    for run in (a, b):                                # the runs' weights as the file stores them (float16)
+        best = torch.load(run / "best.pt", map_location="cpu", weights_only=True)
+        best["model"] = {k: v.float() if v.is_floating_point() else v for k, v in stored_weights(best["model"]).items()}
+        torch.save(best, tmp_path / f"{run.name}16.pt")
+    again, want = tmp_path / "again.parquet", tmp_path / "want.parquet"
+    run_predict(test, again, PredictConfig(), Path("tiny-a"), quiet=True)
+    run_predict(test, want, PredictConfig(), [tmp_path / "a16.pt", tmp_path / "b16.pt"], quiet=True)
+    np.testing.assert_allclose(load_predictions(again).xy, load_predictions(want).xy, atol=1e-5)
+    with pytest.raises(AmdInputError, match="is a shipped ensemble already"):
+        ship_run("tiny-a", "tiny-b", tmp_path / "rg" / "report.json", zoo=zoo, members=[b])

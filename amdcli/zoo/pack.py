@@ -64,17 +64,44 @@ def _checkpoint_file(run_dir: Path, inputs: list[dict], report_path: Path) -> Pa
     return run_dir / name
 
 
-def _member_files(run_dirs: list[Path], inputs: list[dict], report_path: Path) -> list[Path]:
-    """The checkpoints of an ensemble's runs, in order, as its test predictions recorded them (`members`)."""
+def _is_shipped(source: Path) -> bool:
+    return Path(source).suffix == SHIPPED_SUFFIX
+
+
+def _source(source: Path | str) -> Path:
+    """A run folder as given, or a shipped model (its name or .amdw file) -> its .amdw file."""
+    from amdcli.zoo.index import resolve_checkpoint
+
+    path = resolve_checkpoint(source)
+    return path if _is_shipped(path) else Path(source)
+
+
+def _member_files(sources: list[Path], inputs: list[dict], report_path: Path) -> list[Path]:
+    """The checkpoints of an ensemble's runs (or shipped models), in order, as its test predictions recorded
+    them (`members`)."""
     recorded = {tuple(i.get("meta", {}).get("members") or ()) for i in inputs}
-    if len(recorded) != 1 or len(next(iter(recorded))) != len(run_dirs):
-        raise AmdInputError(report_path, f"its predictions are not of one ensemble of these {len(run_dirs)} runs "
+    if len(recorded) != 1 or len(next(iter(recorded))) != len(sources):
+        raise AmdInputError(report_path, f"its predictions are not of one ensemble of these {len(sources)} runs "
                                          "(predict with one --checkpoint per run, in the same order)")
     files = [Path(p) for p in next(iter(recorded))]
-    for run_dir, file in zip(run_dirs, files):
-        if file.name not in (BEST, LAST) or file.resolve() != (Path(run_dir) / file.name).resolve():
-            raise AmdInputError(report_path, f"its ensemble member {file} is not a checkpoint of {run_dir}")
+    for source, file in zip(sources, files):
+        if _is_shipped(source):
+            ok = file.resolve() == source.resolve()
+        else:
+            ok = file.name in (BEST, LAST) and file.resolve() == (source / file.name).resolve()
+        if not ok:
+            raise AmdInputError(report_path, f"its ensemble member {file} is not a checkpoint of {source}")
     return files
+
+
+def _read_source(ckpt: Path) -> dict:
+    """A run's checkpoint, or a shipped single model (weights float16 as shipped; its provenance kept)."""
+    if not _is_shipped(ckpt):
+        return read_checkpoint(ckpt)
+    state = read_shipped(ckpt)
+    if state.get("members"):
+        raise AmdInputError(ckpt, "is a shipped ensemble already; join its runs, not the ensemble")
+    return state
 
 
 def _test_dir(inputs: list[dict], test_data: Path | None, report_path: Path) -> Path:
@@ -206,7 +233,10 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     the index entry. `predict` records the `amd predict` settings its auto follows (e.g. {"aggregate": "on"});
     the test predictions must have been made so. With `members` (more run folders) the file ships the
     ensemble of RUN_DIR and them, whose test predictions the report holds (`amd predict --checkpoint` once per
-    run, in this order; `commit`: one for all runs or one per run). The file is read back through the zoo
+    run, in this order; `commit`: one for all runs or one per run). An ensemble's RUN_DIR or member may also be
+    a shipped single model (its name or .amdw file), joined with its shipped float16 weights, config and
+    provenance (its recorded commit stands), so that a shipped model grows into an ensemble without its run
+    folder, which does not outlive its machine. The file is read back through the zoo
     (weights_only, checksum) before this returns."""
     run_dir, test_report, folder = Path(run_dir), Path(test_report), zoo_dir(zoo)
     predict = check_predict(predict)
@@ -216,12 +246,15 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     if any(e["name"] == name for e in entries) and not overwrite:
         raise AmdInputError(folder, f"already ships a model named {name!r} (pass --overwrite to replace it)")
     report, model, inputs = _read_report(test_report, report_model)
-    run_dirs = [run_dir, *map(Path, members)]
+    run_dirs = [_source(d) for d in (run_dir, *members)]
     if members:
         ckpts = _member_files(run_dirs, inputs, test_report)
+    elif _is_shipped(run_dirs[0]):
+        raise AmdInputError(run_dirs[0], "a shipped model joins another only as an ensemble member "
+                                         "(give --member RUN_DIR; to re-record its metrics, --rescore it)")
     else:
         ckpts = [_checkpoint_file(run_dir, inputs, test_report)]
-    states = [read_checkpoint(c) for c in ckpts]
+    states = [_read_source(c) for c in ckpts]
     test_dir = _test_dir(inputs, test_data, test_report)
     contract = contract_for(states[0], test_dir, scene)
     for ckpt, state in zip(ckpts[1:], states[1:]):
@@ -235,7 +268,8 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     commits = list(commit) if isinstance(commit, (list, tuple)) else [commit] * len(run_dirs)
     if len(commits) != len(run_dirs):
         raise AmdInputError(None, f"{len(commits)} commits for {len(run_dirs)} runs: give one, or one per run")
-    provenance = [provenance_for(s, d, c, k) for s, d, c, k in zip(states, run_dirs, ckpts, commits)]
+    provenance = [dict(s["provenance"]) if _is_shipped(c) else provenance_for(s, d, c, k)   # a shipped one's stands
+                  for s, d, c, k in zip(states, run_dirs, ckpts, commits)]
     if members:
         provenance[0]["members"] = provenance[1:]            # the other runs of the ensemble, in order
     shipped = shipped_state(states[0], name, contract, provenance[0], metrics, predict,
