@@ -22,6 +22,8 @@
 # (ETH_MIRROR may name "all" too; by default it does not).
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
 # "--aggregate on", which gave the better hold-out figures; docs/model.md "Mode aggregation").
+# NUS_MEMBERS: the other runs of the nuScenes ensemble, words TAG:SEED[:KEY=VALUE+...] (default "nest5:0:loss.nested_modes=[5]
+# nest15:0:loss.nested_modes=[1,5]", the two nested runs the shipped ensemble joins; docs/model.md "Ensembles"; "" for one model).
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -32,6 +34,7 @@ ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
 ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on}"
+NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 
@@ -107,6 +110,6 @@ if [[ "$RAW_NUS" != - ]]; then
     [[ -f "$OUT/data/nuscenes/manifest.json" ]] || timed "preprocess nuscenes" "$AMD" preprocess nuscenes "$RAW_NUS" --out "$OUT/data/nuscenes"
     # Top k% ranked by the Kalman FDE at 2 s, as examples/results_from_zoo.sh (the paper's nuScenes Table 1 horizon)
     [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes" --set prediction_error.horizon_steps=4; touch "$OUT/data/nuscenes.tails"; }
-    ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "$NUS_SET" "$NUS_EPOCHS" "" "$NUS_PREDICT"
+    ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "$NUS_SET" "$NUS_EPOCHS" "" "$NUS_PREDICT" "$NUS_MEMBERS"
 fi
 log "done: $OUT (runs/, preds/, reports/); \`amd models\` lists what is shipped"

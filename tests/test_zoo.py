@@ -356,7 +356,7 @@ def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
     (out / "data" / "nuscenes").mkdir(parents=True)
     (out / "data" / "nuscenes" / "manifest.json").touch()
     (out / "data" / "nuscenes.tails").touch()
-    calls = _train_zoo_calls(tmp_path, ["-", str(tmp_path), str(out), "nuscenes"])
+    calls = _train_zoo_calls(tmp_path, ["-", str(tmp_path), str(out), "nuscenes"], {"NUS_MEMBERS": ""})
     data, preds, reports = out / "data" / "nuscenes", out / "preds", out / "reports"
     assert calls == [
         f"amd predict {data}/val --checkpoint {run}/best.pt --out {preds}/nuscenes.parquet --aggregate on",
@@ -370,6 +370,25 @@ def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
         f"python {REPO}/examples/ship_model.py --rescore nuscenes --test-report "
         f"{reports}/nuscenes.shipped/report.json",
     ]
+
+
+def test_train_zoo_trains_the_nuscenes_ensemble(tmp_path):
+    """By default the nuScenes model is the ensemble of the plain run and the two nested runs (NUS_MEMBERS)."""
+    out = tmp_path / "out"
+    (out / "data" / "nuscenes").mkdir(parents=True)
+    (out / "data" / "nuscenes" / "manifest.json").touch()
+    (out / "data" / "nuscenes.tails").touch()
+    calls = _train_zoo_calls(tmp_path, ["-", str(tmp_path), str(out), "nuscenes"])
+    runs = out / "runs" / "nuscenes"
+    trains = [line for line in calls if line.startswith("amd train")]
+    assert [line.split("--out ")[1].split()[0] for line in trains] == [str(runs), f"{runs}-nest5", f"{runs}-nest15"]
+    assert all("--seed 0 " in line and "--epochs 60" in line and "threads=2" in line for line in trains)
+    assert ["nested_modes" in line for line in trains] == [False, True, True]
+    assert "--set loss.nested_modes=[5]" in trains[1] and "--set loss.nested_modes=[1,5]" in trains[2]
+    predict = next(line for line in calls if line.startswith("amd predict") and "shipped" not in line)
+    assert f"--checkpoint {runs}/best.pt --checkpoint {runs}-nest5/best.pt --checkpoint {runs}-nest15/best.pt" in predict
+    ship = next(line for line in calls if "ship_model.py" in line and "--rescore" not in line)
+    assert f"{runs} nuscenes --member {runs}-nest5 --member {runs}-nest15 " in ship
 
 
 def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
