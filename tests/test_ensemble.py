@@ -4,7 +4,6 @@ of every member, the slice check, re-scoring)."""
 
 from __future__ import annotations
 
-import importlib.util
 import math
 import shutil
 from pathlib import Path
@@ -33,10 +32,10 @@ from amdcli.zoo import get
 from amdcli.zoo.index import ZOO_ENV
 from amdcli.zoo.pack import rescore_shipped, ship_run
 from amdcli.zoo.shipped_file import stored_weights
+from example_scripts import load_example
 from test_train_fixtures import TINY
 
 runner = CliRunner()
-REPO = Path(__file__).resolve().parents[1]
 NAME = "tiny-ensemble"
 
 
@@ -116,13 +115,6 @@ def test_predict_with_several_checkpoints(runs, tmp_path):
     assert not np.allclose(load_predictions(alone).xy, preds.xy)                     # the second member counts
 
 
-def _ship_model_script():
-    spec = importlib.util.spec_from_file_location("ship_model", REPO / "examples" / "ship_model.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
 @pytest.fixture(scope="module")
 def shipped(runs):
     """The two runs predicted as an ensemble, evaluated, and shipped as one model into a temporary zoo."""
@@ -131,7 +123,7 @@ def shipped(runs):
     run_predict(runs["test"], preds, PredictConfig(), [a / "best.pt", b / "best.pt"], quiet=True)
     run_evaluate([preds], runs["test"], tmp / "report", EvaluateConfig(figures=False), quiet=True)
     zoo = tmp / "zoo"
-    rc = _ship_model_script().main([str(a), NAME, "--member", str(b), "--test-report",
+    rc = load_example("ship_model").main([str(a), NAME, "--member", str(b), "--test-report",
                                     str(tmp / "report" / "report.json"), "--zoo", str(zoo), "--scene", "plaza",
                                     "--commit", "abc", "--commit", "def"])
     assert rc == 0

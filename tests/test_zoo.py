@@ -4,7 +4,6 @@ and reproduce the recorded slice check from the raw data (the example ETH/UCY se
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import os
 import shutil
@@ -31,18 +30,12 @@ from amdcli.zoo.index import ZOO_ENV, write_index
 from amdcli.zoo.pack import ship_run
 from amdcli.zoo.shipped_file import file_sha256, read_shipped
 from command_stubs import write_stub
+from example_scripts import load_example
 from test_train_fixtures import TINY
 
 runner = CliRunner()
 REPO = Path(__file__).resolve().parents[1]
 NAME = "tiny-plaza"
-
-
-def _ship_model_script():
-    spec = importlib.util.spec_from_file_location("ship_model", REPO / "examples" / "ship_model.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
@@ -62,7 +55,7 @@ def packed(tmp_path_factory):
     run_evaluate([preds, tmp / "preds" / "cv.parquet"], test, tmp / "report", EvaluateConfig(figures=False),
                  quiet=True)
     zoo = tmp / "zoo"
-    rc = _ship_model_script().main([str(run), NAME, "--test-report", str(tmp / "report" / "report.json"),
+    rc = load_example("ship_model").main([str(run), NAME, "--test-report", str(tmp / "report" / "report.json"),
                                     "--zoo", str(zoo), "--scene", "plaza", "--commit", "abc123"])
     assert rc == 0
     return {"tmp": tmp, "raw": raw, "data": data, "run": run, "test": test, "preds": preds, "zoo": zoo}
@@ -295,7 +288,7 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
     preds = tmp_path / "amd.parquet"
     run_predict(packed["test"], preds, PredictConfig(ranking="probability"), before.path, quiet=True)
     run_evaluate([preds], packed["test"], tmp_path / "report", EvaluateConfig(figures=False), quiet=True)
-    rc = _ship_model_script().main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
+    rc = load_example("ship_model").main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
                                     "--zoo", str(zoo)])
     assert rc == 0
     after = get(NAME, zoo)
@@ -305,7 +298,7 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
     assert after.provenance == before.provenance and after.sha256 == file_sha256(after.path) != before.sha256
     new, old = read_shipped(after.path), read_shipped(before.path)
     assert all(torch.equal(new["model"][k], old["model"][k]) for k in old["model"])
-    assert _ship_model_script().main(["--rescore", "nope", "--test-report", str(tmp_path / "x.json"),
+    assert load_example("ship_model").main(["--rescore", "nope", "--test-report", str(tmp_path / "x.json"),
                                       "--zoo", str(zoo)]) == 2
 
 
@@ -313,7 +306,7 @@ def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
     """--aggregate on is recorded only from predictions made so, and then `amd predict`'s auto follows it."""
     zoo = tmp_path / "zoo"
     shutil.copytree(packed["zoo"], zoo)
-    script = _ship_model_script()
+    script = load_example("ship_model")
     plain_report = packed["tmp"] / "report" / "report.json"          # predicted without aggregation
     assert script.main(["--rescore", NAME, "--test-report", str(plain_report), "--zoo", str(zoo),
                         "--aggregate", "on"]) == 2
