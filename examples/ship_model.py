@@ -61,8 +61,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="record `amd predict --aggregate` for the model's auto (default: off; with --rescore: "
                          "keep what it records)")
     ap.add_argument("--member", type=Path, action="append", default=[], metavar="RUN_DIR",
-                    help="another run (or shipped model) of an ensemble shipped as one model (repeat; the report's predictions "
-                         "must come from `amd predict --checkpoint RUN_DIR/best.pt --checkpoint MEMBER/best.pt ...`)")
+                    help="another run (or shipped model) of an ensemble shipped as one model (repeat; the report's "
+                         "predictions must come from `amd predict --checkpoint RUN_DIR/best.pt --checkpoint "
+                         "MEMBER/best.pt ...`)")
     ap.add_argument("--overwrite", action="store_true", help="replace a shipped model of the same name")
     args = ap.parse_args(argv)
     if args.rescore and (args.run_dir is not None or args.member):

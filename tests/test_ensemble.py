@@ -124,10 +124,19 @@ def shipped(runs):
     run_evaluate([preds], runs["test"], tmp / "report", EvaluateConfig(figures=False), quiet=True)
     zoo = tmp / "zoo"
     rc = load_example("ship_model").main([str(a), NAME, "--member", str(b), "--test-report",
-                                    str(tmp / "report" / "report.json"), "--zoo", str(zoo), "--scene", "plaza",
-                                    "--commit", "abc", "--commit", "def"])
+                                          str(tmp / "report" / "report.json"), "--zoo", str(zoo), "--scene",
+                                          "plaza", "--commit", "abc", "--commit", "def"])
     assert rc == 0
     return {**runs, "preds": preds, "zoo": zoo, "report": tmp / "report" / "report.json"}
+
+
+def _as_stored(run: Path, folder: Path) -> Path:
+    """A copy of RUN/best.pt with its weights as a shipped file stores them (float16, read back as float32)."""
+    best = torch.load(run / "best.pt", map_location="cpu", weights_only=True)
+    best["model"] = {k: v.float() if v.is_floating_point() else v for k, v in stored_weights(best["model"]).items()}
+    out = folder / f"{run.name}-float16.pt"
+    torch.save(best, out)
+    return out
 
 
 def test_shipped_ensemble_loads_and_predicts_as_its_runs(shipped, tmp_path, monkeypatch):
@@ -141,12 +150,7 @@ def test_shipped_ensemble_loads_and_predicts_as_its_runs(shipped, tmp_path, monk
     out = tmp_path / "named.parquet"
     res = runner.invoke(app, ["predict", str(shipped["test"]), "--checkpoint", NAME, "--out", str(out)])
     assert res.exit_code == 0, res.output
-    rounded = []                                     # the runs' weights as the file stores them (float16)
-    for run in shipped["runs"]:
-        best = torch.load(run / "best.pt", map_location="cpu", weights_only=True)
-        best["model"] = {k: v.float() if v.is_floating_point() else v for k, v in stored_weights(best["model"]).items()}
-        rounded.append(tmp_path / f"{run.name}.pt")
-        torch.save(best, rounded[-1])
+    rounded = [_as_stored(run, tmp_path) for run in shipped["runs"]]
     run_predict(shipped["test"], tmp_path / "runs.parquet", PredictConfig(), rounded, quiet=True)
     a, b = load_predictions(out), load_predictions(tmp_path / "runs.parquet")
     np.testing.assert_allclose(a.xy, b.xy, atol=1e-6)
@@ -214,13 +218,9 @@ def test_shipped_model_grows_into_an_ensemble(runs, tmp_path, monkeypatch):
     m = get("tiny-a", zoo)
     assert m.provenance == {**before, "members": m.provenance["members"]}     # the shipped one's commit stands
     assert m.provenance["commit"] == "abc" and m.provenance["members"][0]["commit"] == "def"
-    for run in (a, b):                                # the runs' weights as the file stores them (float16)
-        best = torch.load(run / "best.pt", map_location="cpu", weights_only=True)
-        best["model"] = {k: v.float() if v.is_floating_point() else v for k, v in stored_weights(best["model"]).items()}
-        torch.save(best, tmp_path / f"{run.name}16.pt")
     again, want = tmp_path / "again.parquet", tmp_path / "want.parquet"
     run_predict(test, again, PredictConfig(), Path("tiny-a"), quiet=True)
-    run_predict(test, want, PredictConfig(), [tmp_path / "a16.pt", tmp_path / "b16.pt"], quiet=True)
+    run_predict(test, want, PredictConfig(), [_as_stored(a, tmp_path), _as_stored(b, tmp_path)], quiet=True)
     np.testing.assert_allclose(load_predictions(again).xy, load_predictions(want).xy, atol=1e-5)
     with pytest.raises(AmdInputError, match="is a shipped ensemble already"):
         ship_run("tiny-a", "tiny-b", tmp_path / "rg" / "report.json", zoo=zoo, members=[b])

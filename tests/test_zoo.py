@@ -56,7 +56,7 @@ def packed(tmp_path_factory):
                  quiet=True)
     zoo = tmp / "zoo"
     rc = load_example("ship_model").main([str(run), NAME, "--test-report", str(tmp / "report" / "report.json"),
-                                    "--zoo", str(zoo), "--scene", "plaza", "--commit", "abc123"])
+                                          "--zoo", str(zoo), "--scene", "plaza", "--commit", "abc123"])
     assert rc == 0
     return {"tmp": tmp, "raw": raw, "data": data, "run": run, "test": test, "preds": preds, "zoo": zoo}
 
@@ -288,8 +288,8 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
     preds = tmp_path / "amd.parquet"
     run_predict(packed["test"], preds, PredictConfig(ranking="probability"), before.path, quiet=True)
     run_evaluate([preds], packed["test"], tmp_path / "report", EvaluateConfig(figures=False), quiet=True)
-    rc = load_example("ship_model").main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
-                                    "--zoo", str(zoo)])
+    rc = load_example("ship_model").main(["--rescore", NAME, "--test-report",
+                                          str(tmp_path / "report" / "report.json"), "--zoo", str(zoo)])
     assert rc == 0
     after = get(NAME, zoo)
     report = json.loads((tmp_path / "report" / "report.json").read_text())
@@ -299,7 +299,7 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
     new, old = read_shipped(after.path), read_shipped(before.path)
     assert all(torch.equal(new["model"][k], old["model"][k]) for k in old["model"])
     assert load_example("ship_model").main(["--rescore", "nope", "--test-report", str(tmp_path / "x.json"),
-                                      "--zoo", str(zoo)]) == 2
+                                            "--zoo", str(zoo)]) == 2
 
 
 def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
@@ -379,7 +379,8 @@ def test_train_zoo_trains_the_nuscenes_ensemble(tmp_path):
     assert ["nested_modes" in line for line in trains] == [False, True, True]
     assert "--set loss.nested_modes=[5]" in trains[1] and "--set loss.nested_modes=[1,5]" in trains[2]
     predict = next(line for line in calls if line.startswith("amd predict") and "shipped" not in line)
-    assert f"--checkpoint {runs}/best.pt --checkpoint {runs}-nest5/best.pt --checkpoint {runs}-nest15/best.pt" in predict
+    assert (f"--checkpoint {runs}/best.pt --checkpoint {runs}-nest5/best.pt --checkpoint {runs}-nest15/best.pt"
+            in predict)
     ship = next(line for line in calls if "ship_model.py" in line and "--rescore" not in line)
     assert f"{runs} nuscenes --member {runs}-nest5 --member {runs}-nest15 " in ship
 

@@ -186,14 +186,14 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     members (the paths of a list's members, else []), member_configs (every member's config, [] for one model).
     """
     from amdcli.zoo.index import resolve_checkpoint
-    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_shipped
+    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_model_state
 
     if isinstance(checkpoint_path, (list, tuple)):
         return _load_ensemble(list(checkpoint_path), device)
     path = resolve_checkpoint(checkpoint_path)
     if path.is_dir():
         path = path / BEST if (path / BEST).is_file() else path / LAST
-    state = read_shipped(path) if path.suffix == SHIPPED_SUFFIX else read_checkpoint(path)
+    state = read_model_state(path)
     model = _model_from(state, path, device)
     if state.get("members"):                   # a shipped ensemble: the other members' configs and weights
         model = _ensemble([model] + [_model_from({**m, "history_steps": state["history_steps"],

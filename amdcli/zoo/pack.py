@@ -15,11 +15,11 @@ from pathlib import Path
 from amdcli import __version__
 from amdcli.data.manifest import AGENTS, LANES, find_root, read_manifest
 from amdcli.errors import AmdInputError
-from amdcli.train.checkpoint import BEST, LAST, read_checkpoint
+from amdcli.train.checkpoint import BEST, LAST
 from amdcli.zoo.check import CHECK_SAMPLES, check_record
 from amdcli.zoo.index import ETH_UCY_SCENES, read_index, write_index, zoo_dir
-from amdcli.zoo.shipped_file import (SHIPPED_SUFFIX, read_shipped, shipped_state, stored_weights, weights_sha256,
-                                     write_shipped)
+from amdcli.zoo.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_shipped, shipped_state, stored_weights,
+                                     weights_sha256, write_shipped)
 
 BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
@@ -96,9 +96,7 @@ def _member_files(sources: list[Path], inputs: list[dict], report_path: Path) ->
 
 def _read_source(ckpt: Path) -> dict:
     """A run's checkpoint, or a shipped single model (weights float16 as shipped; its provenance kept)."""
-    if not _is_shipped(ckpt):
-        return read_checkpoint(ckpt)
-    state = read_shipped(ckpt)
+    state = read_model_state(ckpt)
     if state.get("members"):
         raise AmdInputError(ckpt, "is a shipped ensemble already; join its runs, not the ensemble")
     return state

@@ -31,7 +31,7 @@ import torch
 
 from amdcli.atomic import atomic_path
 from amdcli.errors import AmdInputError
-from amdcli.train.checkpoint import load_marked
+from amdcli.train.checkpoint import load_marked, read_checkpoint
 
 SHIPPED_FORMAT = "amdcli-shipped-model"
 SHIPPED_VERSION = 1
@@ -118,3 +118,9 @@ def read_shipped(path: Path, sha256: str | None = None) -> dict[str, Any]:
         if contract.get(key) != state[key]:
             raise AmdInputError(path, f"contract {key} {contract.get(key)!r} differs from the model's {state[key]!r}")
     return state
+
+
+def read_model_state(path: Path) -> dict[str, Any]:
+    """A shipped file's state (read_shipped) or a run's checkpoint (read_checkpoint), by the file's suffix."""
+    path = Path(path)
+    return read_shipped(path) if path.suffix == SHIPPED_SUFFIX else read_checkpoint(path)
