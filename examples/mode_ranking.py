@@ -3,7 +3,7 @@
 For each target: which mode wins (lowest ADE), how probable the model thinks it is, and what the k first
 modes score when ranked by the model's probability, by coverage (amdcli/predict/mode_ranking.py), by coverage
 of the pooled modes of each scene and its mirror image (`amd predict --mirror on`), with those pooled modes
-merged into K (`--aggregate on`), and by an oracle (MR_K, the floor of MR_5 for any ranking of those K modes).
+merged into K (`--aggregate on`), those ranked for the miss rate (`--ranking miss`), and by an oracle (MR_K, the floor of MR_5 for any ranking of those K modes).
 Default: the shipped nuScenes model on the scene hold-out of data/nuscenes/train (the validation set of its
 run; never the evaluation set val).
 
@@ -22,7 +22,7 @@ import numpy as np
 import torch
 
 from amdcli.evaluate.metrics import ade, min_ade, min_fde, miss_rate
-from amdcli.predict.mode_ranking import RANKINGS
+from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
 from amdcli.train.parts import holdout_scenes
@@ -37,7 +37,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--checkpoint", action="append", default=None,
                     help="run checkpoint or shipped model name (default: nuscenes); repeat for an ensemble")
     ap.add_argument("--all", action="store_true", help="every sample of the part, not only its scene hold-out")
+    ap.add_argument("--miss-cost", type=float, action="append", default=None,
+                    help=f"the miss ranking's cost of a miss in metres (repeat; default {MISS_COST_M:g})")
     args = ap.parse_args(argv)
+    args.miss_cost = args.miss_cost or [MISS_COST_M]
     checkpoints = [resolve_checkpoint(c) for c in args.checkpoint or ["nuscenes"]]
     predictor = AMDPredictor(checkpoints if len(checkpoints) > 1 else checkpoints[0])
     samples = load_samples(args.part, predictor)
@@ -78,6 +81,11 @@ def main(argv: list[str] | None = None) -> None:
     _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask)
     merged = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True, aggregate=True)
     _scores("mirrored, aggregated (--aggregate on)", torch.from_numpy(merged.loc)[keep], gt, mask)
+    for cost in args.miss_cost:
+        missed = predictor.predict(samples, show_progress=False, ranking="miss", mirror=True, aggregate=True,
+                                   miss=(cost, MISS_RADIUS_M))
+        _scores(f"aggregated, ranked for misses (--ranking miss, miss_cost_m={cost:g})",
+                torch.from_numpy(missed.loc)[keep], gt, mask)
 
 
 def _scores(label: str, loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> None:

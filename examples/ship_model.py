@@ -20,7 +20,8 @@ check from a new report of its predictions (weights and provenance unchanged):
     .venv/bin/python examples/ship_model.py --rescore eth-ucy-zara1 --test-report reports/zara1/report.json
 
 A model whose test predictions were made with `amd predict --aggregate on` (chosen on its run's validation
-part) records that with --aggregate on, so that `amd predict`'s auto does the same for its users.
+part) records that with --aggregate on, so that `amd predict`'s auto does the same for its users; so does
+--ranking miss for predictions made with `amd predict --ranking miss`.
 
 Names in use: eth-ucy-<scene> (the leave-one-out model that held <scene> out), eth-ucy-all (every scene),
 nuscenes. The held-out scene is read from the run's train part ("zara1/train" -> zara1); --scene overrides it.
@@ -60,6 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--aggregate", choices=("on", "off"), default=None,
                     help="record `amd predict --aggregate` for the model's auto (default: off; with --rescore: "
                          "keep what it records)")
+    ap.add_argument("--ranking", choices=("coverage", "miss"), default=None,
+                    help="record `amd predict --ranking` for the model's auto (default: coverage; with --rescore: "
+                         "keep what it records)")
     ap.add_argument("--member", type=Path, action="append", default=[], metavar="RUN_DIR",
                     help="another run (or shipped model) of an ensemble shipped as one model (repeat; the report's "
                          "predictions must come from `amd predict --checkpoint RUN_DIR/best.pt --checkpoint "
@@ -70,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
         ap.error("--rescore takes no RUN_DIR / NAME / --member")
     if not args.rescore and (args.run_dir is None or args.name is None):
         ap.error("give RUN_DIR and NAME (or --rescore NAME)")
-    predict = None if args.aggregate is None else {"aggregate": args.aggregate}
+    predict = {key: value for key, value in (("aggregate", args.aggregate), ("ranking", args.ranking)) if value}
     try:
         if args.rescore:
             entry = rescore_shipped(args.rescore, args.test_report, zoo=args.zoo, test_data=args.test_data,

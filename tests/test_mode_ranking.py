@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from amdcli.cli import app
 from amdcli.data.synthetic import write_synthetic_root
-from amdcli.predict.mode_ranking import coverage_ranking, pooled_mixture, rank_modes
+from amdcli.predict.mode_ranking import coverage_ranking, laplace_grid, miss_ranking, pooled_mixture, rank_modes
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.predictions_io import load_predictions
 
@@ -67,6 +67,41 @@ def test_weights_sort_the_order_and_the_first_minimises_expected_ade(b, k, seed)
     dist = torch.linalg.vector_norm(loc[:, :, None] - loc[:, None], dim=-1).mean(-1)  # [B, K, K]
     risk = (dist * prob[:, None]).sum(-1)                                            # [B, K]
     torch.testing.assert_close(risk.gather(1, order[:, :1])[:, 0], risk.min(1).values)
+
+
+def test_miss_ranking_hand_computed():
+    # endpoints at x = 0, 3, 6, p = .46, .1, .44, scales 0 (every draw at its mode's endpoint), radius 2 m,
+    # a miss costs 20 m: cost [[0, 23, 26], [23, 0, 23], [26, 23, 0]]; expected cost 13.74, 20.7, 14.26 -> mode 0
+    # (the coverage's expected ADE, 2.94, 2.7, 3.06, takes the middle mode 1 first); then mode 2 leaves .1 * 23 =
+    # 2.3 against mode 1's .44 * 23. Gains (M = [26, 23, 26]): .46 * 26, .44 * 26, .1 * 23, of 25.7.
+    prob, loc = torch.tensor([[0.46, 0.1, 0.44]], dtype=torch.float64), _constant_paths([0, 3, 6])
+    assert coverage_ranking(prob, loc)[0][0, 0] == 1
+    order, weight = miss_ranking(prob, loc, torch.zeros_like(loc), cost_m=20.0, radius_m=2.0)
+    assert order.tolist() == [[0, 2, 1]]
+    np.testing.assert_allclose(weight.numpy(), [[11.96 / 25.7, 11.44 / 25.7, 2.3 / 25.7]], atol=1e-12)
+    _, ranked, _, model_prob = rank_modes("miss", prob, loc, torch.zeros_like(loc), miss=(20.0, 2.0))
+    assert ranked[0, :, 0, 0].tolist() == [0, 6, 3] and model_prob.tolist() == [[0.46, 0.44, 0.1]]
+
+
+def test_laplace_grid_is_the_quantiles_of_a_grid():
+    np.testing.assert_allclose(laplace_grid(2).numpy(), np.log(2) * np.array([[-1, -1], [-1, 1], [1, -1], [1, 1]]))
+    x = laplace_grid(12)[:, 0].unique()                                    # [12] per axis
+    cdf = torch.where(x < 0, 0.5 * torch.exp(x), 1 - 0.5 * torch.exp(-x))   # the standard Laplace CDF
+    np.testing.assert_allclose(cdf.numpy(), (np.arange(12) + 0.5) / 12, atol=1e-12)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(1, 4), st.integers(1, 8), st.integers(0, 10_000))
+def test_miss_ranking_is_a_sorted_permutation_and_free_misses_cover_the_endpoints(b, k, seed):
+    prob, loc = _random_modes(b, k, seed)
+    order, weight = miss_ranking(prob, loc, loc.abs() + 0.1)
+    assert (order.sort(1).values == torch.arange(k)).all()
+    assert (weight.diff(dim=1) <= 1e-12).all() and (weight >= 0).all()
+    np.testing.assert_allclose(weight.sum(1).numpy(), 1.0, atol=1e-12)
+    first = miss_ranking(prob, loc, torch.zeros_like(loc), cost_m=0.0)[0][:, 0]       # expected endpoint error
+    dist = torch.linalg.vector_norm(loc[:, :, None, -1] - loc[:, None, :, -1], dim=-1)  # [B, K, K]
+    risk = (dist * prob[:, None]).sum(-1)                                             # [B, K]
+    torch.testing.assert_close(risk.gather(1, first[:, None])[:, 0], risk.min(1).values)
 
 
 def test_unknown_ranking_is_refused():
@@ -145,7 +180,9 @@ def test_predict_mirrors_by_default_only_a_model_trained_on_mirrored_scenes(tmp_
     ck["config"]["contrastive"] = {"augment": {"random_mirror": True}}
     torch.save(ck, mirrored)
     cases = (("plain.pt", [], False), ("mirrored.pt", [], True), ("mirrored.pt", ["--mirror", "off"], False),
-             ("mirrored.pt", ["--ranking", "probability"], False), ("plain.pt", ["--mirror", "on"], True))
+             ("mirrored.pt", ["--ranking", "probability"], False), ("plain.pt", ["--mirror", "on"], True),
+             ("mirrored.pt", ["--ranking", "miss"], False),              # the miss ranking mirrors to aggregate
+             ("mirrored.pt", ["--ranking", "miss", "--aggregate", "on"], True))
     for n, (checkpoint, option, expected) in enumerate(cases):
         out = tmp_path / f"{n}.parquet"
         res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(tmp_path / checkpoint),
@@ -153,7 +190,8 @@ def test_predict_mirrors_by_default_only_a_model_trained_on_mirrored_scenes(tmp_
         assert res.exit_code == 0, res.output
         assert load_predictions(out).meta["mirror"] is expected, (checkpoint, option)
     for option, message in ((["--mirror", "sideways"], "unknown mirror 'sideways'"),
-                            (["--mirror", "on", "--ranking", "probability"], "needs the coverage ranking")):
+                            (["--mirror", "on", "--ranking", "probability"], "needs the coverage or miss ranking"),
+                            (["--ranking", "miss", "--set", "miss_radius_m=0"], "miss_radius_m > 0")):
         res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(mirrored), "--out",
                                        str(tmp_path / "x.parquet"), *option])
         assert res.exit_code == 2 and message in res.output, res.output

@@ -328,6 +328,31 @@ def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
     assert got == check["scores"]
 
 
+def test_a_recorded_ranking_is_what_predict_auto_does(packed, tmp_path):
+    """--ranking miss is recorded only from predictions ranked so; then `amd predict`'s auto ranks so too."""
+    zoo = tmp_path / "zoo"
+    shutil.copytree(packed["zoo"], zoo)
+    script = load_example("ship_model")
+    coverage_report = packed["tmp"] / "report" / "report.json"       # ranked by coverage
+    assert script.main(["--rescore", NAME, "--test-report", str(coverage_report), "--zoo", str(zoo),
+                        "--ranking", "miss"]) == 2
+    preds = tmp_path / "amd.parquet"
+    run_predict(packed["test"], preds, PredictConfig(ranking="miss"), get(NAME, zoo).path, quiet=True)
+    assert load_predictions(preds).meta["miss_cost_m"] == PredictConfig().miss_cost_m
+    run_evaluate([preds], packed["test"], tmp_path / "report", EvaluateConfig(figures=False), quiet=True)
+    assert script.main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
+                        "--zoo", str(zoo), "--ranking", "miss"]) == 0
+    entry = next(e for e in json.loads((zoo / "index.json").read_text())["models"] if e["name"] == NAME)
+    shipped = get(NAME, zoo)
+    assert entry["predict"] == {"ranking": "miss"} == read_shipped(shipped.path)["predict"]
+    for cfg, expected in ((PredictConfig(), "miss"), (PredictConfig(ranking="coverage"), "coverage")):
+        out = tmp_path / f"{expected}.parquet"
+        run_predict(packed["test"], out, cfg, shipped.path, quiet=True)
+        assert load_predictions(out).meta["ranking"] == expected, cfg
+    check = shipped.metrics["check"]                                 # the slice check ranked so as well
+    assert rescore(AMDPredictor(shipped.path), packed["test"], check) == check["scores"]
+
+
 def _train_zoo_calls(tmp_path, args: list[str], env: dict | None = None) -> list[str]:
     """Run examples/train_zoo.sh with stub `amd` and python that log their arguments and write their --out."""
     calls = tmp_path / "calls.txt"

@@ -26,14 +26,17 @@ def predict(
                                                              "the input, else the shipped model); given several "
                                                              "times, an ensemble of them.")] = None,
     model: Annotated[Optional[str], typer.Option(help="amd (default), cv or kalman.")] = None,
-    ranking: Annotated[Optional[str], typer.Option(help="Which AMD modes come first: coverage (default: the "
-                                                   "modes that best cover the model's mixture, so the first k "
-                                                   "are a good set of k) or probability (the model's own "
-                                                   "order). The model's probabilities stay in `model_prob`.")] = None,
+    ranking: Annotated[Optional[str], typer.Option(help="Which AMD modes come first: auto (default: what the "
+                                                   "shipped model records, else coverage), coverage (the modes "
+                                                   "that best cover the model's mixture, so the first k are a "
+                                                   "good set of k), miss (as coverage, for the endpoint error "
+                                                   "plus a cost per miss: a lower MR_k; --set miss_cost_m=, "
+                                                   "miss_radius_m=) or probability (the model's own order). "
+                                                   "The model's probabilities stay in `model_prob`.")] = None,
     mirror: Annotated[Optional[str], typer.Option(help="auto (default), on or off: also predict each scene "
                                                   "mirrored (y -> -y) and rank the modes by coverage of both "
                                                   "predictions; auto = on for a model trained on mirrored scenes, "
-                                                  "with --ranking coverage.")] = None,
+                                                  "with the coverage ranking or the aggregation.")] = None,
     aggregate: Annotated[Optional[str], typer.Option(help="auto (default), on or off: the K modes predicted are "
                                                      "the 2K of the scene and its mirror image merged by "
                                                      "k-means (needs the mirror); auto = what the shipped "
@@ -44,7 +47,7 @@ def predict(
                                        "agent's modes (track files).")] = False,
     device: Annotated[Optional[str], typer.Option(help="torch device for the AMD model, e.g. cpu, cuda:0.")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Samples per forward pass.")] = None,
-    config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, ranking, mirror, aggregate, batch_size, device.")] = None,
+    config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, ranking, miss_cost_m, miss_radius_m, mirror, aggregate, batch_size, device.")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value.")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out (an earlier predictions file).")] = False,
     format_: Annotated[str, typer.Option("--format", help="parquet, or nuscenes-challenge: also write the "

@@ -18,6 +18,13 @@ With a mirrored prediction (`amd predict --mirror`), the model also predicts the
 its K modes, reflected back, join the K of the scene itself in the mixture the coverage is measured against
 (`mixture`, each view at weight 1/2), while the K modes ranked stay the model's own.
 
+`miss` ranks for the miss rate MR_k as well: the same greedy choice, for the cost a user of MR_k pays, the
+endpoint distance plus `cost_m` metres whenever it is at least `radius_m` (a miss), expected under the mixture
+of the ranked modes themselves (their probabilities and Laplace scales at the last step, each drawn at a fixed
+12 x 12 grid of Laplace quantiles). The coverage's expected ADE spreads the first k modes over the mixture;
+this one packs them where the truth is likely to fall within the radius. On the nuScenes ensemble it trades
+minADE_5 for MR_5 (docs/evaluate.md "Ranking"); cost_m = 0 is the coverage of the endpoint alone.
+
 A model trained with nested winner-takes-all (`loss.nested_modes`, e.g. [1, 5]) has modes 0..k-1 trained as a
 best-of-k set of their own; with the coverage ranking, `nested` keeps those sets first: ranks 0..k-1 are filled
 from modes 0..k-1 only (by coverage among themselves), then the next set, and so on. The probability ranking
@@ -28,7 +35,10 @@ from __future__ import annotations
 
 import torch
 
-RANKINGS = ("probability", "coverage")
+RANKINGS = ("probability", "coverage", "miss")
+MISS_COST_M = 20.0       # what a miss costs in metres of endpoint error (chosen on the nuScenes hold-out)
+MISS_RADIUS_M = 2.0      # the nuScenes MR_k threshold
+MISS_GRID = 12           # Laplace quantiles per axis drawn for each mode
 
 
 def nested_blocks(k: int, nested: tuple[int, ...] | list[int], device=None) -> torch.Tensor:
@@ -45,10 +55,38 @@ def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor,
     non-increasing, sums to 1). The coverage is of `mixture` = (prob [B, J], loc [B, J, T, 2]), by default
     the modes' own. One step per mode, vectorised over the batch; identical modes keep the probability
     order with their probabilities as weights. With `nested`, rank r takes a mode of rank r's nested set."""
-    b, k = prob.shape
-    block = nested_blocks(k, nested, prob.device)                                           # [K]
     mix_prob, mix_loc = (prob, loc) if mixture is None else mixture
     dist = torch.linalg.vector_norm(loc[:, :, None] - mix_loc[:, None], dim=-1).mean(-1)  # [B, K(c), J] ADE
+    return greedy_cover(prob, dist, mix_prob, nested)
+
+
+def laplace_grid(n: int, dtype=torch.float64, device=None) -> torch.Tensor:
+    """-> [n * n, 2]: the standard Laplace quantiles at the midpoints of an n x n grid of probabilities."""
+    u = (torch.arange(n, dtype=dtype, device=device) + 0.5) / n - 0.5                 # [n] in (-1/2, 1/2)
+    u = torch.stack(torch.meshgrid(u, u, indexing="ij"), -1).reshape(-1, 2)          # [n n, 2]
+    return -torch.sign(u) * torch.log1p(-2 * u.abs())
+
+
+def miss_ranking(prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor, cost_m: float = MISS_COST_M,
+                 radius_m: float = MISS_RADIUS_M, nested: tuple[int, ...] | list[int] = ()
+                 ) -> tuple[torch.Tensor, torch.Tensor]:
+    """prob [B, K], loc / scale [B, K, T, 2] -> (order [B, K], weight [B, K]) as coverage_ranking, for the
+    cost endpoint distance + cost_m * [distance >= radius_m] to draws of the modes' own Laplace mixture."""
+    b, k = prob.shape
+    eps = laplace_grid(MISS_GRID, loc.dtype, loc.device)                             # [N, 2]
+    n = len(eps)
+    draw = (loc[:, :, None, -1] + scale[:, :, None, -1] * eps).reshape(b, k * n, 2)  # [B, K N, 2]
+    weight = (prob[:, :, None] / n).expand(b, k, n).reshape(b, k * n)                # [B, K N]
+    dist = torch.linalg.vector_norm(loc[:, :, None, -1] - draw[:, None], dim=-1)     # [B, K(c), K N]
+    return greedy_cover(prob, dist + cost_m * (dist >= radius_m).to(dist.dtype), weight, nested)
+
+
+def greedy_cover(prob: torch.Tensor, dist: torch.Tensor, mix_prob: torch.Tensor,
+                 nested: tuple[int, ...] | list[int] = ()) -> tuple[torch.Tensor, torch.Tensor]:
+    """The greedy facility-location order of K modes: prob [B, K], dist [B, K(c), J] the cost of mode c for
+    mixture point j, mix_prob [B, J] -> (order [B, K], weight [B, K], each step's gain, normalised)."""
+    b, k = prob.shape
+    block = nested_blocks(k, nested, prob.device)                                           # [K]
     far = dist.max(1).values                                                           # [B, J] M_j
     left = far.clone()                                                                 # [B, J] distance left
     rows = torch.arange(b, device=prob.device)
@@ -77,10 +115,11 @@ def coverage_ranking(prob: torch.Tensor, loc: torch.Tensor,
 
 
 def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor,
-               mixture: tuple[torch.Tensor, torch.Tensor] | None = None, nested: tuple[int, ...] | list[int] = ()):
-    """Reorder the modes by `ranking` ("probability" | "coverage", of `mixture` where given, within the
-    `nested` sets): -> (weight [B, K], loc, scale, model_prob [B, K]), all in the new order; `weight` is what
-    predictions.parquet stores as `prob`."""
+               mixture: tuple[torch.Tensor, torch.Tensor] | None = None, nested: tuple[int, ...] | list[int] = (),
+               miss: tuple[float, float] = (MISS_COST_M, MISS_RADIUS_M)):
+    """Reorder the modes by `ranking` ("probability" | "coverage", of `mixture` where given | "miss", at
+    `miss` = (cost_m, radius_m); within the `nested` sets): -> (weight [B, K], loc, scale, model_prob [B, K]),
+    all in the new order; `weight` is what predictions.parquet stores as `prob`."""
     if ranking not in RANKINGS:
         raise ValueError(f"unknown ranking {ranking!r} (choose from {', '.join(RANKINGS)})")
     if mixture is not None and ranking != "coverage":
@@ -88,8 +127,10 @@ def rank_modes(ranking: str, prob: torch.Tensor, loc: torch.Tensor, scale: torch
     if ranking == "probability":
         order = prob.argsort(dim=1, descending=True, stable=True)                           # [B, K]
         weight = prob.gather(1, order)
-    else:
+    elif ranking == "coverage":
         order, weight = coverage_ranking(prob, loc, mixture, nested)
+    else:
+        order, weight = miss_ranking(prob, loc, scale, *miss, nested=nested)
     idx = order[:, :, None, None].expand_as(loc)
     return weight, loc.gather(1, idx), scale.gather(1, idx), prob.gather(1, order)
 

@@ -19,7 +19,7 @@ from amdcli.console import progress
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
 from amdcli.predict.mode_aggregation import aggregate_modes
-from amdcli.predict.mode_ranking import pooled_mixture, rank_modes
+from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, pooled_mixture, rank_modes
 
 BASELINE_SCALE_M = 1.0
 BASELINES: dict[str, Callable[[np.ndarray, np.ndarray, int], np.ndarray]] = {
@@ -53,11 +53,12 @@ def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
 
 
 def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False, aggregate: bool = False,
-                   nested: tuple[int, ...] | list[int] = ()):
+                   nested: tuple[int, ...] | list[int] = (), miss: tuple[float, float] = (MISS_COST_M, MISS_RADIUS_M)):
     """One batch through an eval-mode AMD model (or ModelEnsemble), its modes ranked (mode_ranking.rank_modes,
-    within the model's `nested` sets, `loss.nested_modes`); with `mirror` the coverage is of the pooled modes
-    of the scene and of its mirror image, and with `aggregate` (mirror only) the K modes are those pooled modes
-    merged by k-means (mode_aggregation.py); an ensemble's M x K modes are always merged so: -> (weight [B, K],
+    within the model's `nested` sets, `loss.nested_modes`; the miss ranking at `miss` = (cost_m, radius_m));
+    with `mirror` the coverage is of the pooled modes of the scene and of its mirror image, and with
+    `aggregate` (mirror only) the K modes are those pooled modes merged by k-means (mode_aggregation.py); an
+    ensemble's M x K modes are always merged so: -> (weight [B, K],
     loc [B, K, T_f, 2], scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
     from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
 
@@ -76,8 +77,8 @@ def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = F
     if aggregate or loc.shape[1] > k:
         mixture = mixture if mixture is not None else (prob, loc)
         prob, loc, scale = aggregate_modes(*mixture, mix_scale, loc[:, :k], scale[:, :k])  # [B, K], [B, K, T_f, 2] x2
-    cover = mixture if mirror or ranking == "coverage" else None
-    return rank_modes(ranking, prob, loc, scale, cover, nested)
+    cover = mixture if ranking == "coverage" else None
+    return rank_modes(ranking, prob, loc, scale, cover, nested, miss)
 
 
 class AMDPredictor:
@@ -128,10 +129,12 @@ class AMDPredictor:
 
     @torch.inference_mode()
     def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,
-                ranking: str = "probability", mirror: bool = False, aggregate: bool = False) -> ModeForecast:
-        """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS). With `mirror` (coverage
-        ranking only) the model also predicts each mirrored scene, and its modes join the covered mixture;
-        with `aggregate` the K modes are that mixture merged by k-means (mode_aggregation.py)."""
+                ranking: str = "probability", mirror: bool = False, aggregate: bool = False,
+                miss: tuple[float, float] = (MISS_COST_M, MISS_RADIUS_M)) -> ModeForecast:
+        """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS; "miss" at `miss` = (cost_m,
+        radius_m)). With `mirror` the model also predicts each mirrored scene, and its modes join the mixture
+        the coverage ranking covers; with `aggregate` the K modes are that mixture merged by k-means
+        (mode_aggregation.py)."""
         self.check_compatible(samples)
         s = len(samples)
         probs, locs, scales, model_probs = [], [], [], []
@@ -140,7 +143,7 @@ class AMDPredictor:
             task = bar.add_task("predict", total=s, info="", visible=show_progress)
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
-                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate, nested)
+                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate, nested, miss)
                 for acc, value in zip((probs, locs, scales, model_probs), ranked):
                     acc.append(value.cpu())
                 bar.advance(task, len(batch))

@@ -17,7 +17,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.schema import table_metadata
 from amdcli.device import resolve_device
 from amdcli.errors import AmdInputError
-from amdcli.predict.mode_ranking import RANKINGS
+from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
 
@@ -27,7 +27,10 @@ class PredictConfig:
     """What `amd predict` reads from --config / --set (CLI options override these)."""
 
     model: str = "amd"          # amd | cv | kalman
-    ranking: str = "coverage"   # which AMD modes come first: coverage | probability (predict/mode_ranking.py)
+    ranking: str = "auto"       # which AMD modes come first: coverage | miss | probability (predict/mode_ranking.py)
+                                # | auto (= what a shipped model records, else coverage)
+    miss_cost_m: float = MISS_COST_M     # the miss ranking: metres of endpoint error a miss costs
+    miss_radius_m: float = MISS_RADIUS_M  # ... and the endpoint distance that counts as one
     mirror: str = "auto"        # cover the modes of the scene and of its mirror image: on | off | auto (= on for a
                                 # model trained with contrastive.augment.random_mirror, under the coverage ranking)
     aggregate: str = "auto"     # the K modes predicted = the mirrored prediction's 2K modes merged by k-means
@@ -38,11 +41,27 @@ class PredictConfig:
 
 MIRROR_CHOICES = ("auto", "on", "off")
 AGGREGATE_CHOICES = MIRROR_CHOICES
+RANKING_CHOICES = ("auto", *RANKINGS)
+
+
+def recorded(predictor: AMDPredictor, key: str, default: str) -> str:
+    """The `amd predict` setting a shipped model records (`amd models --json`; a run's checkpoint records none)."""
+    return (predictor.meta.get("predict") or {}).get(key, default)
+
+
+def resolved_ranking(cfg: PredictConfig, predictor: AMDPredictor) -> str:
+    """`cfg.ranking`, where auto is what the shipped model records, else coverage."""
+    return recorded(predictor, "ranking", "coverage") if cfg.ranking == "auto" else cfg.ranking
 
 
 def uses_mirror(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
-    """Whether `cfg.mirror` asks `predictor` for test-time mirroring (which only the coverage ranking uses)."""
-    return cfg.mirror == "on" or (cfg.mirror == "auto" and cfg.ranking == "coverage" and predictor.trained_mirrored)
+    """Whether `cfg.mirror` asks `predictor` for test-time mirroring: auto = on for a model trained on mirrored
+    scenes, under the coverage ranking (which covers both views) or to aggregate them (the miss ranking)."""
+    if cfg.mirror != "auto":
+        return cfg.mirror == "on"
+    ranking = resolved_ranking(cfg, predictor)
+    wants_aggregate = cfg.aggregate == "on" or (cfg.aggregate == "auto" and recorded(predictor, "aggregate", "off") == "on")
+    return predictor.trained_mirrored and (ranking == "coverage" or (ranking == "miss" and wants_aggregate))
 
 
 def uses_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
@@ -52,8 +71,8 @@ def uses_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
     if cfg.aggregate == "on" and not mirror:
         raise AmdInputError(None, 'aggregate = "on" needs the mirrored prediction (mirror on, or auto for a '
                                   'model trained on mirrored scenes, with the coverage ranking)')
-    recorded = (predictor.meta.get("predict") or {}).get("aggregate") == "on"
-    return mirror and (cfg.aggregate == "on" or (cfg.aggregate == "auto" and recorded))
+    return mirror and (cfg.aggregate == "on" or (cfg.aggregate == "auto"
+                                                  and recorded(predictor, "aggregate", "off") == "on"))
 
 
 def config_path_for(out: Path) -> Path:
@@ -66,14 +85,16 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | list[Path] | None) -> 
     """The AMD predictor for --model amd (None for a baseline), refusing inconsistent options first."""
     if cfg.model not in MODELS:
         raise AmdInputError(None, f"unknown model {cfg.model!r} (choose from {', '.join(MODELS)})")
-    if cfg.ranking not in RANKINGS:
-        raise AmdInputError(None, f"unknown ranking {cfg.ranking!r} (choose from {', '.join(RANKINGS)})")
+    if cfg.ranking not in RANKING_CHOICES:
+        raise AmdInputError(None, f"unknown ranking {cfg.ranking!r} (choose from {', '.join(RANKING_CHOICES)})")
+    if cfg.miss_cost_m < 0 or cfg.miss_radius_m <= 0:
+        raise AmdInputError(None, "config: miss_cost_m must be >= 0 and miss_radius_m > 0")
     if cfg.mirror not in MIRROR_CHOICES:
         raise AmdInputError(None, f"unknown mirror {cfg.mirror!r} (choose from {', '.join(MIRROR_CHOICES)})")
     if cfg.aggregate not in AGGREGATE_CHOICES:
         raise AmdInputError(None, f"unknown aggregate {cfg.aggregate!r} (choose from {', '.join(AGGREGATE_CHOICES)})")
-    if cfg.mirror == "on" and cfg.ranking != "coverage":
-        raise AmdInputError(None, f"mirror = \"on\" needs the coverage ranking, not {cfg.ranking!r}")
+    if cfg.mirror == "on" and cfg.ranking == "probability":
+        raise AmdInputError(None, 'mirror = "on" needs the coverage or miss ranking, not "probability"')
     if cfg.model != "amd":
         if checkpoint is not None:
             first = checkpoint[0] if isinstance(checkpoint, (list, tuple)) else checkpoint
@@ -104,10 +125,13 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
     """Run the configured predictor: (forecast in the target frame, model name, metadata extras)."""
     if predictor is not None:
         mirror, aggregate = uses_mirror(cfg, predictor), uses_aggregate(cfg, predictor)
-        fc = predictor.predict(samples, cfg.batch_size, show_progress, cfg.ranking, mirror, aggregate)
+        ranking, miss = resolved_ranking(cfg, predictor), (cfg.miss_cost_m, cfg.miss_radius_m)
+        fc = predictor.predict(samples, cfg.batch_size, show_progress, ranking, mirror, aggregate, miss)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
-                 "epoch": predictor.meta.get("epoch"), "ranking": cfg.ranking, "mirror": mirror,
+                 "epoch": predictor.meta.get("epoch"), "ranking": ranking, "mirror": mirror,
                  "aggregate": aggregate}
+        if ranking == "miss":
+            extra["miss_cost_m"], extra["miss_radius_m"] = miss
         if predictor.meta.get("members"):
             extra["members"] = list(predictor.meta["members"])           # an ensemble of runs: every checkpoint
         return fc, predictor.name, extra

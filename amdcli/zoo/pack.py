@@ -24,7 +24,8 @@ from amdcli.zoo.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_ship
 BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
 REPO = Path(__file__).resolve().parents[2]
-PREDICT_KEYS = {"aggregate": ("on", "off")}   # `amd predict` settings a shipped model may record (its auto)
+PREDICT_KEYS = {"aggregate": ("on", "off"), "ranking": ("coverage", "miss")}   # `amd predict` settings a shipped
+                                                                             # model may record (its auto)
 
 
 def git_commit(repo: Path = REPO) -> str:
@@ -163,13 +164,18 @@ def check_predict(predict: dict | None) -> dict:
 
 
 def _check_made_as(inputs: list[dict], predict: dict, report_path: Path) -> None:
-    """Refuse a report whose predictions were not made with the aggregation the model is to record."""
+    """Refuse a report whose predictions were not made with the aggregation and ranking the model is to record."""
     want = predict.get("aggregate") == "on"
     made = {bool(i.get("meta", {}).get("aggregate", False)) for i in inputs}
     if made != {want}:
         have, should = ("off", "on") if want else ("on", "off")
         raise AmdInputError(report_path, f"its predictions were made with aggregate {have}, but the model is to "
                                          f"record aggregate {should}: predict again with --aggregate {should}")
+    ranking = predict.get("ranking")
+    made = {i.get("meta", {}).get("ranking", "coverage") for i in inputs}
+    if ranking is not None and made != {ranking}:
+        raise AmdInputError(report_path, f"its predictions were ranked by {', '.join(sorted(made))}, but the model "
+                                         f"is to record ranking {ranking}: predict again with --ranking {ranking}")
 
 
 def _check_as_shipped(path: Path | list[Path], weights: list[dict], predict: dict, test_dir: Path, part: str,
@@ -288,7 +294,7 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
                     predict: dict | None = None) -> dict:
     """Re-record a shipped model's test metrics and slice check from a new `amd evaluate` report of its
     predictions (after a change to how predictions are ranked or scored, or with the recorded `amd predict`
-    settings replaced by `predict`); weights (float16 from now on, if shipped before), contract and provenance
+    settings updated by `predict`, key by key); weights (float16 from now on, if shipped before), contract and provenance
     stay as shipped. Rewrites NAME.amdw and its index entry; returns the entry."""
     folder, test_report = zoo_dir(zoo), Path(test_report)
     entries = read_index(folder)
@@ -298,7 +304,7 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     report, model, inputs = _read_report(test_report, report_model)
     path = folder / entry["file"]
     state = read_shipped(path)
-    state["predict"] = check_predict(state.get("predict") if predict is None else predict)
+    state["predict"] = check_predict({**(state.get("predict") or {}), **(predict or {})})
     state["model"] = stored_weights(state["model"])       # a file shipped before float16 storage is halved here
     state["weights_sha256"] = weights_sha256(state["model"])
     members = state.get("members") or []
