@@ -72,8 +72,10 @@ class Report:
     def ranking(self, model: str) -> str:
         """How `model`'s predictions ranked their modes, from the predictions' metadata (docs/evaluate.md)."""
         metas = [i.get("meta") or {} for i in self.inputs if i["model"] == model]
-        rankings = sorted({m.get("ranking", "probability") for m in metas})
-        text = " / ".join(f"by {r}" for r in rankings)
+        rankings = sorted({(m.get("ranking", "probability"), m.get("miss_cost_m"), m.get("miss_radius_m"))
+                           for m in metas})
+        text = " / ".join(f"for the miss rate (--ranking miss: the endpoint error plus {c:g} m per miss of {r:g} m)"
+                          if name == "miss" else f"by {name}" for name, c, r in rankings)
         text += ", over the scene and its mirror image" if any(m.get("mirror") for m in metas) else ""
         return text + (", their 2K modes merged into K (--aggregate on)" if any(m.get("aggregate") for m in metas) else "")
 
