@@ -3,7 +3,8 @@
 Prints: per-scene latency at batch size 1 (median, p95) and throughput at a large batch, for the AMD model
 (default ModelConfig, K = 10; modes ranked by probability, by coverage as `amd predict` does by default, and
 by coverage of the pooled modes of each scene and its mirror image, `--mirror on`, and with those 2K modes
-merged into K by k-means, `--aggregate on`; and an ensemble of 3 such models, aggregated likewise)
+merged into K by k-means, `--aggregate on`; and an ensemble of 3 such models, aggregated likewise, ranked by
+coverage and for misses, `--ranking miss`)
 and the constant-velocity baseline in the same run; then evaluate over
 9,041 samples x 10 modes, against nuscenes-devkit's metric functions looped per sample as the baseline.
 
@@ -86,6 +87,9 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
             ens_med, _ = _latency(lambda i: _amd_step(ensemble, samples, i, "coverage", True, True), scenes)
             ens_tp = _throughput(lambda i: _amd_step(ensemble, samples, i, "coverage", True, True), len(samples),
                                  batch)
+            miss_med, _ = _latency(lambda i: _amd_step(ensemble, samples, i, "miss", True, True), scenes)
+            miss_tp = _throughput(lambda i: _amd_step(ensemble, samples, i, "miss", True, True), len(samples),
+                                  batch)
         cv_med, cv_p95 = _latency(lambda i: _cv_step(samples, i), scenes)
         cv_tp = _throughput(lambda i: _cv_step(samples, i), len(samples), batch)
         print(f" torch threads {t}:")
@@ -100,6 +104,8 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
               f"{agg_tp:,.0f} scenes/s ({mir_tp / agg_tp:.2f}x the time of mirrored + coverage)")
         print(f"  ensemble of 3, mirrored, aggregated + coverage: latency median {ens_med:.2f} ms, throughput "
               f"{ens_tp:,.0f} scenes/s ({agg_tp / ens_tp:.2f}x the time of one model so)")
+        print(f"  ensemble of 3, aggregated, ranked for misses (--ranking miss): latency median {miss_med:.2f} ms, "
+              f"throughput {miss_tp:,.0f} scenes/s ({ens_tp / miss_tp:.2f}x the time of the coverage ranking)")
     torch.set_num_threads(threads)
 
 
