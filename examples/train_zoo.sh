@@ -21,7 +21,8 @@
 # all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose
 # (ETH_MIRROR may name "all" too; by default it does not).
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
-# "--aggregate on", which gave the better hold-out figures; docs/model.md "Mode aggregation").
+# "--aggregate on --ranking miss", which gave the better hold-out figures; docs/model.md "Mode aggregation",
+# docs/evaluate.md "Ranking for misses").
 # NUS_MEMBERS: the other runs of the nuScenes ensemble, words TAG:SEED[:KEY=VALUE+...] (default "nest5:0:loss.nested_modes=[5]
 # nest15:0:loss.nested_modes=[1,5]", the two nested runs the shipped ensemble joins; docs/model.md "Ensembles"; "" for one model).
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
@@ -33,7 +34,7 @@ RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
 ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
-NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on}"
+NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}"
 NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"

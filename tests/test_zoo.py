@@ -377,12 +377,13 @@ def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
     calls = _train_zoo_calls(tmp_path, ["-", str(tmp_path), str(out), "nuscenes"], {"NUS_MEMBERS": ""})
     data, preds, reports = out / "data" / "nuscenes", out / "preds", out / "reports"
     assert calls == [
-        f"amd predict {data}/val --checkpoint {run}/best.pt --out {preds}/nuscenes.parquet --aggregate on",
+        f"amd predict {data}/val --checkpoint {run}/best.pt --out {preds}/nuscenes.parquet --aggregate on "
+        "--ranking miss",
         f"amd evaluate {preds}/nuscenes.parquet --data {data}/val --out {reports}/nuscenes",
         f"python {REPO}/examples/ship_model.py {run} nuscenes --test-report {reports}/nuscenes/report.json "
-        "--overwrite --aggregate on",
+        "--overwrite --aggregate on --ranking miss",
         f"amd predict {data}/val --checkpoint nuscenes --out {preds}/nuscenes.shipped.parquet --overwrite "
-        "--aggregate on",
+        "--aggregate on --ranking miss",
         f"amd evaluate {preds}/nuscenes.shipped.parquet --data {data}/val --out {reports}/nuscenes.shipped "
         "--overwrite",
         f"python {REPO}/examples/ship_model.py --rescore nuscenes --test-report "
