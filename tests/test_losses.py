@@ -95,6 +95,10 @@ def test_target_loss_is_winner_ade():
     assert target_loss(loc, gt, mask, torch.tensor([0])).item() == pytest.approx(0.0, abs=1e-2)
     # masked steps do not count
     assert target_loss(loc, gt, torch.tensor([[False, True]]), torch.tensor([1])).item() == pytest.approx(5.0, abs=1e-3)
+    # + fde_weight x the error at the last valid step: 2.5 + 0.5 * 5; with the last step masked, 0 + 0.5 * 0
+    assert target_loss(loc, gt, mask, torch.tensor([1]), fde_weight=0.5).item() == pytest.approx(5.0, abs=1e-3)
+    early = torch.tensor([[True, False]])
+    assert target_loss(loc, gt, early, torch.tensor([1]), fde_weight=0.5).item() == pytest.approx(0.0, abs=1e-2)
     # gradient finite at a perfect prediction
     loc0 = torch.zeros(1, 1, 2, 2, requires_grad=True)
     target_loss(loc0, gt, mask, torch.tensor([0])).backward()

@@ -30,6 +30,7 @@ class LossConfig:
     """L_task = target_weight L_target + gamma1 L_reg + gamma2 L_cls; L = L_task + lambda1 L_moco + lambda2 L_dcl."""
 
     target_weight: float = 1.0      # weight of L_target (1 in the paper's sum)
+    target_fde_weight: float = 0.0  # L_target = winner ADE + this x winner FDE (an endpoint-leaning variant)
     gamma1: float = 1.0             # L_reg, winner-takes-all Laplace NLL (paper)
     gamma2: float = 0.5             # L_cls, mode classification (paper)
     lambda1: float = 1.0            # L_moco (paper)

@@ -99,16 +99,17 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     refined = out.proposal_loc is not None
     # with refinement the winner is the best proposal (QCNet): both stages train the same mode
     winner = (mode_errors(out.proposal_loc.detach(), gt, gt_mask, loss_cfg.winner) if refined else errors).argmin(dim=1)
-    l_target = target_loss(out.loc, gt, gt_mask, winner)
+    fde_w = loss_cfg.target_fde_weight
+    l_target = target_loss(out.loc, gt, gt_mask, winner, fde_weight=fde_w)
     l_reg = laplace_nll(out.loc, out.scale, gt, gt_mask, winner)
     cls_target = winner if loss_cfg.cls_target == "hard" else soft_mode_targets(errors, loss_cfg.cls_temperature_m)
     l_cls = mode_classification(out.logits, cls_target, gt_mask)
     total = loss_cfg.target_weight * l_target + loss_cfg.gamma1 * l_reg + loss_cfg.gamma2 * l_cls
     for winner_k in pick_winners(errors, nested)[:, 1:].T:  # nested WTA: modes 0..k-1 as a best-of-k set
-        total = total + (loss_cfg.target_weight * target_loss(out.loc, gt, gt_mask, winner_k)
+        total = total + (loss_cfg.target_weight * target_loss(out.loc, gt, gt_mask, winner_k, fde_weight=fde_w)
                          + loss_cfg.gamma1 * laplace_nll(out.loc, out.scale, gt, gt_mask, winner_k))
     if refined:  # the proposals keep their own winner-takes-all terms
-        total = total + (loss_cfg.target_weight * target_loss(out.proposal_loc, gt, gt_mask, winner)
+        total = total + (loss_cfg.target_weight * target_loss(out.proposal_loc, gt, gt_mask, winner, fde_weight=fde_w)
                          + loss_cfg.gamma1 * laplace_nll(out.proposal_loc, out.proposal_scale, gt, gt_mask, winner))
     # Keeps the projection head in the graph when no contrastive term uses it (DDP wants every
     # parameter to get a gradient each step); adds exactly 0.
