@@ -3,7 +3,8 @@
 For each target: which mode wins (lowest ADE), how probable the model thinks it is, and what the k first
 modes score when ranked by the model's probability, by coverage (amdcli/predict/mode_ranking.py), by coverage
 of the pooled modes of each scene and its mirror image (`amd predict --mirror on`), with those pooled modes
-merged into K (`--aggregate on`), those ranked for the miss rate (`--ranking miss`), and by an oracle (MR_K, the floor of MR_5 for any ranking of those K modes).
+merged into K (`--aggregate on`), those ranked for misses (`--ranking miss`), and by an oracle (MR_K, the floor
+of MR_5 for any ranking of those K modes).
 Default: the shipped nuScenes model on the scene hold-out of data/nuscenes/train (the validation set of its
 run; never the evaluation set val).
 

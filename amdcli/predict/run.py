@@ -32,7 +32,8 @@ class PredictConfig:
     miss_cost_m: float = MISS_COST_M     # the miss ranking: metres of endpoint error a miss costs
     miss_radius_m: float = MISS_RADIUS_M  # ... and the endpoint distance that counts as one
     mirror: str = "auto"        # cover the modes of the scene and of its mirror image: on | off | auto (= on for a
-                                # model trained with contrastive.augment.random_mirror, under the coverage ranking)
+                                # model trained with contrastive.augment.random_mirror, under the coverage ranking
+                                # or to aggregate)
     aggregate: str = "auto"     # the K modes predicted = the mirrored prediction's 2K modes merged by k-means
                                 # (predict/mode_aggregation.py): on | off | auto (= what a shipped model records)
     batch_size: int = 256
@@ -54,25 +55,28 @@ def resolved_ranking(cfg: PredictConfig, predictor: AMDPredictor) -> str:
     return recorded(predictor, "ranking", "coverage") if cfg.ranking == "auto" else cfg.ranking
 
 
+def wants_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
+    """Whether `cfg.aggregate` asks for aggregated modes: on, or auto where the shipped model records on."""
+    return cfg.aggregate == "on" or (cfg.aggregate == "auto" and recorded(predictor, "aggregate", "off") == "on")
+
+
 def uses_mirror(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
     """Whether `cfg.mirror` asks `predictor` for test-time mirroring: auto = on for a model trained on mirrored
     scenes, under the coverage ranking (which covers both views) or to aggregate them (the miss ranking)."""
     if cfg.mirror != "auto":
         return cfg.mirror == "on"
     ranking = resolved_ranking(cfg, predictor)
-    wants_aggregate = cfg.aggregate == "on" or (cfg.aggregate == "auto" and recorded(predictor, "aggregate", "off") == "on")
-    return predictor.trained_mirrored and (ranking == "coverage" or (ranking == "miss" and wants_aggregate))
+    aggregating = ranking == "miss" and wants_aggregate(cfg, predictor)
+    return predictor.trained_mirrored and (ranking == "coverage" or aggregating)
 
 
 def uses_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
-    """Whether the modes are aggregated: `cfg.aggregate`, where auto follows the shipped model's recorded
-    choice (`amd models --json`; a run's checkpoint records none). Refuses on without the mirrored prediction."""
+    """Whether the modes are aggregated (`wants_aggregate`). Refuses on without the mirrored prediction."""
     mirror = uses_mirror(cfg, predictor)
     if cfg.aggregate == "on" and not mirror:
         raise AmdInputError(None, 'aggregate = "on" needs the mirrored prediction (mirror on, or auto for a '
-                                  'model trained on mirrored scenes, with the coverage ranking)')
-    return mirror and (cfg.aggregate == "on" or (cfg.aggregate == "auto"
-                                                  and recorded(predictor, "aggregate", "off") == "on"))
+                                  'model trained on mirrored scenes, with the coverage or miss ranking)')
+    return mirror and wants_aggregate(cfg, predictor)
 
 
 def config_path_for(out: Path) -> Path:

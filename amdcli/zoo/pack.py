@@ -24,8 +24,8 @@ from amdcli.zoo.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_ship
 BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
 REPO = Path(__file__).resolve().parents[2]
-PREDICT_KEYS = {"aggregate": ("on", "off"), "ranking": ("coverage", "miss")}   # `amd predict` settings a shipped
-                                                                             # model may record (its auto)
+# the `amd predict` settings a shipped model may record (what its auto options follow)
+PREDICT_KEYS = {"aggregate": ("on", "off"), "ranking": ("coverage", "miss")}
 
 
 def git_commit(repo: Path = REPO) -> str:
@@ -294,8 +294,8 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
                     predict: dict | None = None) -> dict:
     """Re-record a shipped model's test metrics and slice check from a new `amd evaluate` report of its
     predictions (after a change to how predictions are ranked or scored, or with the recorded `amd predict`
-    settings updated by `predict`, key by key); weights (float16 from now on, if shipped before), contract and provenance
-    stay as shipped. Rewrites NAME.amdw and its index entry; returns the entry."""
+    settings updated by `predict`, key by key); weights (float16 from now on, if shipped before), contract and
+    provenance stay as shipped. Rewrites NAME.amdw and its index entry; returns the entry."""
     folder, test_report = zoo_dir(zoo), Path(test_report)
     entries = read_index(folder)
     entry = next((e for e in entries if e["name"] == name), None)
