@@ -199,7 +199,8 @@ def test_retrain_commands_of_every_run(shipped):
 
 
 def test_shipped_model_grows_into_an_ensemble(runs, tmp_path, monkeypatch):
-    """A shipped single model (its run folder gone) joins a new run: its float16 weights and provenance stand."""
+    """A shipped single model (its run folder gone) joins a new run: its float16 weights and provenance stand;
+    the shipped ensemble then grows by one more run, each of its own runs joining on its own."""
     (a, b), test, zoo = runs["runs"], runs["test"], tmp_path / "zoo"
     monkeypatch.setenv(ZOO_ENV, str(zoo))
     run_predict(test, tmp_path / "a.parquet", PredictConfig(), a / "best.pt", quiet=True)
@@ -222,5 +223,14 @@ def test_shipped_model_grows_into_an_ensemble(runs, tmp_path, monkeypatch):
     run_predict(test, again, PredictConfig(), Path("tiny-a"), quiet=True)
     run_predict(test, want, PredictConfig(), [_as_stored(a, tmp_path), _as_stored(b, tmp_path)], quiet=True)
     np.testing.assert_allclose(load_predictions(again).xy, load_predictions(want).xy, atol=1e-5)
-    with pytest.raises(AmdInputError, match="is a shipped ensemble already"):
-        ship_run("tiny-a", "tiny-b", tmp_path / "rg" / "report.json", zoo=zoo, members=[b])
+    # the shipped ensemble grows once more: each of its runs joins at 1/M, their provenance as recorded
+    three = tmp_path / "three.parquet"
+    run_predict(test, three, PredictConfig(), [Path("tiny-a"), b / "best.pt"], quiet=True)
+    stored = [_as_stored(a, tmp_path), _as_stored(b, tmp_path)]
+    run_predict(test, want, PredictConfig(), stored + [b / "best.pt"], quiet=True, overwrite=True)
+    np.testing.assert_allclose(load_predictions(three).xy, load_predictions(want).xy, atol=1e-5)
+    run_evaluate([three], test, tmp_path / "r3", EvaluateConfig(figures=False), quiet=True)
+    ship_run("tiny-a", "tiny-c", tmp_path / "r3" / "report.json", zoo=zoo, members=[b], commit="ghi")
+    grown3 = get("tiny-c", zoo)
+    assert [grown3.provenance["commit"]] + [p["commit"] for p in grown3.provenance["members"]] == ["abc", "def", "ghi"]
+    assert len(torch.load(grown3.path, weights_only=True)["members"]) == 2

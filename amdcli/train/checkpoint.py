@@ -161,7 +161,8 @@ def _data_contract(meta: dict) -> dict:
 
 
 def _load_ensemble(paths: list[Path], device):
-    """load_model of each path, joined into a ModelEnsemble; members must share dt and the neighbour/lane caps."""
+    """load_model of each path, joined into a ModelEnsemble; members must share dt and the neighbour/lane caps.
+    A shipped ensemble among them joins with each of its runs, so every run weighs 1/M."""
     if len(paths) == 1:
         return load_model(paths[0], device)
     loaded = [load_model(p, device) for p in paths]
@@ -170,9 +171,10 @@ def _load_ensemble(paths: list[Path], device):
         diff = [f"{k} {v!r} (first member {want[k]!r})" for k, v in _data_contract(meta).items() if v != want[k]]
         if diff:
             raise AmdInputError(Path(meta["checkpoint"]), f"cannot join the ensemble: {'; '.join(diff)}")
-    model = _ensemble([m for m, _ in loaded], Path(loaded[1][1]["checkpoint"]))
+    nets = [net for model, _ in loaded for net in getattr(model, "members", [model])]
+    model = _ensemble(nets, Path(loaded[1][1]["checkpoint"]))
     return model, {**loaded[0][1], "members": [meta["checkpoint"] for _, meta in loaded],
-                   "member_configs": [meta["config"] for _, meta in loaded]}
+                   "member_configs": [c for _, meta in loaded for c in meta["member_configs"] or [meta["config"]]]}
 
 
 def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = "cpu"):

@@ -95,12 +95,18 @@ def _member_files(sources: list[Path], inputs: list[dict], report_path: Path) ->
     return files
 
 
-def _read_source(ckpt: Path) -> dict:
-    """A run's checkpoint, or a shipped single model (weights float16 as shipped; its provenance kept)."""
+def _read_runs(ckpt: Path) -> list[dict]:
+    """The states of the runs in a run's checkpoint (one) or a shipped model (weights float16 as shipped, each
+    run's provenance kept): one, or every run of a shipped ensemble, its first run first."""
     state = read_model_state(ckpt)
-    if state.get("members"):
-        raise AmdInputError(ckpt, "is a shipped ensemble already; join its runs, not the ensemble")
-    return state
+    if not state.get("members"):
+        return [state]
+    provenance = dict(state["provenance"])
+    others = provenance.pop("members", [])
+    first = {k: v for k, v in state.items() if k != "members"}
+    return [{**first, "provenance": provenance}] + [
+        {**first, "config": m["config"], "model": m["model"], "provenance": p, "train_part": p.get("train_part"),
+         "val_part": p.get("val_part")} for m, p in zip(state["members"], others, strict=True)]
 
 
 def _test_dir(inputs: list[dict], test_data: Path | None, report_path: Path) -> Path:
@@ -238,9 +244,9 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     the test predictions must have been made so. With `members` (more run folders) the file ships the
     ensemble of RUN_DIR and them, whose test predictions the report holds (`amd predict --checkpoint` once per
     run, in this order; `commit`: one for all runs or one per run). An ensemble's RUN_DIR or member may also be
-    a shipped single model (its name or .amdw file), joined with its shipped float16 weights, config and
+    a shipped model (its name or .amdw file), joined with its shipped float16 weights, config and
     provenance (its recorded commit stands), so that a shipped model grows into an ensemble without its run
-    folder, which does not outlive its machine. The file is read back through the zoo
+    folder, which does not outlive its machine; a shipped ensemble so joins with each of its runs. The file is read back through the zoo
     (weights_only, checksum) before this returns."""
     run_dir, test_report, folder = Path(run_dir), Path(test_report), zoo_dir(zoo)
     predict = check_predict(predict)
@@ -258,10 +264,14 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
                                          "(give --member RUN_DIR; to re-record its metrics, --rescore it)")
     else:
         ckpts = [_checkpoint_file(run_dir, inputs, test_report)]
-    states = [_read_source(c) for c in ckpts]
+    commits = list(commit) if isinstance(commit, (list, tuple)) else [commit] * len(run_dirs)
+    if len(commits) != len(run_dirs):
+        raise AmdInputError(None, f"{len(commits)} commits for {len(run_dirs)} runs: give one, or one per run")
+    groups = [_read_runs(c) for c in ckpts]          # a shipped ensemble among them joins with each of its runs
+    states = [s for g in groups for s in g]
     test_dir = _test_dir(inputs, test_data, test_report)
     contract = contract_for(states[0], test_dir, scene)
-    for ckpt, state in zip(ckpts[1:], states[1:]):
+    for ckpt, state in zip([c for c, g in zip(ckpts, groups) for _ in g][1:], states[1:]):
         if contract_for(state, test_dir, scene) != contract:
             raise AmdInputError(ckpt, f"its data contract differs from the first ensemble member's ({ckpts[0]})")
     _check_made_as(inputs, predict, test_report)
@@ -269,12 +279,9 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     weights = [stored_weights(s["model"]) for s in states]
     metrics["check"] = _check_as_shipped(ckpts if members else ckpts[0], weights, predict, test_dir,
                                          inputs[0]["part"], check_samples)
-    commits = list(commit) if isinstance(commit, (list, tuple)) else [commit] * len(run_dirs)
-    if len(commits) != len(run_dirs):
-        raise AmdInputError(None, f"{len(commits)} commits for {len(run_dirs)} runs: give one, or one per run")
     provenance = [dict(s["provenance"]) if _is_shipped(c) else provenance_for(s, d, c, k)   # a shipped one's stands
-                  for s, d, c, k in zip(states, run_dirs, ckpts, commits)]
-    if members:
+                  for g, d, c, k in zip(groups, run_dirs, ckpts, commits) for s in g]
+    if len(states) > 1:
         provenance[0]["members"] = provenance[1:]            # the other runs of the ensemble, in order
     shipped = shipped_state(states[0], name, contract, provenance[0], metrics, predict,
                             [s["config"] for s in states[1:]], weights[1:])
