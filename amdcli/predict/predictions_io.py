@@ -2,9 +2,10 @@
 
 Columns (docs/evaluate.md): `sample_id` str, `mode` int32 (0 = ranked first), `prob` float64 (sums to
 1 per sample), `pred_x`/`pred_y` [T_f] global frame, `local_x`/`local_y` [T_f] target frame, `scale_x`/
-`scale_y` [T_f] Laplace scales (metres); with `ranking = "coverage"` also `model_prob` float64, the
+`scale_y` [T_f] Laplace scales (metres); with the coverage or miss ranking also `model_prob` float64, the
 model's own mode probability (`prob` is then the ranking weight of predict/mode_ranking.py). Metadata
-kind="predictions", stage="predict", extras `model`, `future_steps`, `dt_s`, `checkpoint`, `ranking`, `mirror`, `aggregate`.
+kind="predictions", stage="predict", extras `model`, `future_steps`, `dt_s`, `checkpoint`, `ranking`, `mirror`,
+`aggregate` (and `miss_cost_m`, `miss_radius_m` with the miss ranking).
 Plain Parquet: pandas reads it without amdcli.
 """
 
