@@ -77,8 +77,8 @@ def miss_ranking(prob: torch.Tensor, loc: torch.Tensor, scale: torch.Tensor, cos
     n = len(eps)
     draw = (loc[:, :, None, -1] + scale[:, :, None, -1] * eps).reshape(b, k * n, 2)  # [B, K N, 2]
     weight = (prob[:, :, None] / n).expand(b, k, n).reshape(b, k * n)                # [B, K N]
-    dist = torch.linalg.vector_norm(loc[:, :, None, -1] - draw[:, None], dim=-1)     # [B, K(c), K N]
-    return greedy_cover(prob, dist + cost_m * (dist >= radius_m).to(dist.dtype), weight, nested)
+    dist = torch.cdist(loc[:, :, -1], draw, compute_mode="donot_use_mm_for_euclid_dist")  # [B, K(c), K N]
+    return greedy_cover(prob, torch.where(dist >= radius_m, dist + cost_m, dist), weight, nested)
 
 
 def greedy_cover(prob: torch.Tensor, dist: torch.Tensor, mix_prob: torch.Tensor,
@@ -95,8 +95,10 @@ def greedy_cover(prob: torch.Tensor, dist: torch.Tensor, mix_prob: torch.Tensor,
     gain = torch.empty(b, k, dtype=prob.dtype, device=prob.device)
     # ties (identical modes) go to the more probable mode: a tiny probability bonus breaks them
     bonus = prob * 1e-9 * far.amax(1, keepdim=True).clamp_min(1e-12)                   # [B, K]
+    kept = torch.empty_like(dist)                         # [B, K(c), J] one buffer: J is K x 144 for `miss`
     for step in range(k):
-        after = (torch.minimum(left[:, None], dist) * mix_prob[:, None]).sum(-1)        # [B, K(c)]
+        torch.minimum(left[:, None], dist, out=kept)                                   # what c would leave
+        after = torch.bmm(kept, mix_prob[:, :, None])[..., 0]                          # [B, K(c)]
         after = (after - bonus).masked_fill(taken | (block != block[step]), float("inf"))
         c = after.argmin(1)                                                            # [B]
         gain[:, step] = ((left - torch.minimum(left, dist[rows, c])) * mix_prob).sum(-1)  # [B]
