@@ -302,21 +302,28 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
                                             "--zoo", str(zoo)]) == 2
 
 
-def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
-    """--aggregate on is recorded only from predictions made so, and then `amd predict`'s auto follows it."""
+def _record(packed, tmp_path, option: str, value: str, cfg: PredictConfig) -> Path:
+    """Re-record the packed model with `--OPTION VALUE`: refused from its plain report (coverage, no aggregation),
+    accepted from predictions made with `cfg`; -> the zoo folder."""
     zoo = tmp_path / "zoo"
     shutil.copytree(packed["zoo"], zoo)
     script = load_example("ship_model")
-    plain_report = packed["tmp"] / "report" / "report.json"          # predicted without aggregation
+    plain_report = packed["tmp"] / "report" / "report.json"
     assert script.main(["--rescore", NAME, "--test-report", str(plain_report), "--zoo", str(zoo),
-                        "--aggregate", "on"]) == 2
+                        f"--{option}", value]) == 2
     preds = tmp_path / "amd.parquet"
-    run_predict(packed["test"], preds, PredictConfig(mirror="on", aggregate="on"), get(NAME, zoo).path, quiet=True)
+    run_predict(packed["test"], preds, cfg, get(NAME, zoo).path, quiet=True)
     run_evaluate([preds], packed["test"], tmp_path / "report", EvaluateConfig(figures=False), quiet=True)
     assert script.main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
-                        "--zoo", str(zoo), "--aggregate", "on"]) == 0
+                        "--zoo", str(zoo), f"--{option}", value]) == 0
     entry = next(e for e in json.loads((zoo / "index.json").read_text())["models"] if e["name"] == NAME)
-    assert entry["predict"] == {"aggregate": "on"} == read_shipped(zoo / entry["file"])["predict"]
+    assert entry["predict"] == {option: value} == read_shipped(zoo / entry["file"])["predict"]
+    return zoo
+
+
+def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
+    """--aggregate on is recorded only from predictions made so, and then `amd predict`'s auto follows it."""
+    zoo = _record(packed, tmp_path, "aggregate", "on", PredictConfig(mirror="on", aggregate="on"))
     shipped = get(NAME, zoo).path
     for cfg, expected in ((PredictConfig(mirror="on"), True), (PredictConfig(mirror="on", aggregate="off"), False),
                           (PredictConfig(mirror="off"), False)):
@@ -324,27 +331,14 @@ def test_a_recorded_aggregate_is_what_predict_auto_does(packed, tmp_path):
         run_predict(packed["test"], out, cfg, shipped, quiet=True)
         assert load_predictions(out).meta["aggregate"] is expected, cfg
     check = get(NAME, zoo).metrics["check"]                          # the slice check predicted so as well
-    got = rescore(AMDPredictor(shipped), packed["test"], check)
-    assert got == check["scores"]
+    assert rescore(AMDPredictor(shipped), packed["test"], check) == check["scores"]
 
 
 def test_a_recorded_ranking_is_what_predict_auto_does(packed, tmp_path):
     """--ranking miss is recorded only from predictions ranked so; then `amd predict`'s auto ranks so too."""
-    zoo = tmp_path / "zoo"
-    shutil.copytree(packed["zoo"], zoo)
-    script = load_example("ship_model")
-    coverage_report = packed["tmp"] / "report" / "report.json"       # ranked by coverage
-    assert script.main(["--rescore", NAME, "--test-report", str(coverage_report), "--zoo", str(zoo),
-                        "--ranking", "miss"]) == 2
-    preds = tmp_path / "amd.parquet"
-    run_predict(packed["test"], preds, PredictConfig(ranking="miss"), get(NAME, zoo).path, quiet=True)
-    assert load_predictions(preds).meta["miss_cost_m"] == PredictConfig().miss_cost_m
-    run_evaluate([preds], packed["test"], tmp_path / "report", EvaluateConfig(figures=False), quiet=True)
-    assert script.main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
-                        "--zoo", str(zoo), "--ranking", "miss"]) == 0
-    entry = next(e for e in json.loads((zoo / "index.json").read_text())["models"] if e["name"] == NAME)
+    zoo = _record(packed, tmp_path, "ranking", "miss", PredictConfig(ranking="miss"))
     shipped = get(NAME, zoo)
-    assert entry["predict"] == {"ranking": "miss"} == read_shipped(shipped.path)["predict"]
+    assert load_predictions(tmp_path / "amd.parquet").meta["miss_cost_m"] == PredictConfig().miss_cost_m
     for cfg, expected in ((PredictConfig(), "miss"), (PredictConfig(ranking="coverage"), "coverage")):
         out = tmp_path / f"{expected}.parquet"
         run_predict(packed["test"], out, cfg, shipped.path, quiet=True)
