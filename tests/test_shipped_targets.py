@@ -12,10 +12,12 @@ import pytest
 from typer.testing import CliRunner
 
 from amdcli.cli import app
+from amdcli.zoo.check import CHECK_TOLERANCE_M
 from amdcli.zoo.index import PACKAGE_ZOO, ZOO_ENV, get
 
 TARGETS = {("minADE", 5): 1.45, ("minADE", 10): 1.05, ("minFDE", 1): 7.5, ("MR", 5): 0.52}   # m, m, m, rate
 MISS_M = 2.0
+MR_TOLERANCE = 5e-4       # a few of the 9,041 targets: float32 forward passes differ slightly between CPUs
 
 
 def _scores(pred_path, agents_path) -> dict[tuple[str, int], float]:
@@ -57,5 +59,6 @@ def test_shipped_nuscenes_model_meets_its_targets_on_val(nuscenes_pred_raw, tmp_
     recorded = {(r["k"], r["part"]): r for r in get("nuscenes").metrics["records"]
                 if r["subset"] == "all" and r["horizon_s"] == 6.0}
     for (metric, k), target in TARGETS.items():
-        assert got[metric, k] == pytest.approx(recorded[k, "val"][metric], abs=1e-9), (metric, k)
+        tolerance = MR_TOLERANCE if metric == "MR" else CHECK_TOLERANCE_M
+        assert got[metric, k] == pytest.approx(recorded[k, "val"][metric], abs=tolerance), (metric, k)
         assert got[metric, k] <= target, (metric, k, got[metric, k])
