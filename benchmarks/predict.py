@@ -29,6 +29,7 @@ from amdcli.data.synthetic import write_synthetic_root
 from amdcli.model.amd import AMDModel
 from amdcli.model.config import ModelConfig
 from amdcli.model.ensemble import ModelEnsemble
+from amdcli.predict.mode_ranking import coverage_ranking, miss_ranking
 from amdcli.predict.predictors import forecast_batch
 
 
@@ -59,6 +60,24 @@ def _throughput(fn, total, batch):
     for start in range(0, total, batch):
         fn(np.arange(start, min(start + batch, total)))
     return total / (time.perf_counter() - t0)
+
+
+def _ranking_ms(batch: int, repeats: int = 5) -> tuple[float, float]:
+    """Median ms of coverage_ranking and miss_ranking on a batch of random modes [batch, 10, 12, 2]."""
+    g = torch.Generator().manual_seed(0)
+    loc = torch.randn(batch, 10, 12, 2, generator=g, dtype=torch.float64).cumsum(2)
+    scale = torch.rand(batch, 10, 12, 2, generator=g, dtype=torch.float64) + 0.1
+    prob = torch.softmax(torch.randn(batch, 10, generator=g, dtype=torch.float64), -1)
+    out = []
+    for fn in (lambda: coverage_ranking(prob, loc), lambda: miss_ranking(prob, loc, scale)):
+        fn()
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            fn()
+            times.append(time.perf_counter() - t0)
+        out.append(float(np.median(times)) * 1e3)
+    return out[0], out[1]
 
 
 def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
@@ -106,6 +125,9 @@ def bench_predict(tmp: Path, scenes: int, batch: int) -> None:
               f"{ens_tp:,.0f} scenes/s ({agg_tp / ens_tp:.2f}x the time of one model so)")
         print(f"  ensemble of 3, aggregated, ranked for misses (--ranking miss): latency median {miss_med:.2f} ms, "
               f"throughput {miss_tp:,.0f} scenes/s ({ens_tp / miss_tp:.2f}x the time of the coverage ranking)")
+        cov_ms, miss_ms = _ranking_ms(batch)
+        print(f"  the ranking alone, a batch of {batch} x K=10 random modes: coverage {cov_ms:.1f} ms, "
+              f"miss {miss_ms:.1f} ms")
     torch.set_num_threads(threads)
 
 

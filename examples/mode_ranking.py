@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from amdcli.evaluate.metrics import ade, min_ade, min_fde, miss_rate
-from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
+from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS, rank_modes
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
 from amdcli.train.parts import holdout_scenes
@@ -82,11 +82,11 @@ def main(argv: list[str] | None = None) -> None:
     _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask)
     merged = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True, aggregate=True)
     _scores("mirrored, aggregated (--aggregate on)", torch.from_numpy(merged.loc)[keep], gt, mask)
-    for cost in args.miss_cost:
-        missed = predictor.predict(samples, show_progress=False, ranking="miss", mirror=True, aggregate=True,
-                                   miss=(cost, MISS_RADIUS_M))
-        _scores(f"aggregated, ranked for misses (--ranking miss, miss_cost_m={cost:g})",
-                torch.from_numpy(missed.loc)[keep], gt, mask)
+    prob, loc, scale = (torch.from_numpy(a)[keep] for a in (merged.model_prob, merged.loc, merged.scale))
+    for cost in args.miss_cost:       # the same merged modes, ranked again (in batches: [B, K, 144 K] costs)
+        ranked = torch.cat([rank_modes("miss", prob[i:i + 512], loc[i:i + 512], scale[i:i + 512],
+                                       miss=(cost, MISS_RADIUS_M))[1] for i in range(0, len(loc), 512)])
+        _scores(f"aggregated, ranked for misses (--ranking miss, miss_cost_m={cost:g})", ranked, gt, mask)
 
 
 def _scores(label: str, loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> None:

@@ -37,7 +37,7 @@ def ade(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> torch.Tenso
     return displacement(pred, gt, mask).sum(-1) / n               # [S, K]; 0/0 = NaN
 
 
-def _at_last_valid(err: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+def at_last_valid(err: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """err [S, K, T] at each sample's last valid step -> [S, K] (NaN where no step is valid)."""
     steps = torch.arange(mask.shape[-1], device=mask.device)      # [T]
     last = torch.where(mask, steps, -1).amax(-1)                  # [S], -1 = none valid
@@ -49,7 +49,7 @@ def _at_last_valid(err: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
 def fde(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
     """Final displacement error of every mode at the last valid step: -> [S, K] (NaN with no valid step)."""
     mask = mask.bool()
-    return _at_last_valid(displacement(pred, gt, mask), mask)
+    return at_last_valid(displacement(pred, gt, mask), mask)
 
 
 def mode_errors(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> tuple[torch.Tensor, ...]:
@@ -60,7 +60,7 @@ def mode_errors(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> tup
     mask = mask.bool()
     err = displacement(pred, gt, mask)                            # [S, K, T]
     n = mask.sum(-1, keepdim=True).to(err.dtype)                  # [S, 1]
-    return err.sum(-1) / n, _at_last_valid(err, mask), err.amax(-1)
+    return err.sum(-1) / n, at_last_valid(err, mask), err.amax(-1)
 
 
 def min_ade(pred: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, k: int | None = None) -> torch.Tensor:

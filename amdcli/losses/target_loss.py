@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import torch
 
+from amdcli.evaluate.metrics import at_last_valid
 from amdcli.losses.masked_mean import step_then_sample_mean, valid_sample_mean
 
 
@@ -28,6 +29,6 @@ def target_loss(loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, winner:
     err = torch.sqrt((d * d).sum(-1) + eps)                                  # [B, T_f]
     loss = step_then_sample_mean(err, mask)
     if fde_weight:
-        last = mask.shape[1] - 1 - mask.flip(1).to(torch.int8).argmax(1)     # [B] last valid step
-        loss = loss + fde_weight * valid_sample_mean(err[b, last], mask)
+        fde = at_last_valid(err[:, None], mask)[:, 0].nan_to_num(0.0)          # [B], 0 without a valid step
+        loss = loss + fde_weight * valid_sample_mean(fde, mask)
     return loss

@@ -188,7 +188,7 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     members (the paths of a list's members, else []), member_configs (every member's config, [] for one model).
     """
     from amdcli.zoo.index import resolve_checkpoint
-    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_model_state
+    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, read_model_state, run_states
 
     if isinstance(checkpoint_path, (list, tuple)):
         return _load_ensemble(list(checkpoint_path), device)
@@ -196,17 +196,14 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     if path.is_dir():
         path = path / BEST if (path / BEST).is_file() else path / LAST
     state = read_model_state(path)
-    model = _model_from(state, path, device)
-    if state.get("members"):                   # a shipped ensemble: the other members' configs and weights
-        model = _ensemble([model] + [_model_from({**m, "history_steps": state["history_steps"],
-                                                  "future_steps": state["future_steps"]}, path, device)
-                                     for m in state["members"]], path)
+    runs = run_states(state)                   # one, or every run of a shipped ensemble
+    nets = [_model_from(run, path, device) for run in runs]
+    model = nets[0] if len(nets) == 1 else _ensemble(nets, path)
     meta = {k: state.get(k) for k in ("config", "history_steps", "future_steps", "dt_s", "ablation", "epoch",
                                       "step", "train_part", "val_part")}
     meta["checkpoint"] = str(path)
     meta["shipped"] = state.get("name") if path.suffix == SHIPPED_SUFFIX else None
     meta["predict"] = dict(state.get("predict") or {})     # a shipped model's recorded `amd predict` choices
     meta["members"] = []
-    meta["member_configs"] = ([state["config"]] + [m["config"] for m in state["members"]]
-                              if state.get("members") else [])
+    meta["member_configs"] = [run["config"] for run in runs] if len(runs) > 1 else []
     return model, meta

@@ -18,8 +18,8 @@ from amdcli.errors import AmdInputError
 from amdcli.train.checkpoint import BEST, LAST
 from amdcli.zoo.check import CHECK_SAMPLES, check_record
 from amdcli.zoo.index import ETH_UCY_SCENES, read_index, write_index, zoo_dir
-from amdcli.zoo.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_shipped, shipped_state, stored_weights,
-                                     weights_sha256, write_shipped)
+from amdcli.zoo.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_shipped, run_states, shipped_state,
+                                     stored_weights, weights_sha256, write_shipped)
 
 BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
@@ -93,20 +93,6 @@ def _member_files(sources: list[Path], inputs: list[dict], report_path: Path) ->
         if not ok:
             raise AmdInputError(report_path, f"its ensemble member {file} is not a checkpoint of {source}")
     return files
-
-
-def _read_runs(ckpt: Path) -> list[dict]:
-    """The states of the runs in a run's checkpoint (one) or a shipped model (weights float16 as shipped, each
-    run's provenance kept): one, or every run of a shipped ensemble, its first run first."""
-    state = read_model_state(ckpt)
-    if not state.get("members"):
-        return [state]
-    provenance = dict(state["provenance"])
-    others = provenance.pop("members", [])
-    first = {k: v for k, v in state.items() if k != "members"}
-    return [{**first, "provenance": provenance}] + [
-        {**first, "config": m["config"], "model": m["model"], "provenance": p, "train_part": p.get("train_part"),
-         "val_part": p.get("val_part")} for m, p in zip(state["members"], others, strict=True)]
 
 
 def _test_dir(inputs: list[dict], test_data: Path | None, report_path: Path) -> Path:
@@ -246,8 +232,8 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     run, in this order; `commit`: one for all runs or one per run). An ensemble's RUN_DIR or member may also be
     a shipped model (its name or .amdw file), joined with its shipped float16 weights, config and
     provenance (its recorded commit stands), so that a shipped model grows into an ensemble without its run
-    folder, which does not outlive its machine; a shipped ensemble so joins with each of its runs. The file is read back through the zoo
-    (weights_only, checksum) before this returns."""
+    folder, which does not outlive its machine; a shipped ensemble so joins with each of its runs. The file is
+    read back through the zoo (weights_only, checksum) before this returns."""
     run_dir, test_report, folder = Path(run_dir), Path(test_report), zoo_dir(zoo)
     predict = check_predict(predict)
     if not NAME_PATTERN.match(name):
@@ -267,11 +253,12 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     commits = list(commit) if isinstance(commit, (list, tuple)) else [commit] * len(run_dirs)
     if len(commits) != len(run_dirs):
         raise AmdInputError(None, f"{len(commits)} commits for {len(run_dirs)} runs: give one, or one per run")
-    groups = [_read_runs(c) for c in ckpts]          # a shipped ensemble among them joins with each of its runs
-    states = [s for g in groups for s in g]
+    # (state, source, checkpoint, commit) of every run; a shipped ensemble among them joins with each of its runs
+    runs = [(state, d, c, k) for d, c, k in zip(run_dirs, ckpts, commits) for state in run_states(read_model_state(c))]
+    states = [state for state, *_ in runs]
     test_dir = _test_dir(inputs, test_data, test_report)
     contract = contract_for(states[0], test_dir, scene)
-    for ckpt, state in zip([c for c, g in zip(ckpts, groups) for _ in g][1:], states[1:]):
+    for state, _, ckpt, _ in runs[1:]:
         if contract_for(state, test_dir, scene) != contract:
             raise AmdInputError(ckpt, f"its data contract differs from the first ensemble member's ({ckpts[0]})")
     _check_made_as(inputs, predict, test_report)
@@ -280,7 +267,7 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     metrics["check"] = _check_as_shipped(ckpts if members else ckpts[0], weights, predict, test_dir,
                                          inputs[0]["part"], check_samples)
     provenance = [dict(s["provenance"]) if _is_shipped(c) else provenance_for(s, d, c, k)   # a shipped one's stands
-                  for g, d, c, k in zip(groups, run_dirs, ckpts, commits) for s in g]
+                  for s, d, c, k in runs]
     if len(states) > 1:
         provenance[0]["members"] = provenance[1:]            # the other runs of the ensemble, in order
     shipped = shipped_state(states[0], name, contract, provenance[0], metrics, predict,

@@ -124,3 +124,17 @@ def read_model_state(path: Path) -> dict[str, Any]:
     """A shipped file's state (read_shipped) or a run's checkpoint (read_checkpoint), by the file's suffix."""
     path = Path(path)
     return read_shipped(path) if path.suffix == SHIPPED_SUFFIX else read_checkpoint(path)
+
+
+def run_states(state: dict[str, Any]) -> list[dict[str, Any]]:
+    """The runs a model state holds, each as a state of its own: the state itself, or every run of a shipped
+    ensemble (its first run first), with that run's config, weights and provenance and the file's other keys."""
+    if not state.get("members"):
+        return [state]
+    provenance = dict(state.get("provenance") or {})
+    others = provenance.pop("members", None) or [{} for _ in state["members"]]
+    first = {k: v for k, v in state.items() if k != "members"}
+    return [{**first, "provenance": provenance}] + [
+        {**first, "config": m["config"], "model": m["model"], "weights_sha256": m.get("weights_sha256"),
+         "provenance": p, "train_part": p.get("train_part"), "val_part": p.get("val_part")}
+        for m, p in zip(state["members"], others, strict=True)]
