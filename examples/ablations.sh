@@ -6,7 +6,9 @@
 #   examples/ablations.sh ../shared/data/eth_ucy /tmp/amd-results/eth-ucy --split zara1
 #   examples/ablations.sh ../shared/data/eth_ucy /tmp/smoke --smoke           # tiny schedule on a slice
 #   examples/ablations.sh ../shared/data/eth_ucy /tmp/abl --split univ --epochs 12 --limit-train 0 --limit-val 0 \
-#       --seed S                 # docs/results.md's Table 6: the shipped schedule on all the data, once per seed
+#       --seed S                 # docs/results.md's Table 6 at 12 epochs, once per seed
+#   examples/ablations.sh ../shared/data/eth_ucy /tmp/abl --split univ --epochs 48 --limit-train 0 --limit-val 0 \
+#       --set contrastive.augment.random_mirror=true --seed S     # at the shipped univ model's schedule
 #
 # OUT is best the folder of `examples/reproduce.sh eth-ucy`: its preprocessed data/ is reused, and so is its
 # full-model run of the split (F) when it was trained with exactly the same options (runs/<split>.args).
@@ -14,26 +16,30 @@
 # than 0: OUT/ablations/<split>-seedS/, so several seeds show how much of a difference is seed noise).
 #
 # Options: --split S (default zara1), --epochs N, --limit-train N, --limit-val N, --seed S, --smoke,
-#          --variants "base noTA ..." (default: all six).
+#          --variants "base noTA ..." (default: all six), --set KEY=VALUE (an `amd train` setting for every
+#          variant, repeatable: e.g. the shipped model's recipe).
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 [[ $# -ge 2 ]] || usage
 RAW="$1" OUT="$2"; shift 2
 EPOCHS="" LIMIT_TRAIN="" LIMIT_VAL=1000 SPLIT=zara1 SEED=0 SMOKE=0 VARIANTS="base noTA noMoCo noIC noDCL full"
+SETTINGS=()
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --split) SPLIT="$2"; shift 2 ;;
         --variants) VARIANTS="$2"; shift 2 ;;
+        --set) SETTINGS+=(--set "$2"); shift 2 ;;
         *) common_opt "$@" || usage; shift "$NSHIFT" ;;
     esac
 done
 check_raw_make_out
 set_schedule eth-ucy
+TRAIN_SET+=("${SETTINGS[@]}")
 DIR="$OUT/ablations/$SPLIT"
 [[ "$SEED" == 0 ]] || DIR="$OUT/ablations/$SPLIT-seed$SEED"    # another seed: the spread between seeds
 mkdir -p "$DIR"
-printf '{"dataset": "eth-ucy", "split": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "variants": "%s", "commit": "%s"}\n' \
-    "$SPLIT" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$VARIANTS" "$(code_commit)" > "$DIR/schedule.json"
+printf '{"dataset": "eth-ucy", "split": "%s", "epochs": %s, "limit_train": %s, "limit_val": %s, "seed": %s, "smoke": %s, "variants": "%s", "settings": "%s", "commit": "%s"}\n' \
+    "$SPLIT" "$EPOCHS" "$LIMIT_TRAIN" "$LIMIT_VAL" "$SEED" "$SMOKE" "$VARIANTS" "${SETTINGS[*]}" "$(code_commit)" > "$DIR/schedule.json"
 log "ablations on $SPLIT: $EPOCHS epochs x $([[ "$LIMIT_TRAIN" == 0 ]] && echo all || echo "$LIMIT_TRAIN") samples, seed $SEED -> $DIR"
 
 SRC="$RAW"
