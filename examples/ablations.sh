@@ -17,18 +17,21 @@
 #
 # Options: --split S (default zara1), --epochs N, --limit-train N, --limit-val N, --seed S, --smoke,
 #          --variants "base noTA ..." (default: all six), --set KEY=VALUE (an `amd train` setting for every
-#          variant, repeatable: e.g. the shipped model's recipe).
+#          variant, repeatable: e.g. the shipped model's recipe), --record DIR (also copy schedule.json and
+#          report/report.json to DIR/<split>[-seedS]/, e.g. docs/ablations: what examples/make_results.py
+#          --ablations reads to build Table 6, small enough to keep in git).
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 [[ $# -ge 2 ]] || usage
 RAW="$1" OUT="$2"; shift 2
 EPOCHS="" LIMIT_TRAIN="" LIMIT_VAL=1000 SPLIT=zara1 SEED=0 SMOKE=0 VARIANTS="base noTA noMoCo noIC noDCL full"
-SETTINGS=()
+SETTINGS=() RECORD=""
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --split) SPLIT="$2"; shift 2 ;;
         --variants) VARIANTS="$2"; shift 2 ;;
         --set) SETTINGS+=(--set "$2"); shift 2 ;;
+        --record) RECORD="$2"; shift 2 ;;
         *) common_opt "$@" || usage; shift "$NSHIFT" ;;
     esac
 done
@@ -69,5 +72,11 @@ timed "evaluate ablations" "$AMD" evaluate "${preds[@]}" "$DIR/predictions/cv.pa
     "$DIR/predictions/kalman.parquet" --data "$OUT/data/$SPLIT/test" --out "$DIR/report" --overwrite \
     "${EVAL_SET[@]}" > "$DIR/evaluate.log"
 OUT="$DIR" keep_report
+if [[ -n "$RECORD" ]]; then
+    rec="$RECORD/$(basename "$DIR")"
+    rm -rf "$rec" && mkdir -p "$rec/report"
+    cp "$DIR/schedule.json" "$rec/" && cp "$DIR/report/report.json" "$rec/report/"
+    log "recorded: $rec"
+fi
 log "done: report at $DIR/report/report.md"
 echo "report: $DIR/report/report.md"

@@ -107,6 +107,13 @@ def read_config(run: Path) -> dict:
     return tomllib.loads(path.read_text()) if path.is_file() else {}
 
 
+def ablation_settings(sched: dict, prefix: str = "") -> str:
+    """The `amd train` settings an examples/ablations.sh run gave every variant ("--set K=V ..." from its
+    schedule.json), after `prefix`; "" when it gave none."""
+    settings = str(sched.get("settings", "")).strip()
+    return prefix + settings if settings else ""
+
+
 def read_json(path: Path) -> dict:
     return json.loads(path.read_text()) if path.is_file() else {}
 

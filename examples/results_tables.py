@@ -16,6 +16,7 @@ from results_inputs import (
     SCENES,
     STATE_SUBSETS,
     Report,
+    ablation_settings,
     mean_pair,
     mean_std,
     pair,
@@ -136,8 +137,11 @@ class PaperTables:
                 rows.append(row)
         sched = read_json(self.abl_dir / "schedule.json") if self.abl_dir else {}
         seeds = ", ".join(str(seed) for seed, _ in runs)
-        s = (f"{sched['epochs']} epochs x {sched['limit_train'] or 'all'} training samples, seed(s) {seeds}, for "
-             f"every variant; amdcli at {str(sched.get('commit', 'unknown'))[:7]}" if sched else NOT_RUN)
+        settings = ablation_settings(sched)
+        s = (f"{sched['epochs']} epochs x {sched['limit_train'] or 'all'} training samples"
+             + (f", `amd train` settings `{settings}`" if settings else "")
+             + f", seed(s) {seeds}, for every variant; amdcli at {str(sched.get('commit', 'unknown'))[:7]}"
+             if sched else NOT_RUN)
         many = ("; a cell is mean±std (sample std) over the seeds" if len(runs) > 1 else "")
         return ("## Table 6: ablations (minADE/minFDE, best of 20)\n\n"
                 f"Ours: ETH/UCY {split} (train {split}/train, best.pt on {split}/val, report on {split}/test, "

@@ -9,11 +9,13 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from results_inputs import NOT_RUN, read_json, table
+from results_inputs import NOT_RUN, ablation_settings, read_json, table
 
 from amdcli.zoo.headline import headline
 from amdcli.zoo.index import ZooModel, list_models
 from amdcli.zoo.retrain import retrain_commands
+
+REPO = Path(__file__).resolve().parents[1]
 
 RAW = {"eth-ucy": "../shared/data/eth_ucy", "nuscenes": "../shared/data/nuscenes_pred_agentformer"}
 
@@ -38,7 +40,7 @@ class ZooSections:
         cmds = ["# regenerate this file from the shipped models (minutes): preprocess, label-tail, predict, evaluate",
                 "examples/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer RESULTS",
                 ".venv/bin/python examples/make_results.py --zoo RESULTS --out docs/results.md --readme README.md"
-                + (f" --ablations ABLATIONS/ablations/{self.abl_dir.name}" if self.abl_dir else ""),
+                + (f" --ablations {self.ablations_arg()}" if self.abl_dir else ""),
                 "# retrain, score and ship every model from scratch (about three hours on 2 cores):",
                 "examples/train_zoo.sh ../shared/data/eth_ucy "
                 "../shared/data/nuscenes_pred_agentformer RESULTS",
@@ -59,6 +61,15 @@ class ZooSections:
                 f"Models trained at amdcli commit(s) {', '.join(commits)}.\n\n"
                 "```bash\n" + "\n".join(cmds) + "\n```\n")
 
+    def recorded_ablations(self) -> Path | None:
+        """The folder of Table 6's recorded reports (examples/ablations.sh --record) when it is in the repository."""
+        root = self.abl_dir.resolve().parent if self.abl_dir else None
+        return root.relative_to(REPO) if root and root.is_relative_to(REPO) else None
+
+    def ablations_arg(self) -> str:
+        rec = self.recorded_ablations()
+        return str(rec / self.abl_dir.name) if rec else f"ABLATIONS/ablations/{self.abl_dir.name}"
+
     def ablation_commands(self) -> list[str]:
         """The examples/ablations.sh command of each seed's Table 6 runs (into ABLATIONS), from its schedule.json."""
         dirs = [self.abl_dir, *self._seed_dirs()] if self.abl_dir else []
@@ -67,9 +78,11 @@ class ZooSections:
             if sched:
                 cmds.append(f"examples/ablations.sh {RAW['eth-ucy']} ABLATIONS --split {sched['split']} --epochs "
                             f"{sched['epochs']} --limit-train {sched['limit_train']} --limit-val {sched['limit_val']} "
-                            f"--seed {sched['seed']}")
+                            f"--seed {sched['seed']}" + ablation_settings(sched, " ")
+                            + (f" --record {self.recorded_ablations()}" if self.recorded_ablations() else ""))
         if cmds:
-            cmds.insert(0, "# Table 6: every ablation trained from scratch, once per seed (about 20 min a seed)")
+            cmds.insert(0, "# Table 6: every ablation trained from scratch, once per seed, into ABLATIONS/ablations/"
+                           f"{self.abl_dir.name}[-seedS]")
         return cmds
 
     def shipped_models(self) -> str:

@@ -107,7 +107,11 @@ def test_tail_stats_of_the_smoke_tails(eth_smoke):
 
 def test_ablations_smoke_reuses_the_full_run_and_builds_table6(eth_smoke, tmp_path):
     out, _ = eth_smoke
-    res = _run("bash", "examples/ablations.sh", real_data("eth_ucy"), out, "--smoke", "--variants", "base full")
+    rec = tmp_path / "recorded"
+    res = _run("bash", "examples/ablations.sh", real_data("eth_ucy"), out, "--smoke", "--variants", "base full",
+               "--record", str(rec))
+    for name in ("schedule.json", "report/report.json"):          # what Table 6 is built from, kept small
+        assert (rec / "zara1" / name).read_bytes() == (out / "ablations" / "zara1" / name).read_bytes()
     assert "full: reusing" in res.stderr                        # same schedule as reproduce.sh's zara1 run
     assert (out / "ablations" / "zara1" / "full").resolve() == (out / "runs" / "zara1").resolve()
     report = json.loads((out / "ablations" / "zara1" / "report" / "report.json").read_text())

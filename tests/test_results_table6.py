@@ -14,9 +14,10 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "examples"))
 import make_results
-from results_inputs import mean_std, seed_effect
+from results_inputs import ablation_settings, mean_std, seed_effect
 
 # minADE of the all subset by (ablation, seed); minFDE = 2 x minADE; Top 1 % = 10 x all
+MIRROR = "--set contrastive.augment.random_mirror=true"   # the settings every variant trained with
 ADE = {"full": (0.20, 0.21, 0.22), "noDCL": (0.30, 0.31, 0.32), "noTA": (0.19, 0.23, 0.21)}
 
 
@@ -43,7 +44,7 @@ def builder(tmp_path):
         d = root / ("univ" if seed == 0 else f"univ-seed{seed}")
         _report(d / "report", seed)
         (d / "schedule.json").write_text(json.dumps({"split": "univ", "epochs": 12, "limit_train": 0,
-                                                     "limit_val": 0, "seed": seed}))
+                                                     "limit_val": 0, "seed": seed, "settings": MIRROR}))
     args = argparse.Namespace(paper=str(REPO / "examples" / "paper_tables.json"), zoo="",
                               eth_ucy=str(tmp_path / "absent"), nuscenes=str(tmp_path / "absent"),
                               ablations=str(root / "univ"), ablation_split="univ", out=str(tmp_path / "r.md"))
@@ -57,11 +58,12 @@ def test_mean_std_and_seed_effect_by_hand():
     assert mean_std([{"n": 0}]) == "-"
     d, two_se = seed_effect([3.0, 4.0, 5.0], [1.0, 1.0, 1.0])
     assert d == pytest.approx(3.0) and two_se == pytest.approx(2 * math.sqrt(1 / 3))
+    assert ablation_settings({"seed": 0}) == "" and ablation_settings({"settings": MIRROR}, " ") == f" {MIRROR}"
 
 
 def test_table6_cells_are_mean_std_over_the_seeds(builder):
     text = builder.table6()
-    assert "seed(s) 0, 1, 2" in text and "12 epochs x all training samples" in text
+    assert f"12 epochs x all training samples, `amd train` settings `{MIRROR}`, seed(s) 0, 1, 2" in text
     row = next(line for line in text.splitlines() if line.startswith("| F full |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[2] == "2.100±0.100/4.200±0.200"        # Top 1 %: 10 x (0.20, 0.21, 0.22)
@@ -84,4 +86,13 @@ def test_table6_effects_say_which_exceed_the_seed_spread(builder):
 def test_zoo_page_lists_the_ablation_command_of_every_seed(builder):
     cmds = builder.ablation_commands()
     assert cmds[1:] == [f"examples/ablations.sh ../shared/data/eth_ucy ABLATIONS --split univ --epochs 12 "
-                        f"--limit-train 0 --limit-val 0 --seed {seed}" for seed in range(3)]
+                        f"--limit-train 0 --limit-val 0 --seed {seed} {MIRROR}" for seed in range(3)]
+
+
+def test_reports_recorded_in_the_repository_are_named_by_their_relative_path(builder, tmp_path, monkeypatch):
+    import results_zoo
+
+    assert builder.ablations_arg() == "ABLATIONS/ablations/univ"            # outside the repository
+    monkeypatch.setattr(results_zoo, "REPO", tmp_path)                      # as if the reports were in git
+    assert builder.ablations_arg() == "ablations/univ"
+    assert builder.ablation_commands()[1].endswith(f"--seed 0 {MIRROR} --record ablations")
