@@ -45,9 +45,14 @@ def builder(tmp_path):
         _report(d / "report", seed)
         (d / "schedule.json").write_text(json.dumps({"split": "univ", "epochs": 12, "limit_train": 0,
                                                      "limit_val": 0, "seed": seed, "settings": MIRROR}))
+    return _builder(root / "univ", tmp_path)
+
+
+def _builder(ablations: Path, tmp_path: Path) -> make_results.Builder:
+    """Table 6 from the ablation folder `ablations` (and its -seed<S> siblings) alone."""
     args = argparse.Namespace(paper=str(REPO / "examples" / "paper_tables.json"), zoo="",
                               eth_ucy=str(tmp_path / "absent"), nuscenes=str(tmp_path / "absent"),
-                              ablations=str(root / "univ"), ablation_split="univ", out=str(tmp_path / "r.md"))
+                              ablations=str(ablations), ablation_split="univ", out=str(tmp_path / "r.md"))
     return make_results.Builder(args)
 
 
@@ -96,3 +101,10 @@ def test_reports_recorded_in_the_repository_are_named_by_their_relative_path(bui
     monkeypatch.setattr(results_zoo, "REPO", tmp_path)                      # as if the reports were in git
     assert builder.ablations_arg() == "ablations/univ"
     assert builder.ablation_commands()[1].endswith(f"--seed 0 {MIRROR} --record ablations")
+
+
+def test_docs_table6_is_built_from_the_recorded_reports(tmp_path):
+    """docs/results.md's Table 6 is what examples/make_results.py builds from docs/ablations (kept in git)."""
+    b = _builder(REPO / "docs" / "ablations" / "univ", tmp_path)
+    assert len(b.ablation_runs) >= 3                                        # the issue's three seeds at least
+    assert b.table6() in (REPO / "docs" / "results.md").read_text()
