@@ -73,13 +73,14 @@ class ZooSections:
     def ablation_commands(self) -> list[str]:
         """The examples/ablations.sh command of each seed's Table 6 runs (into ABLATIONS), from its schedule.json."""
         dirs = [self.abl_dir, *self._seed_dirs()] if self.abl_dir else []
+        rec = self.recorded_ablations()
         cmds = []
         for sched in (read_json(d / "schedule.json") for d in dirs):
             if sched:
                 cmds.append(f"examples/ablations.sh {RAW['eth-ucy']} ABLATIONS --split {sched['split']} --epochs "
                             f"{sched['epochs']} --limit-train {sched['limit_train']} --limit-val {sched['limit_val']} "
                             f"--seed {sched['seed']}" + ablation_settings(sched, " ")
-                            + (f" --record {self.recorded_ablations()}" if self.recorded_ablations() else ""))
+                            + (f" --record {rec}" if rec else ""))
         if cmds:
             cmds.insert(0, "# Table 6: every ablation trained from scratch, once per seed, into ABLATIONS/ablations/"
                            f"{self.abl_dir.name}[-seedS]")
