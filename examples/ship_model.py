@@ -19,6 +19,11 @@ check from a new report of its predictions (weights and provenance unchanged):
 
     .venv/bin/python examples/ship_model.py --rescore eth-ucy-zara1 --test-report reports/zara1/report.json
 
+A shipped model packed before amdcli recorded the training speed gets it (for `amd predict --speed-norm`) from its
+train part, with nothing else changed:
+
+    .venv/bin/python examples/ship_model.py --speed-reference eth-ucy-zara1 data/eth-ucy
+
 A model whose test predictions were made with `amd predict --aggregate on` (chosen on its run's validation
 part) records that with --aggregate on, so that `amd predict`'s auto does the same for its users; so does
 --ranking miss for predictions made with `amd predict --ranking miss`.
@@ -34,7 +39,7 @@ import sys
 from pathlib import Path
 
 from amdcli.errors import AmdInputError
-from amdcli.zoo.pack import rescore_shipped, ship_run
+from amdcli.zoo.pack import record_speed_reference, rescore_shipped, ship_run
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -47,8 +52,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("name", nargs="?", help="the zoo name, e.g. eth-ucy-zara1, eth-ucy-all, nuscenes")
     ap.add_argument("--rescore", metavar="NAME", default=None,
                     help="re-record the shipped model NAME's metrics and slice check from --test-report")
-    ap.add_argument("--test-report", type=Path, required=True,
-                    help="report.json of `amd evaluate` on this run's test predictions")
+    ap.add_argument("--test-report", type=Path, default=None,
+                    help="report.json of `amd evaluate` on this run's test predictions (required but with "
+                         "--speed-reference)")
+    ap.add_argument("--speed-reference", nargs=2, metavar=("NAME", "DATA_ROOT"), default=None,
+                    help="record the shipped model NAME's training speed (for `amd predict --speed-norm`), from "
+                         "its train part under the preprocessed DATA_ROOT; nothing else changes")
     ap.add_argument("--test-data", type=Path, default=None,
                     help="the test part folder (default: the source recorded in the predictions)")
     ap.add_argument("--scene", default=None, help="held-out ETH/UCY scene; 'none' for an all-scenes or "
@@ -64,17 +73,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ranking", choices=("coverage", "miss"), default=None,
                     help="record `amd predict --ranking` for the model's auto (default: coverage; with --rescore: "
                          "keep what it records)")
+    ap.add_argument("--speed-norm", choices=("on", "off"), default=None,
+                    help="record `amd predict --speed-norm` for the model's auto (default: off; with --rescore: "
+                         "keep what it records)")
     ap.add_argument("--member", type=Path, action="append", default=[], metavar="RUN_DIR",
                     help="another run (or shipped model) of an ensemble shipped as one model (repeat; the report's "
                          "predictions must come from `amd predict --checkpoint RUN_DIR/best.pt --checkpoint "
                          "MEMBER/best.pt ...`)")
     ap.add_argument("--overwrite", action="store_true", help="replace a shipped model of the same name")
     args = ap.parse_args(argv)
+    if args.speed_reference:
+        try:
+            entry = record_speed_reference(args.speed_reference[0], Path(args.speed_reference[1]), zoo=args.zoo)
+        except AmdInputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"recorded the training speed of {entry['name']}, sha256 {entry['sha256'][:12]}…")
+        return 0
+    if args.test_report is None:
+        ap.error("--test-report is required")
     if args.rescore and (args.run_dir is not None or args.member):
         ap.error("--rescore takes no RUN_DIR / NAME / --member")
     if not args.rescore and (args.run_dir is None or args.name is None):
         ap.error("give RUN_DIR and NAME (or --rescore NAME)")
-    predict = {key: value for key, value in (("aggregate", args.aggregate), ("ranking", args.ranking)) if value}
+    predict = {key: value for key, value in (("aggregate", args.aggregate), ("ranking", args.ranking),
+                                             ("speed_norm", args.speed_norm)) if value}
     try:
         if args.rescore:
             entry = rescore_shipped(args.rescore, args.test_report, zoo=args.zoo, test_data=args.test_data,

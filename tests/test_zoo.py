@@ -16,6 +16,8 @@ import torch
 from typer.testing import CliRunner
 
 from amdcli.cli import app
+from amdcli.data.samples import SampleSet
+from amdcli.predict.speed_norm import speed_reference
 from amdcli.errors import AmdInputError
 from amdcli.evaluate.run import EvaluateConfig, run_evaluate
 from amdcli.predict.predictions_io import load_predictions
@@ -28,7 +30,7 @@ from amdcli.zoo import for_data, get, list_models
 from amdcli.zoo.check import preprocess_slice, rescore
 from amdcli.zoo.index import ZOO_ENV, write_index
 from amdcli.zoo.pack import ship_run
-from amdcli.zoo.shipped_file import file_sha256, read_shipped
+from amdcli.zoo.shipped_file import file_sha256, read_shipped, write_shipped
 from command_stubs import write_stub
 from example_scripts import load_example
 from test_train_fixtures import TINY
@@ -303,8 +305,8 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
 
 
 def _record(packed, tmp_path, option: str, value: str, cfg: PredictConfig) -> Path:
-    """Re-record the packed model with `--OPTION VALUE`: refused from its plain report (coverage, no aggregation),
-    accepted from predictions made with `cfg`; -> the zoo folder."""
+    """Re-record the packed model with `--OPTION VALUE`: refused from its plain report (coverage, no aggregation,
+    no speed normalisation), accepted from predictions made with `cfg`; -> the zoo folder."""
     zoo = tmp_path / "zoo"
     shutil.copytree(packed["zoo"], zoo)
     script = load_example("ship_model")
@@ -317,7 +319,8 @@ def _record(packed, tmp_path, option: str, value: str, cfg: PredictConfig) -> Pa
     assert script.main(["--rescore", NAME, "--test-report", str(tmp_path / "report" / "report.json"),
                         "--zoo", str(zoo), f"--{option}", value]) == 0
     entry = next(e for e in json.loads((zoo / "index.json").read_text())["models"] if e["name"] == NAME)
-    assert entry["predict"] == {option: value} == read_shipped(zoo / entry["file"])["predict"]
+    key = option.replace("-", "_")
+    assert entry["predict"] == {key: value} == read_shipped(zoo / entry["file"])["predict"]
     return zoo
 
 
@@ -344,6 +347,40 @@ def test_a_recorded_ranking_is_what_predict_auto_does(packed, tmp_path):
         run_predict(packed["test"], out, cfg, shipped.path, quiet=True)
         assert load_predictions(out).meta["ranking"] == expected, cfg
     check = shipped.metrics["check"]                                 # the slice check ranked so as well
+    assert rescore(AMDPredictor(shipped.path), packed["test"], check) == check["scores"]
+
+
+def test_training_speed_is_shipped_and_recorded_for_older_files(packed, tmp_path):
+    """The run's training speed travels into the shipped file; a file without one gets it from its train part
+    (examples/ship_model.py --speed-reference), with weights and metrics unchanged."""
+    zoo = tmp_path / "zoo"
+    shutil.copytree(packed["zoo"], zoo)
+    shipped = get(NAME, zoo)
+    run_speed = torch.load(packed["run"] / "best.pt", weights_only=True)["speed_reference"]
+    assert run_speed and read_shipped(shipped.path)["speed_reference"] == run_speed
+    state = read_shipped(shipped.path)
+    state["speed_reference"] = None                                  # as packed before amdcli recorded it
+    entry = {**json.loads((zoo / "index.json").read_text())["models"][0], "sha256": write_shipped(state, shipped.path)}
+    write_index([entry], zoo)
+    assert AMDPredictor(shipped.path).meta["speed_reference"] is None
+    script = load_example("ship_model")
+    assert script.main(["--speed-reference", NAME, str(packed["data"]), "--zoo", str(zoo)]) == 0
+    after = get(NAME, zoo)
+    whole = speed_reference(SampleSet.from_part(packed["data"] / "plaza" / "train", lanes=False)).to_dict()
+    assert read_shipped(after.path)["speed_reference"] == whole      # its whole train part (the run had a limit)
+    assert after.metrics == shipped.metrics and after.sha256 == file_sha256(after.path)
+    assert script.main(["--speed-reference", "nope", str(packed["data"]), "--zoo", str(zoo)]) == 2
+
+
+def test_a_recorded_speed_norm_is_what_predict_auto_does(packed, tmp_path):
+    """--speed-norm on is recorded only from predictions made so; then `amd predict`'s auto normalises too."""
+    zoo = _record(packed, tmp_path, "speed-norm", "on", PredictConfig(speed_norm="on"))
+    shipped = get(NAME, zoo)
+    for cfg, expected in ((PredictConfig(), True), (PredictConfig(speed_norm="off"), False)):
+        out = tmp_path / f"{expected}.parquet"
+        run_predict(packed["test"], out, cfg, shipped.path, quiet=True)
+        assert load_predictions(out).meta["speed_norm"] is expected, cfg
+    check = shipped.metrics["check"]
     assert rescore(AMDPredictor(shipped.path), packed["test"], check) == check["scores"]
 
 

@@ -41,13 +41,17 @@ def predict(
                                                      "the 2K of the scene and its mirror image merged by "
                                                      "k-means (needs the mirror); auto = what the shipped "
                                                      "model records (`amd models --json`).")] = None,
+    speed_norm: Annotated[Optional[str], typer.Option(help="auto (default), on or off: a scene whose walkers "
+                                                      "move faster or slower than any training scene is scaled "
+                                                      "to the training speed, predicted and scaled back; auto = "
+                                                      "what the shipped model records (the pedestrian models).")] = None,
     fps: Annotated[Optional[float], typer.Option(help="Frames per second of a track file that has `frame` "
                                                  "instead of `timestamp`.")] = None,
     plot: Annotated[bool, typer.Option("--plot", help="Also write <out>.png: the scene's tracks and every "
                                        "agent's modes (track files).")] = False,
     device: Annotated[Optional[str], typer.Option(help="torch device for the AMD model, e.g. cpu, cuda:0.")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Samples per forward pass.")] = None,
-    config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, ranking, miss_cost_m, miss_radius_m, mirror, aggregate, batch_size, device.")] = None,
+    config: Annotated[Optional[Path], typer.Option(help="TOML file with keys model, ranking, miss_cost_m, miss_radius_m, mirror, aggregate, speed_norm, batch_size, device.")] = None,
     set_: Annotated[Optional[list[str]], typer.Option("--set", help="Override a config key: key=value.")] = None,
     overwrite: Annotated[bool, typer.Option(help="Replace an existing --out (an earlier predictions file).")] = False,
     format_: Annotated[str, typer.Option("--format", help="parquet, or nuscenes-challenge: also write the "
@@ -74,7 +78,7 @@ def predict(
 
     overrides = list(set_ or [])
     for key, value in (("model", model), ("ranking", ranking), ("mirror", mirror), ("aggregate", aggregate),
-                       ("device", device),
+                       ("speed_norm", speed_norm), ("device", device),
                        ("batch_size", batch_size)):
         if value is not None:
             overrides.append(f"{key}={value}" if key == "batch_size" else f'{key}="{value}"')

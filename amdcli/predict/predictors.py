@@ -53,27 +53,33 @@ def predict_baseline(name: str, samples: SampleSet) -> ModeForecast:
 
 
 def forecast_batch(model: torch.nn.Module, batch, ranking: str, mirror: bool = False, aggregate: bool = False,
-                   nested: tuple[int, ...] | list[int] = (), miss: tuple[float, float] = (MISS_COST_M, MISS_RADIUS_M)):
+                   nested: tuple[int, ...] | list[int] = (), miss: tuple[float, float] = (MISS_COST_M, MISS_RADIUS_M),
+                   speed_factor: torch.Tensor | None = None):
     """One batch through an eval-mode AMD model (or ModelEnsemble), its modes ranked (mode_ranking.rank_modes,
     within the model's `nested` sets, `loss.nested_modes`; the miss ranking at `miss` = (cost_m, radius_m));
     with `mirror` the coverage is of the pooled modes of the scene and of its mirror image, and with
     `aggregate` (mirror only) the K modes are those pooled modes merged by k-means (mode_aggregation.py); an
-    ensemble's M x K modes are always merged so: -> (weight [B, K],
+    ensemble's M x K modes are always merged so; with `speed_factor` [B] the batch's input positions were
+    scaled by it (speed_norm.py) and the modes are scaled back before they are ranked: -> (weight [B, K],
     loc [B, K, T_f, 2], scale [B, K, T_f, 2], model_prob [B, K]), float64, target frame."""
     from amdcli.augment.trajectory_augmentation import mirror as mirror_scene, reflect_y
 
     if aggregate and not mirror:
         raise ValueError("aggregating the modes needs the mirrored prediction")
-    out = model(batch)
+    unscale = 1.0 if speed_factor is None else 1.0 / speed_factor.double()[:, None, None, None]  # [B, 1, 1, 1]
+
+    def run(scene):    # -> mode probabilities [B, J], loc and scale [B, J, T_f, 2] in metres of the input scene
+        out = model(scene)
+        return torch.softmax(out.logits.double(), -1), out.loc.double() * unscale, out.scale.double() * unscale
+
     k = model.cfg.num_modes
     # J = K modes for one model, M x K for an ensemble of M
-    prob, loc, scale = torch.softmax(out.logits.double(), -1), out.loc.double(), out.scale.double()  # [B, J], [B, J, T_f, 2] x2
+    prob, loc, scale = run(batch)                                                    # [B, J], [B, J, T_f, 2] x2
     mixture, mix_scale = None, scale
     if mirror:
-        m = model(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=loc.device)))
-        mixture = pooled_mixture(prob, loc, torch.softmax(m.logits.double(), -1),
-                                 reflect_y(m.loc.double()))                          # [B, 2J], [B, 2J, T_f, 2]
-        mix_scale = torch.cat([scale, m.scale.double()], 1)                          # [B, 2J, T_f, 2] (y-symmetric)
+        m_prob, m_loc, m_scale = run(mirror_scene(batch, torch.ones(len(batch), dtype=torch.bool, device=loc.device)))
+        mixture = pooled_mixture(prob, loc, m_prob, reflect_y(m_loc))               # [B, 2J], [B, 2J, T_f, 2]
+        mix_scale = torch.cat([scale, m_scale], 1)                                   # [B, 2J, T_f, 2] (y-symmetric)
     if aggregate or loc.shape[1] > k:
         mixture = mixture if mixture is not None else (prob, loc)
         prob, loc, scale = aggregate_modes(*mixture, mix_scale, loc[:, :k], scale[:, :k])  # [B, K], [B, K, T_f, 2] x2
@@ -130,12 +136,19 @@ class AMDPredictor:
     @torch.inference_mode()
     def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,
                 ranking: str = "probability", mirror: bool = False, aggregate: bool = False,
-                miss: tuple[float, float] = (MISS_COST_M, MISS_RADIUS_M)) -> ModeForecast:
+                miss: tuple[float, float] = (MISS_COST_M, MISS_RADIUS_M),
+                speed_factor: np.ndarray | None = None) -> ModeForecast:
         """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS; "miss" at `miss` = (cost_m,
         radius_m)). With `mirror` the model also predicts each mirrored scene, and its modes join the mixture
         the coverage ranking covers; with `aggregate` the K modes are that mixture merged by k-means
-        (mode_aggregation.py)."""
+        (mode_aggregation.py). With `speed_factor` [S] each sample's inputs are scaled by it about the target
+        and its modes scaled back (speed_norm.py)."""
+        from amdcli.predict.speed_norm import scaled_samples
+
         self.check_compatible(samples)
+        if speed_factor is not None:
+            samples = scaled_samples(samples, speed_factor)
+            factor = torch.as_tensor(speed_factor, dtype=torch.float64)           # [S]
         s = len(samples)
         probs, locs, scales, model_probs = [], [], [], []
         nested = self.nested_modes
@@ -143,7 +156,8 @@ class AMDPredictor:
             task = bar.add_task("predict", total=s, info="", visible=show_progress)
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
-                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate, nested, miss)
+                f = None if speed_factor is None else factor[start:start + len(batch)].to(self.device)
+                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate, nested, miss, f)
                 for acc, value in zip((probs, locs, scales, model_probs), ranked):
                     acc.append(value.cpu())
                 bar.advance(task, len(batch))

@@ -20,6 +20,7 @@ from amdcli.errors import AmdInputError
 from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
+from amdcli.predict.speed_norm import sample_factors
 
 
 @dataclass
@@ -36,12 +37,14 @@ class PredictConfig:
                                 # or to aggregate)
     aggregate: str = "auto"     # the K modes predicted = the mirrored prediction's 2K modes merged by k-means
                                 # (predict/mode_aggregation.py): on | off | auto (= what a shipped model records)
+    speed_norm: str = "auto"    # scale a scene whose speed lies outside the training scenes' range to the training
+                                # speed (predict/speed_norm.py): on | off | auto (= what a shipped model records)
     batch_size: int = 256
     device: str = "cpu"
 
 
 MIRROR_CHOICES = ("auto", "on", "off")
-AGGREGATE_CHOICES = MIRROR_CHOICES
+AGGREGATE_CHOICES = SPEED_NORM_CHOICES = MIRROR_CHOICES
 RANKING_CHOICES = ("auto", *RANKINGS)
 
 
@@ -79,6 +82,34 @@ def uses_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
     return mirror and wants_aggregate(cfg, predictor)
 
 
+def uses_speed_norm(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
+    """Whether `cfg.speed_norm` asks for scene speed normalisation: on, or auto where the shipped model records
+    on. Refuses on for a checkpoint that records no training speed (trained before it was recorded)."""
+    wanted = cfg.speed_norm == "on" or (cfg.speed_norm == "auto" and recorded(predictor, "speed_norm", "off") == "on")
+    if wanted and not predictor.meta.get("speed_reference"):
+        raise AmdInputError(predictor.checkpoint, "records no training speed for speed_norm (trained before "
+                                                  "amdcli recorded one); predict with --speed-norm off")
+    return wanted
+
+
+def speed_factors(samples: SampleSet, predictor: AMDPredictor, applied: bool, quiet: bool) -> dict[str, float]:
+    """{scene: factor} of the scenes whose speed lies outside the training scenes' range (predict/speed_norm.py;
+    {} where the checkpoint records no training speed), each said on the console: scaled where `applied`,
+    else a hint."""
+    from amdcli.console import console
+    from amdcli.predict.speed_norm import SpeedReference, scene_factors
+
+    if not predictor.meta.get("speed_reference"):
+        return {}
+    factors = scene_factors(samples, SpeedReference.from_dict(predictor.meta["speed_reference"]))
+    for scene, f in factors.items():
+        if f != 1.0 and not quiet:
+            then = f"scaled by {f:.3f}" if applied else "check its time step and units (--speed-norm on scales it)"
+            console.print(f"speed: scene {scene} moves {1 / f:.2f}x the training speed, beyond every training "
+                          f"scene; {then}", highlight=False)
+    return factors
+
+
 def config_path_for(out: Path) -> Path:
     """predictions.parquet -> predictions.config.toml beside it."""
     out = Path(out)
@@ -97,6 +128,9 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | list[Path] | None) -> 
         raise AmdInputError(None, f"unknown mirror {cfg.mirror!r} (choose from {', '.join(MIRROR_CHOICES)})")
     if cfg.aggregate not in AGGREGATE_CHOICES:
         raise AmdInputError(None, f"unknown aggregate {cfg.aggregate!r} (choose from {', '.join(AGGREGATE_CHOICES)})")
+    if cfg.speed_norm not in SPEED_NORM_CHOICES:
+        raise AmdInputError(None, f"unknown speed_norm {cfg.speed_norm!r} (choose from "
+                                  f"{', '.join(SPEED_NORM_CHOICES)})")
     if cfg.mirror == "on" and cfg.ranking == "probability":
         raise AmdInputError(None, 'mirror = "on" needs the coverage or miss ranking, not "probability"')
     if cfg.model != "amd":
@@ -108,6 +142,7 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | list[Path] | None) -> 
         raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
     predictor = AMDPredictor(checkpoint, resolve_device(cfg.device))
     uses_aggregate(cfg, predictor)                                   # refuse aggregate = on without the mirror
+    uses_speed_norm(cfg, predictor)                                  # ... and speed_norm = on without a reference
     return predictor
 
 
@@ -130,10 +165,15 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
     if predictor is not None:
         mirror, aggregate = uses_mirror(cfg, predictor), uses_aggregate(cfg, predictor)
         ranking, miss = resolved_ranking(cfg, predictor), (cfg.miss_cost_m, cfg.miss_radius_m)
-        fc = predictor.predict(samples, cfg.batch_size, show_progress, ranking, mirror, aggregate, miss)
+        normalise = uses_speed_norm(cfg, predictor)
+        factors = speed_factors(samples, predictor, normalise, not show_progress)
+        factor = sample_factors(samples, factors) if normalise else None
+        fc = predictor.predict(samples, cfg.batch_size, show_progress, ranking, mirror, aggregate, miss, factor)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
                  "epoch": predictor.meta.get("epoch"), "ranking": ranking, "mirror": mirror,
-                 "aggregate": aggregate}
+                 "aggregate": aggregate, "speed_norm": normalise}
+        if normalise:
+            extra["speed_factors"] = {s: f for s, f in factors.items() if f != 1.0}   # the scenes it scaled
         if ranking == "miss":
             extra["miss_cost_m"], extra["miss_radius_m"] = miss
         if predictor.meta.get("members"):

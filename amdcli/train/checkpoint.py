@@ -183,7 +183,8 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     gives a ModelEnsemble (amdcli/model/ensemble.py) whose meta is its first member's.
 
     meta: config (resolved dict), history_steps, future_steps, dt_s, ablation, epoch, step, train_part,
-    val_part, checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint), predict (the
+    val_part, speed_reference (the training windows' speed, predict/speed_norm.py; None where not recorded),
+    checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint), predict (the
     `amd predict` settings a shipped model was validated with, e.g. {"aggregate": "on"}; {} for a run's),
     members (the paths of a list's members, else []), member_configs (every member's config, [] for one model).
     """
@@ -200,7 +201,7 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     nets = [_model_from(run, path, device) for run in runs]
     model = nets[0] if len(nets) == 1 else _ensemble(nets, path)
     meta = {k: state.get(k) for k in ("config", "history_steps", "future_steps", "dt_s", "ablation", "epoch",
-                                      "step", "train_part", "val_part")}
+                                      "step", "train_part", "val_part", "speed_reference")}
     meta["checkpoint"] = str(path)
     meta["shipped"] = state.get("name") if path.suffix == SHIPPED_SUFFIX else None
     meta["predict"] = dict(state.get("predict") or {})     # a shipped model's recorded `amd predict` choices

@@ -221,6 +221,16 @@ def _end_epoch(state: RunState, cfg: TrainConfig, flags, model: AMDModel, train:
     return row
 
 
+def training_speed(train: SampleSet) -> dict | None:
+    """The training windows' speed reference for `amd predict --speed-norm` (None with too few moving targets)."""
+    from amdcli.predict.speed_norm import speed_reference
+
+    try:
+        return speed_reference(train).to_dict()
+    except ValueError:
+        return None
+
+
 def _checkpoint(state: RunState, cfg: TrainConfig, model, moco, optimizer, scheduler, generator,
                 info: DistInfo, train: SampleSet, parts, momentum: float) -> dict:
     rng = capture_rng(generator)
@@ -229,7 +239,7 @@ def _checkpoint(state: RunState, cfg: TrainConfig, model, moco, optimizer, sched
     rank_rng = [all_gather_cat(rng["torch"][None], info), all_gather_cat(rng["generator"][None], info)]
     return {"config": to_dict(cfg), "history_steps": train.history_steps, "future_steps": train.future_steps,
             "dt_s": train.dt_s, "ablation": cfg.ablation, "train_part": parts.train_name,
-            "val_part": parts.val_name, **state.to_dict(), "model": model.state_dict(),
+            "val_part": parts.val_name, "speed_reference": training_speed(train), **state.to_dict(), "model": model.state_dict(),
             "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "moco": moco.state_dict(),
             "momentum": float(momentum), "rng": rng,
             "rank_rng": {"torch": rank_rng[0], "generator": rank_rng[1], "world_size": info.world_size},

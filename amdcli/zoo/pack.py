@@ -25,7 +25,7 @@ BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
 REPO = Path(__file__).resolve().parents[2]
 # the `amd predict` settings a shipped model may record (what its auto options follow)
-PREDICT_KEYS = {"aggregate": ("on", "off"), "ranking": ("coverage", "miss")}
+PREDICT_KEYS = {"aggregate": ("on", "off"), "ranking": ("coverage", "miss"), "speed_norm": ("on", "off")}
 
 
 def git_commit(repo: Path = REPO) -> str:
@@ -155,8 +155,35 @@ def check_predict(predict: dict | None) -> dict:
     return predict
 
 
+def with_speed_reference(state: dict, data_root: Path, predict: dict) -> dict:
+    """`state` with its training speed (predict/speed_norm.py) where its run recorded none (trained before
+    amdcli recorded it): computed from its train part under `data_root` where that is there; a model to record
+    speed_norm on needs it."""
+    if state.get("speed_reference"):
+        return state
+    from amdcli.data.samples import SampleSet
+    from amdcli.predict.speed_norm import speed_reference
+
+    train_dir = Path(data_root) / str(state.get("train_part") or "")
+    if not (train_dir / AGENTS).is_file():
+        if predict.get("speed_norm") == "on":
+            raise AmdInputError(train_dir, "no agents.parquet: the model's train part sets its speed reference")
+        return state
+    try:
+        return {**state, "speed_reference": speed_reference(SampleSet.from_part(train_dir, lanes=False)).to_dict()}
+    except ValueError:                                   # too few moving targets to have a speed
+        return state
+
+
 def _check_made_as(inputs: list[dict], predict: dict, report_path: Path) -> None:
-    """Refuse a report whose predictions were not made with the aggregation and ranking the model is to record."""
+    """Refuse a report whose predictions were not made with the aggregation, ranking and speed normalisation
+    the model is to record."""
+    want = predict.get("speed_norm") == "on"
+    made = {bool(i.get("meta", {}).get("speed_norm", False)) for i in inputs}
+    if made != {want}:
+        have, should = ("off", "on") if want else ("on", "off")
+        raise AmdInputError(report_path, f"its predictions were made with speed_norm {have}, but the model is to "
+                                         f"record speed_norm {should}: predict again with --speed-norm {should}")
     want = predict.get("aggregate") == "on"
     made = {bool(i.get("meta", {}).get("aggregate", False)) for i in inputs}
     if made != {want}:
@@ -171,9 +198,9 @@ def _check_made_as(inputs: list[dict], predict: dict, report_path: Path) -> None
 
 
 def _check_as_shipped(path: Path | list[Path], weights: list[dict], predict: dict, test_dir: Path, part: str,
-                      n: int) -> dict:
+                      n: int, speed: dict | None = None) -> dict:
     """The slice check, predicted as the shipped file will: its (float16) weights (one state dict per ensemble
-    member), its recorded predict settings."""
+    member), its recorded predict settings and training speed."""
     from amdcli.predict.predictors import AMDPredictor
 
     predictor = AMDPredictor(path)
@@ -181,6 +208,7 @@ def _check_as_shipped(path: Path | list[Path], weights: list[dict], predict: dic
     for net, state in zip(nets, weights, strict=True):
         net.load_state_dict(state)
     predictor.meta["predict"] = dict(predict)
+    predictor.meta["speed_reference"] = speed or predictor.meta.get("speed_reference")
     return check_record(predictor, test_dir, part, n)
 
 
@@ -257,6 +285,7 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     runs = [(state, d, c, k) for d, c, k in zip(run_dirs, ckpts, commits) for state in run_states(read_model_state(c))]
     states = [state for state, *_ in runs]
     test_dir = _test_dir(inputs, test_data, test_report)
+    states = [with_speed_reference(s, find_root(test_dir), predict) for s in states]
     contract = contract_for(states[0], test_dir, scene)
     for state, _, ckpt, _ in runs[1:]:
         if contract_for(state, test_dir, scene) != contract:
@@ -265,7 +294,7 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     metrics = metrics_for(report, model, inputs)
     weights = [stored_weights(s["model"]) for s in states]
     metrics["check"] = _check_as_shipped(ckpts if members else ckpts[0], weights, predict, test_dir,
-                                         inputs[0]["part"], check_samples)
+                                         inputs[0]["part"], check_samples, states[0].get("speed_reference"))
     provenance = [dict(s["provenance"]) if _is_shipped(c) else provenance_for(s, d, c, k)   # a shipped one's stands
                   for s, d, c, k in runs]
     if len(states) > 1:
@@ -280,6 +309,25 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
              "provenance": shipped["provenance"], "metrics": metrics, "predict": predict}
     write_index([e for e in entries if e["name"] != name] + [entry], folder)
     read_shipped(path)                                  # through the index: checksum and contract
+    return entry
+
+
+def record_speed_reference(name: str, data_root: Path, *, zoo: Path | None = None) -> dict:
+    """Record a shipped model's training speed (predict/speed_norm.py), computed from its train part under
+    `data_root`, in NAME.amdw and its index entry; weights, metrics and predict settings stay as shipped (with
+    speed_norm off, predictions do not change). For models packed before amdcli recorded it; returns the entry."""
+    folder = zoo_dir(zoo)
+    entries = read_index(folder)
+    entry = next((e for e in entries if e["name"] == name), None)
+    if entry is None:
+        raise AmdInputError(folder, f"ships no model named {name!r}")
+    path = folder / entry["file"]
+    state = read_shipped(path)
+    state = with_speed_reference({**state, "speed_reference": None}, data_root, {"speed_norm": "on"})
+    sha = write_shipped(state, path)
+    entry = {**entry, "sha256": sha, "bytes": path.stat().st_size}
+    write_index([entry if e["name"] == name else e for e in entries], folder)
+    read_shipped(path)
     return entry
 
 
@@ -299,6 +347,8 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     path = folder / entry["file"]
     state = read_shipped(path)
     state["predict"] = check_predict({**(state.get("predict") or {}), **(predict or {})})
+    test_dir = _test_dir(inputs, test_data, test_report)
+    state = with_speed_reference(state, find_root(test_dir), state["predict"])
     state["model"] = stored_weights(state["model"])       # a file shipped before float16 storage is halved here
     state["weights_sha256"] = weights_sha256(state["model"])
     members = state.get("members") or []
@@ -308,7 +358,7 @@ def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, te
     _check_made_as(inputs, state["predict"], test_report)
     metrics = metrics_for(report, model, inputs)
     metrics["check"] = _check_as_shipped(path, [state["model"]] + [m["model"] for m in members], state["predict"],
-                                         _test_dir(inputs, test_data, test_report), inputs[0]["part"], check_samples)
+                                         test_dir, inputs[0]["part"], check_samples, state.get("speed_reference"))
     state["metrics"] = metrics
     sha = write_shipped(state, path)
     entry = {**entry, "sha256": sha, "bytes": path.stat().st_size, "metrics": metrics, "predict": state["predict"]}

@@ -37,7 +37,7 @@ SHIPPED_FORMAT = "amdcli-shipped-model"
 SHIPPED_VERSION = 1
 SHIPPED_SUFFIX = ".amdw"
 CHECKPOINT_KEYS = ("config", "history_steps", "future_steps", "dt_s", "ablation", "epoch", "step", "train_part",
-                   "val_part")
+                   "val_part", "speed_reference")
 REQUIRED = ("name", "model", "weights_sha256", "config", "history_steps", "future_steps", "contract",
             "provenance", "metrics")
 

@@ -1,0 +1,142 @@
+"""predict/speed_norm.py: scene speeds, the training reference and the scene factors against hand-computed
+cases; scaling the inputs and the modes back; `amd predict --speed-norm` (refusals, what the predictions record)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from typer.testing import CliRunner
+
+from amdcli.cli import app
+from amdcli.data.samples import SampleSet
+from amdcli.data.synthetic import write_synthetic_root
+from amdcli.predict.predictions_io import load_predictions
+from amdcli.predict.predictors import AMDPredictor
+from amdcli.predict.speed_norm import (MIN_MOVING, SpeedReference, last_step_speed, moving_speed, sample_factors,
+                                       scaled_samples, scene_factors, scene_speeds, speed_reference)
+from amdcli.train.checkpoint import save_checkpoint
+
+from test_predict_amd import _checkpoint
+
+DT = 0.4
+
+
+def _walkers(speeds: dict[str, list[float]]) -> SampleSet:
+    """Targets walking straight along +x at the given speeds (m/s), one scene per key; no neighbours."""
+    v = np.concatenate([np.asarray(s, float) for s in speeds.values()])      # [S]
+    steps = np.arange(-7, 1) * DT                                            # [T_h] the last step ends at 0
+    hist = np.zeros((len(v), 8, 2), np.float32)
+    hist[..., 0] = v[:, None] * steps
+    scenes = np.concatenate([[name] * len(s) for name, s in speeds.items()]).astype(object)
+    s = len(v)
+    arrays = {"target_hist": hist, "target_hist_mask": np.ones((s, 8), bool),
+              "target_fut": np.zeros((s, 12, 2), np.float32), "target_fut_mask": np.ones((s, 12), bool),
+              "nbr_hist": np.ones((s, 1, 8, 2), np.float32), "lane_nodes": np.ones((s, 1, 1, 2), np.float32)}
+    ids = np.array([f"s{i}" for i in range(s)], object)
+    return SampleSet(arrays, ids, scenes, np.arange(s), DT, Path("walkers"), ids)
+
+
+def test_last_step_speed_is_the_last_displacement_over_dt_and_nan_where_a_step_is_missing():
+    samples = _walkers({"a": [1.0, 2.0]})
+    samples.arrays["target_hist"][1, -2] = [-0.3, -0.4]                      # 0.5 m in 0.4 s: 1.25 m/s
+    samples.arrays["target_hist_mask"][0, -2] = False
+    speed = last_step_speed(samples)
+    assert np.isnan(speed[0])
+    assert speed[1] == pytest.approx(1.25, rel=1e-6)
+
+
+def test_moving_speed_is_the_median_of_the_moving_and_nan_with_too_few():
+    still = [0.1] * 50                                                       # below MOVING_MS: never counted
+    assert moving_speed(np.array(still + [1.0] * 10 + [2.0] * 11)) == 2.0
+    assert np.isnan(moving_speed(np.array(still + [1.0] * (MIN_MOVING - 1))))
+    assert np.isnan(moving_speed(np.array([np.nan] * 30)))
+
+
+def test_reference_and_factors_by_hand():
+    # training: scene a walks 1.0 m/s, b 2.0 m/s (30 each) -> median 1.5, ratios 1.5 / 1 and 1.5 / 2
+    ref = speed_reference(_walkers({"a": [1.0] * 30, "b": [2.0] * 30}))
+    assert (ref.moving_ms, ref.ratio_min, ref.ratio_max) == pytest.approx((1.5, 0.75, 1.5))
+    # c walks 4 m/s (ratio 0.375 < 0.75: scaled by 0.375), d 1.2 m/s (1.25: inside), e too few to tell
+    test = _walkers({"c": [4.0] * 25, "d": [1.2] * 25, "e": [9.0] * 5})
+    factors = scene_factors(test, ref)
+    assert factors == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0})
+    np.testing.assert_allclose(sample_factors(test, factors), [0.375] * 25 + [1.0] * 30)
+    scenes, speeds = scene_speeds(test)
+    assert list(scenes) == ["c", "d", "e"] and np.isnan(speeds[2])
+
+
+def test_reference_of_a_set_with_too_few_moving_targets_is_refused():
+    with pytest.raises(ValueError, match="moving targets"):
+        speed_reference(_walkers({"a": [0.1] * 40 + [1.0] * 3}))
+    one = speed_reference(_walkers({"a": [1.0] * 5, "b": [1.0] * 20}))      # a has no speed of its own
+    assert (one.ratio_min, one.ratio_max) == (1.0, 1.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(factor=st.lists(st.floats(0.2, 5.0), min_size=3, max_size=3))
+def test_scaling_scales_every_input_position_and_no_future(factor):
+    samples = _walkers({"a": [0.5, 1.0, 2.0]})
+    f = np.array(factor)
+    out = scaled_samples(samples, f)
+    for key in ("target_hist", "nbr_hist", "lane_nodes"):
+        want = samples.arrays[key] * f.reshape((-1,) + (1,) * (samples.arrays[key].ndim - 1))
+        np.testing.assert_allclose(out.arrays[key], want, rtol=1e-6)
+    assert out.arrays["target_fut"] is samples.arrays["target_fut"]
+    np.testing.assert_allclose(last_step_speed(out), last_step_speed(samples) * f, rtol=1e-5)
+
+
+def test_predictor_predicts_the_scaled_scene_and_scales_its_modes_back(tmp_path):
+    samples = SampleSet.from_part(write_synthetic_root(tmp_path / "data", {"test": 6}, lanes=True) / "test")
+    _checkpoint(tmp_path / "best.pt")
+    predictor = AMDPredictor(tmp_path / "best.pt")
+    f = np.array([0.5, 1.0, 2.0, 0.4, 1.0, 3.0])
+    normed = predictor.predict(samples, show_progress=False, speed_factor=f)
+    raw = predictor.predict(scaled_samples(samples, f), show_progress=False)
+    np.testing.assert_allclose(normed.loc, raw.loc / f[:, None, None, None], rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(normed.scale, raw.scale / f[:, None, None, None], rtol=1e-6)
+    np.testing.assert_allclose(normed.prob, raw.prob, rtol=1e-9)
+    ones = predictor.predict(samples, show_progress=False, speed_factor=np.ones(6))
+    np.testing.assert_allclose(ones.loc, predictor.predict(samples, show_progress=False).loc, atol=1e-12)
+
+
+def _with_reference(src: Path, dst: Path, ref: SpeedReference) -> Path:
+    state = torch.load(src, weights_only=True)
+    save_checkpoint({**state, "speed_reference": ref.to_dict()}, dst)
+    return dst
+
+
+def test_predict_speed_norm_scales_the_scenes_outside_the_range_and_records_them(tmp_path):
+    part = write_synthetic_root(tmp_path / "data", {"test": 30}, lanes=True) / "test"
+    _checkpoint(tmp_path / "plain.pt")
+    speed = moving_speed(last_step_speed(SampleSet.from_part(part)))
+    slow = _with_reference(tmp_path / "plain.pt", tmp_path / "slow.pt", SpeedReference(speed / 2, 0.8, 1.25))
+    runs = {}
+    for n, (ckpt, option) in enumerate(((slow, ["--speed-norm", "on"]), (slow, []), (slow, ["--speed-norm", "off"]))):
+        out = tmp_path / f"{n}.parquet"
+        res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(ckpt), "--out", str(out), *option])
+        assert res.exit_code == 0, res.output
+        runs[n] = load_predictions(out)
+    assert runs[0].meta["speed_norm"] is True
+    assert runs[0].meta["speed_factors"] == pytest.approx({"synthetic-test": 0.5})  # walks 2x the reference
+    assert runs[1].meta["speed_norm"] is False and runs[2].meta["speed_norm"] is False   # auto: a run records no choice
+    assert "speed_factors" not in runs[1].meta
+    inside = _with_reference(tmp_path / "plain.pt", tmp_path / "inside.pt", SpeedReference(speed, 0.8, 1.25))
+    res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(inside), "--out",
+                                   str(tmp_path / "in.parquet"), "--speed-norm", "on"])
+    assert res.exit_code == 0 and load_predictions(tmp_path / "in.parquet").meta["speed_factors"] == {}
+
+
+def test_predict_speed_norm_refusals(tmp_path):
+    part = write_synthetic_root(tmp_path / "data", {"test": 4}, lanes=True) / "test"
+    _checkpoint(tmp_path / "plain.pt")                                       # records no training speed
+    for option, message in ((["--speed-norm", "on"], "records no training speed"),
+                            (["--speed-norm", "fast"], "unknown speed_norm 'fast'")):
+        res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(tmp_path / "plain.pt"), "--out",
+                                       str(tmp_path / "x.parquet"), *option])
+        assert res.exit_code == 2 and message in res.output, res.output
+    assert not (tmp_path / "x.parquet").exists()
