@@ -20,6 +20,10 @@
 # where that gave the better val minADE_20 at 24 epochs; docs/model.md "Schedules: ETH/UCY"), and "all" for the
 # all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose
 # (ETH_MIRROR may name "all" too; by default it does not).
+# ETH_TRAINVAL: the held-out scenes whose models train on the train and val files of the other scenes together
+# (a root of symbolic links, raw-tv/, preprocessed into data/eth-ucy-tv) for their fixed schedule with no
+# validation part (default "univ zara1"; docs/model.md "Training on the val files too"); the others keep
+# <scene>/val to choose best.pt on.
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
 # "--aggregate on --ranking miss", which gave the better hold-out figures; docs/model.md "Mode aggregation",
 # docs/evaluate.md "Ranking for misses").
@@ -34,6 +38,7 @@ RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
 ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
+ETH_TRAINVAL="${ETH_TRAINVAL-univ zara1}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}"
 NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
 mkdir -p "$OUT"
@@ -89,11 +94,29 @@ ship() {
 if [[ "$RAW_ETH" != - ]]; then
     [[ -f "$OUT/data/eth-ucy/manifest.json" ]] || timed "preprocess eth-ucy" "$AMD" preprocess eth-ucy "$RAW_ETH" --out "$OUT/data/eth-ucy"
     [[ -f "$OUT/data/eth-ucy.tails" ]] || { timed "label-tail eth-ucy" "$AMD" label-tail "$OUT/data/eth-ucy"; touch "$OUT/data/eth-ucy.tails"; }
+    tv=()                             # the ETH_TRAINVAL scenes that are wanted
+    for scene in $ETH_TRAINVAL; do wanted "eth-ucy-$scene" && tv+=("$scene"); done
+    if [[ ${#tv[@]} -gt 0 && ! -f "$OUT/data/eth-ucy-tv/manifest.json" ]]; then
+        for scene in "${tv[@]}"; do   # <scene>/train: the train and val files of the other scenes
+            mkdir -p "$OUT/raw-tv/$scene/train"
+            for f in "$RAW_ETH/$scene/train/"* "$RAW_ETH/$scene/val/"*; do ln -sfn "$(cd "$(dirname "$f")" && pwd)/$(basename "$f")" "$OUT/raw-tv/$scene/train/"; done
+            for sub in val test; do ln -sfn "$(cd "$RAW_ETH/$scene/$sub" && pwd)" "$OUT/raw-tv/$scene/$sub"; done
+        done
+        timed "preprocess eth-ucy-tv" "$AMD" preprocess eth-ucy "$OUT/raw-tv" --out "$OUT/data/eth-ucy-tv"
+    fi
+    if [[ ${#tv[@]} -gt 0 && ! -f "$OUT/data/eth-ucy-tv.tails" ]]; then
+        timed "label-tail eth-ucy-tv" "$AMD" label-tail "$OUT/data/eth-ucy-tv"; touch "$OUT/data/eth-ucy-tv.tails"
+    fi
     for scene in eth hotel univ zara1 zara2; do
         epochs="$ETH_EPOCHS"
         for kv in $ETH_LONG; do [[ "${kv%%=*}" == "$scene" ]] && epochs="${kv#*=}"; done
-        ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$(eth_settings "$scene")" \
-            "$epochs"
+        if listed "$ETH_TRAINVAL" "$scene"; then
+            ship "eth-ucy-$scene" "$OUT/data/eth-ucy-tv" "--train-part $scene/train --val-part none" "$scene/test" \
+                "$(eth_settings "$scene")" "$epochs"
+        else
+            ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$(eth_settings "$scene")" \
+                "$epochs"
+        fi
     done
     if wanted eth-ucy-all; then       # raw/ of the Social-GAN download: every scene's train and val files
         all="$OUT/raw-all/all"
