@@ -450,12 +450,36 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     (out / "data" / "eth-ucy.tails").touch()
     names = [f"eth-ucy-{scene}" for scene in ("eth", "hotel", "univ", "zara1", "zara2")]
     calls = _train_zoo_calls(tmp_path, [str(tmp_path), "-", str(out), *names],
-                             {"ETH_LONG": "univ=48 eth=36", "ETH_MIRROR": "eth", "ETH_WIDE": "zara2"})
+                             {"ETH_LONG": "univ=48 eth=36", "ETH_MIRROR": "eth", "ETH_WIDE": "zara2",
+                              "ETH_TRAINVAL": ""})
     trains = {line.split("--train-part ")[1].split("/")[0]: line for line in calls if line.startswith("amd train")}
     epochs = {scene: line.split("--epochs ")[1].split()[0] for scene, line in trains.items()}
     assert epochs == {"eth": "36", "hotel": "24", "univ": "48", "zara1": "24", "zara2": "24"}
     assert [s for s, line in trains.items() if "random_mirror=true" in line] == ["eth"]
     assert [s for s, line in trains.items() if "hidden_dim=128" in line] == ["zara2"]
+
+
+def test_train_zoo_trains_the_trainval_scenes_on_the_val_files_too(tmp_path):
+    """ETH_TRAINVAL scenes train on raw-tv/<scene>/train (links to the train and val files of the other scenes)
+    with no validation part; the other scenes keep the plain root and choose best.pt on <scene>/val."""
+    raw = tmp_path / "raw"
+    for scene in ("univ", "hotel"):
+        for sub in ("train", "val", "test"):
+            (raw / scene / sub).mkdir(parents=True)
+            (raw / scene / sub / f"a_{sub}.txt").write_text("0\t1\t0\t0\n")
+    out = tmp_path / "out"
+    (out / "data" / "eth-ucy").mkdir(parents=True)
+    (out / "data" / "eth-ucy" / "manifest.json").touch()
+    (out / "data" / "eth-ucy.tails").touch()
+    calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ", "eth-ucy-hotel"],
+                             {"ETH_TRAINVAL": "univ"})
+    assert f"amd preprocess eth-ucy {out}/raw-tv --out {out}/data/eth-ucy-tv" in calls
+    assert sorted(p.name for p in (out / "raw-tv" / "univ" / "train").iterdir()) == ["a_train.txt", "a_val.txt"]
+    assert (out / "raw-tv" / "univ" / "test").resolve() == (raw / "univ" / "test").resolve()
+    assert not (out / "raw-tv" / "hotel").exists()
+    trains = {line.split("--train-part ")[1].split("/")[0]: line for line in calls if line.startswith("amd train")}
+    assert f"{out}/data/eth-ucy-tv --train-part univ/train --val-part none" in trains["univ"]
+    assert f"{out}/data/eth-ucy --train-part hotel/train " in trains["hotel"] and "--val-part" not in trains["hotel"]
 
 
 def test_train_zoo_all_scenes_model_takes_the_wide_setting(tmp_path):
