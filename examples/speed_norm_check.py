@@ -22,6 +22,7 @@ import torch
 from amdcli.data.samples import SampleSet
 from amdcli.evaluate.metrics import min_ade, min_fde
 from amdcli.predict.predictors import AMDPredictor
+from amdcli.predict.run import load_samples
 from amdcli.predict.speed_norm import sample_factors, scene_factors, speed_reference
 from amdcli.preprocess.eth_ucy import EthUcyConfig, preprocess_eth_ucy
 
@@ -30,7 +31,7 @@ RATES = (0.5, 0.667, 1.5, 2.0)
 
 def resample(rows: np.ndarray, r: float) -> np.ndarray:
     """Raw `frame ped x y` rows (frame step 10) seen r times faster: new frame 10k holds each pedestrian's
-    position at frame 10kr, linearly interpolated between annotations at most one step apart."""
+    position at frame 10kr, linearly interpolated between annotations at most one step apart (or annotated)."""
     out = []
     for ped in np.unique(rows[:, 1]):                                 # per pedestrian (an offline tool)
         track = rows[rows[:, 1] == ped]
@@ -39,7 +40,7 @@ def resample(rows: np.ndarray, r: float) -> np.ndarray:
         k = np.arange(np.ceil(f[0] / (10 * r)), np.floor(f[-1] / (10 * r)) + 1)
         t = k * 10 * r
         i = np.clip(np.searchsorted(f, t), 1, len(f) - 1) if len(f) > 1 else np.zeros(len(t), int)
-        ok = (f[i] - f[i - 1] <= 10.5) if len(f) > 1 else np.zeros(len(t), bool)
+        ok = ((f[i] - f[i - 1] <= 10.5) if len(f) > 1 else np.zeros(len(t), bool)) | np.isin(t, f)
         out.append(np.c_[k[ok] * 10, np.full(ok.sum(), ped), np.interp(t[ok], f, track[:, 2]),
                          np.interp(t[ok], f, track[:, 3])])
     out = np.concatenate(out)
@@ -62,12 +63,11 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("runs", type=Path, help="folder of one run per held-out scene, named after it")
     ap.add_argument("scenes", nargs="+", help="held-out scene id prefixes (as --val-part holdout:Y)")
     args = ap.parse_args(argv)
-    part = SampleSet.from_part(args.data / args.train_part, max_neighbors=4, lanes=False)
-    ids = part.scene_id.astype(str)
-    print(f"{'held out':14s} {'case':11s} {'n':>6s} {'factor':>7s}  as they are    normalised")
+    print(f"{'held out':14s} {'case':12s} {'n':>6s} {'factor':>7s}  as they are    normalised")
     for y in args.scenes:
-        held = np.char.startswith(ids, y)
         predictor = AMDPredictor(args.runs / y / "best.pt")
+        part = load_samples(args.data / args.train_part, predictor)  # capped at the run's neighbours / lanes
+        held = np.char.startswith(part.scene_id.astype(str), y)
         ref = speed_reference(part.subset(np.flatnonzero(~held)))
         cases = [("windows", part.subset(np.flatnonzero(held)))]
         with tempfile.TemporaryDirectory() as tmp:
@@ -80,14 +80,13 @@ def main(argv: list[str] | None = None) -> None:
                     for sub in ("train", "val"):
                         (raw / sub / f.name).symlink_to(raw / "test" / f.name)
                 preprocess_eth_ucy(raw.parent, Path(tmp) / f"d{r}", EthUcyConfig(workers=1), quiet=True)
-                cases.append((f"speed x{r:g}",
-                               SampleSet.from_part(Path(tmp) / f"d{r}" / "copy" / "test", max_neighbors=4)))
+                cases.append((f"speed x{r:g}", load_samples(Path(tmp) / f"d{r}" / "copy" / "test", predictor)))
             for name, samples in cases:
                 factors = scene_factors(samples, ref)
                 factor = sample_factors(samples, factors)
                 plain, normed = scores(predictor, samples, None), scores(predictor, samples, factor)
                 shown = "/".join(f"{f:.2f}" for f in sorted(set(factors.values())))
-                print(f"{y:14s} {name:11s} {len(samples):6d} {shown:>7s}  {plain[0]:.4f}/{plain[1]:.4f}  "
+                print(f"{y:14s} {name:12s} {len(samples):6d} {shown:>7s}  {plain[0]:.4f}/{plain[1]:.4f}  "
                       f"{normed[0]:.4f}/{normed[1]:.4f}", flush=True)
 
 

@@ -140,3 +140,20 @@ def test_predict_speed_norm_refusals(tmp_path):
                                        str(tmp_path / "x.parquet"), *option])
         assert res.exit_code == 2 and message in res.output, res.output
     assert not (tmp_path / "x.parquet").exists()
+
+
+def test_resampled_copies_show_the_same_walker_r_times_faster():
+    from example_scripts import load_example
+
+    resample = load_example("speed_norm_check").resample
+    rows = np.array([[f, 1, f / 10, 0.5] for f in (0, 10, 20, 30, 40)] +       # x = 0..4 m, one per 10 frames
+                    [[f, 2, f / 10, 1.0] for f in (0, 10, 40, 50)])           # a gap between 10 and 40
+    fast = resample(rows, 2.0)
+    np.testing.assert_allclose(fast[fast[:, 1] == 1], [[0, 1, 0, .5], [10, 1, 2, .5], [20, 1, 4, .5]])
+    slow = resample(rows, 0.5)
+    one = slow[slow[:, 1] == 1]
+    np.testing.assert_allclose(one[:, 0], np.arange(0, 90, 10))
+    np.testing.assert_allclose(one[:, 2], np.arange(9) / 2)
+    two = slow[slow[:, 1] == 2]                                                 # nothing inside the gap
+    np.testing.assert_allclose(two[:, 0], [0, 10, 20, 80, 90, 100])
+    np.testing.assert_allclose(two[:, 2], [0, 0.5, 1, 4, 4.5, 5])

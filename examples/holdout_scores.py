@@ -1,0 +1,40 @@
+"""minADE_K / minFDE_K (all K modes) of runs on the windows of one scene of a part: the scene a run held out of
+training (`amd train ... --val-part holdout:PREFIX`), scored on the same windows for runs whose data roots differ
+(docs/model.md "Training on the val files too").
+
+    .venv/bin/python examples/holdout_scores.py data/eth-ucy/eth/train crowds_zara01 RUN_A/best.pt RUN_B/best.pt
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from speed_norm_check import scores  # noqa: E402
+
+from amdcli.predict.predictors import AMDPredictor  # noqa: E402
+from amdcli.predict.run import load_samples  # noqa: E402
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("part", type=Path, help="a part folder holding the scene's windows")
+    ap.add_argument("scene", help="scene id prefix, as --val-part holdout:PREFIX")
+    ap.add_argument("checkpoints", type=Path, nargs="+")
+    args = ap.parse_args(argv)
+    for ckpt in args.checkpoints:
+        predictor = AMDPredictor(ckpt)
+        part = load_samples(args.part, predictor)                  # capped at the run's neighbours / lanes
+        held = part.subset(np.flatnonzero(np.char.startswith(part.scene_id.astype(str), args.scene)))
+        if not len(held):
+            sys.exit(f"error: {args.part}: no windows of a scene starting with {args.scene!r}")
+        ade, fde = scores(predictor, held, None)
+        print(f"{ckpt}  {args.scene} n={len(held)}  minADE/minFDE {ade:.4f}/{fde:.4f}")
+
+
+if __name__ == "__main__":
+    main()
