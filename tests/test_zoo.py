@@ -28,7 +28,7 @@ from amdcli.preprocess.example import write_example
 from amdcli.train.run import run_training
 from amdcli.zoo import for_data, get, list_models
 from amdcli.zoo.check import preprocess_slice, rescore
-from amdcli.zoo.index import ZOO_ENV, write_index
+from amdcli.zoo.index import ZOO_ENV, ZooModel, write_index
 from amdcli.zoo.pack import ship_run
 from amdcli.zoo.shipped_file import file_sha256, read_shipped, write_shipped
 from command_stubs import write_stub
@@ -302,6 +302,23 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
     assert all(torch.equal(new["model"][k], old["model"][k]) for k in old["model"])
     assert load_example("ship_model").main(["--rescore", "nope", "--test-report", str(tmp_path / "x.json"),
                                             "--zoo", str(zoo)]) == 2
+
+
+def test_retrain_commands_name_the_root_each_model_trains_on():
+    """examples/train_zoo.sh's roots: the all-scenes model eth-ucy-all, a leave-one-out model without a
+    validation part (trained on the train and val files) eth-ucy-tv, the others eth-ucy / nuscenes."""
+    import sys
+
+    sys.path.insert(0, str(REPO / "examples"))
+    from results_zoo import training_root
+
+    def model(dataset, scene, val_part):
+        return ZooModel("m", Path("m.amdw"), dataset, scene, "0", provenance={"val_part": val_part})
+
+    assert training_root(model("eth-ucy", None, None)) == "eth-ucy-all"
+    assert training_root(model("eth-ucy", "univ", None)) == "eth-ucy-tv"
+    assert training_root(model("eth-ucy", "univ", "univ/val")) == "eth-ucy"
+    assert training_root(model("nuscenes", None, "train:holdout")) == "nuscenes"
 
 
 def _record(packed, tmp_path, option: str, value: str, cfg: PredictConfig) -> Path:
