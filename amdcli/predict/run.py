@@ -105,8 +105,8 @@ def speed_factors(samples: SampleSet, predictor: AMDPredictor, applied: bool, qu
     for scene, f in factors.items():
         if f != 1.0 and not quiet:
             then = f"scaled by {f:.3f}" if applied else "check its time step and units (--speed-norm on scales it)"
-            console.print(f"speed: scene {scene} moves {1 / f:.2f}x the training speed, beyond every training "
-                          f"scene; {then}", highlight=False)
+            console.print(f"speed: scene {scene} moves {1 / f:.2f}x the training speed, outside the training "
+                          f"scenes' range; {then}", highlight=False)
     return factors
 
 
