@@ -178,18 +178,14 @@ def with_speed_reference(state: dict, data_root: Path, predict: dict) -> dict:
 def _check_made_as(inputs: list[dict], predict: dict, report_path: Path) -> None:
     """Refuse a report whose predictions were not made with the aggregation, ranking and speed normalisation
     the model is to record."""
-    want = predict.get("speed_norm") == "on"
-    made = {bool(i.get("meta", {}).get("speed_norm", False)) for i in inputs}
-    if made != {want}:
-        have, should = ("off", "on") if want else ("on", "off")
-        raise AmdInputError(report_path, f"its predictions were made with speed_norm {have}, but the model is to "
-                                         f"record speed_norm {should}: predict again with --speed-norm {should}")
-    want = predict.get("aggregate") == "on"
-    made = {bool(i.get("meta", {}).get("aggregate", False)) for i in inputs}
-    if made != {want}:
-        have, should = ("off", "on") if want else ("on", "off")
-        raise AmdInputError(report_path, f"its predictions were made with aggregate {have}, but the model is to "
-                                         f"record aggregate {should}: predict again with --aggregate {should}")
+    for key in ("aggregate", "speed_norm"):                        # on / off settings
+        want = predict.get(key) == "on"
+        made = {bool(i.get("meta", {}).get(key, False)) for i in inputs}
+        if made != {want}:
+            have, should = ("off", "on") if want else ("on", "off")
+            raise AmdInputError(report_path, f"its predictions were made with {key} {have}, but the model is to "
+                                             f"record {key} {should}: predict again with --{key.replace('_', '-')} "
+                                             f"{should}")
     ranking = predict.get("ranking")
     made = {i.get("meta", {}).get("ranking", "coverage") for i in inputs}
     if ranking is not None and made != {ranking}:
