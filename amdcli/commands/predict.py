@@ -43,8 +43,9 @@ def predict(
                                                      "model records (`amd models --json`).")] = None,
     speed_norm: Annotated[Optional[str], typer.Option(help="auto (default), on or off: a scene whose walkers "
                                                       "move faster or slower than any training scene is scaled "
-                                                      "to the training speed, predicted and scaled back; auto = "
-                                                      "what the shipped model records (the pedestrian models).")] = None,
+                                                      "to the training speed, predicted and scaled back (for "
+                                                      "data at another frame rate or scale); auto = what the "
+                                                      "shipped model records (none records on).")] = None,
     fps: Annotated[Optional[float], typer.Option(help="Frames per second of a track file that has `frame` "
                                                  "instead of `timestamp`.")] = None,
     plot: Annotated[bool, typer.Option("--plot", help="Also write <out>.png: the scene's tracks and every "

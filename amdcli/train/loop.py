@@ -239,7 +239,8 @@ def _checkpoint(state: RunState, cfg: TrainConfig, model, moco, optimizer, sched
     rank_rng = [all_gather_cat(rng["torch"][None], info), all_gather_cat(rng["generator"][None], info)]
     return {"config": to_dict(cfg), "history_steps": train.history_steps, "future_steps": train.future_steps,
             "dt_s": train.dt_s, "ablation": cfg.ablation, "train_part": parts.train_name,
-            "val_part": parts.val_name, "speed_reference": training_speed(train), **state.to_dict(), "model": model.state_dict(),
+            "val_part": parts.val_name, "speed_reference": training_speed(train), **state.to_dict(),
+            "model": model.state_dict(),
             "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "moco": moco.state_dict(),
             "momentum": float(momentum), "rng": rng,
             "rank_rng": {"torch": rank_rng[0], "generator": rank_rng[1], "world_size": info.world_size},
