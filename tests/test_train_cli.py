@@ -102,8 +102,6 @@ def test_foreign_checkpoint_is_refused_without_unpickling(run, tmp_path):
         load_model(tmp_path / "plain.pt")
     model, meta = load_model(run)                                  # a run folder: its best.pt
     assert meta["checkpoint"].endswith("best.pt") and meta["ablation"] == "noIC"
-    ref = meta["speed_reference"]                                  # the training windows' speed (speed_norm.py)
-    assert ref["moving_ms"] > 0 and 0 < ref["ratio_min"] <= ref["ratio_max"]
 
 
 def test_init_labels_must_cover_the_training_samples(data, tmp_path):

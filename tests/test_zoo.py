@@ -368,13 +368,14 @@ def test_a_recorded_ranking_is_what_predict_auto_does(packed, tmp_path):
 
 
 def test_training_speed_is_shipped_and_recorded_for_older_files(packed, tmp_path):
-    """The run's training speed travels into the shipped file; a file without one gets it from its train part
+    """Packing records the training speed from the run's train part; a file without one gets it so
     (examples/ship_model.py --speed-reference), with weights and metrics unchanged."""
     zoo = tmp_path / "zoo"
     shutil.copytree(packed["zoo"], zoo)
     shipped = get(NAME, zoo)
-    run_speed = torch.load(packed["run"] / "best.pt", weights_only=True)["speed_reference"]
-    assert run_speed and read_shipped(shipped.path)["speed_reference"] == run_speed
+    whole = speed_reference(SampleSet.from_part(packed["data"] / "plaza" / "train", lanes=False)).to_dict()
+    assert read_shipped(shipped.path)["speed_reference"] == whole
+    assert AMDPredictor(packed["run"] / "best.pt").meta["speed_reference"] is None   # a run's checkpoint: none
     state = read_shipped(shipped.path)
     state["speed_reference"] = None                                  # as packed before amdcli recorded it
     entry = {**json.loads((zoo / "index.json").read_text())["models"][0], "sha256": write_shipped(state, shipped.path)}
@@ -383,8 +384,7 @@ def test_training_speed_is_shipped_and_recorded_for_older_files(packed, tmp_path
     script = load_example("ship_model")
     assert script.main(["--speed-reference", NAME, str(packed["data"]), "--zoo", str(zoo)]) == 0
     after = get(NAME, zoo)
-    whole = speed_reference(SampleSet.from_part(packed["data"] / "plaza" / "train", lanes=False)).to_dict()
-    assert read_shipped(after.path)["speed_reference"] == whole      # its whole train part (the run had a limit)
+    assert read_shipped(after.path)["speed_reference"] == whole
     assert after.metrics == shipped.metrics and after.sha256 == file_sha256(after.path)
     assert script.main(["--speed-reference", "nope", str(packed["data"]), "--zoo", str(zoo)]) == 2
 

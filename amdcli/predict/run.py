@@ -84,11 +84,11 @@ def uses_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
 
 def uses_speed_norm(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
     """Whether `cfg.speed_norm` asks for scene speed normalisation: on, or auto where the shipped model records
-    on. Refuses on for a checkpoint that records no training speed (trained before it was recorded)."""
+    on. Refuses on for a checkpoint that records no training speed (a run's; shipped models record it)."""
     wanted = cfg.speed_norm == "on" or (cfg.speed_norm == "auto" and recorded(predictor, "speed_norm", "off") == "on")
     if wanted and not predictor.meta.get("speed_reference"):
-        raise AmdInputError(predictor.checkpoint, "records no training speed for speed_norm (trained before "
-                                                  "amdcli recorded one); predict with --speed-norm off")
+        raise AmdInputError(predictor.checkpoint, "records no training speed for speed_norm (a run's checkpoint "
+                                                  "does not; a shipped model does); predict with --speed-norm off")
     return wanted
 
 

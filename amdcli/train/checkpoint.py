@@ -183,7 +183,7 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     gives a ModelEnsemble (amdcli/model/ensemble.py) whose meta is its first member's.
 
     meta: config (resolved dict), history_steps, future_steps, dt_s, ablation, epoch, step, train_part,
-    val_part, speed_reference (the training windows' speed, predict/speed_norm.py; None where not recorded),
+    val_part, speed_reference (a shipped model's training speed, predict/speed_norm.py; None for a run's),
     checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint), predict (the
     `amd predict` settings a shipped model was validated with, e.g. {"aggregate": "on"}; {} for a run's),
     members (the paths of a list's members, else []), member_configs (every member's config, [] for one model).

@@ -84,7 +84,6 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     show = info.is_main and not quiet
     with start_up("loading and padding the samples", show):
         train, val = load_sets(parts, cfg.data)
-        speed = training_speed(train)                   # recorded in every checkpoint, for amd predict --speed-norm
     saved = check_run(Path(out), cfg, train, parts, resume=resume, overwrite=overwrite)
     needs_labels = flags.dcl or flags.ic                 # pseudo-labels feed DCL; IC keeps them current
     _check_sizes(cfg, flags, len(train), parts.train_dir, needs_labels, show)
@@ -153,7 +152,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
                 live.step(state.step_in_epoch, samples_seen / max(time.perf_counter() - t_epoch, 1e-9), values)
                 if state.step % cfg.checkpoint_every == 0 and state.step_in_epoch < n_steps:
                     folder.save(LAST, _checkpoint(state, cfg, model, moco, optimizer, scheduler, generator,
-                                                  info, train, parts, moco.momentum_at(progress), speed))
+                                                  info, train, parts, moco.momentum_at(progress)))
                 if on_step is not None:
                     on_step(state.step)
             epoch_s = time.perf_counter() - t_epoch
@@ -172,7 +171,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
             state.epoch += 1
             state.reset_epoch()
             ckpt = _checkpoint(state, cfg, model, moco, optimizer, scheduler, generator, info, train, parts,
-                               row["momentum"], speed)
+                               row["momentum"])
             folder.save(LAST, ckpt)
             if improved:
                 folder.save(BEST, ckpt)
@@ -222,26 +221,15 @@ def _end_epoch(state: RunState, cfg: TrainConfig, flags, model: AMDModel, train:
     return row
 
 
-def training_speed(train: SampleSet) -> dict | None:
-    """The training windows' speed reference for `amd predict --speed-norm` (None with too few moving targets)."""
-    from amdcli.predict.speed_norm import speed_reference
-
-    try:
-        return speed_reference(train).to_dict()
-    except ValueError:
-        return None
-
-
 def _checkpoint(state: RunState, cfg: TrainConfig, model, moco, optimizer, scheduler, generator,
-                info: DistInfo, train: SampleSet, parts, momentum: float, speed: dict | None) -> dict:
+                info: DistInfo, train: SampleSet, parts, momentum: float) -> dict:
     rng = capture_rng(generator)
     digest = torch.frombuffer(bytearray(weights_hash(model).encode()), dtype=torch.uint8)        # [16]
     rank_hashes = [bytes(r.tolist()).decode() for r in all_gather_cat(digest[None], info)]
     rank_rng = [all_gather_cat(rng["torch"][None], info), all_gather_cat(rng["generator"][None], info)]
     return {"config": to_dict(cfg), "history_steps": train.history_steps, "future_steps": train.future_steps,
             "dt_s": train.dt_s, "ablation": cfg.ablation, "train_part": parts.train_name,
-            "val_part": parts.val_name, "speed_reference": speed, **state.to_dict(),
-            "model": model.state_dict(),
+            "val_part": parts.val_name, **state.to_dict(), "model": model.state_dict(),
             "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "moco": moco.state_dict(),
             "momentum": float(momentum), "rng": rng,
             "rank_rng": {"torch": rank_rng[0], "generator": rank_rng[1], "world_size": info.world_size},

@@ -156,9 +156,8 @@ def check_predict(predict: dict | None) -> dict:
 
 
 def with_speed_reference(state: dict, data_root: Path, predict: dict) -> dict:
-    """`state` with its training speed (predict/speed_norm.py) where its run recorded none (trained before
-    amdcli recorded it): computed from its train part under `data_root` where that is there; a model to record
-    speed_norm on needs it."""
+    """`state` with its training speed (predict/speed_norm.py), computed from its train part under `data_root`
+    where that is there and it has none yet; a model to record speed_norm on needs it."""
     if state.get("speed_reference"):
         return state
     from amdcli.data.samples import SampleSet
