@@ -20,6 +20,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
 from amdcli.predict.mode_aggregation import aggregate_modes
 from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, pooled_mixture, rank_modes
+from amdcli.predict.speed_norm import scaled_samples
 
 BASELINE_SCALE_M = 1.0
 BASELINES: dict[str, Callable[[np.ndarray, np.ndarray, int], np.ndarray]] = {
@@ -143,8 +144,6 @@ class AMDPredictor:
         the coverage ranking covers; with `aggregate` the K modes are that mixture merged by k-means
         (mode_aggregation.py). With `speed_factor` [S] each sample's inputs are scaled by it about the target
         and its modes scaled back (speed_norm.py)."""
-        from amdcli.predict.speed_norm import scaled_samples
-
         self.check_compatible(samples)
         if speed_factor is not None:
             samples = scaled_samples(samples, speed_factor)

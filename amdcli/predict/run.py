@@ -20,7 +20,7 @@ from amdcli.errors import AmdInputError
 from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
-from amdcli.predict.speed_norm import sample_factors
+from amdcli.predict.speed_norm import SpeedReference, sample_factors, scene_factors
 
 
 @dataclass
@@ -96,8 +96,7 @@ def speed_factors(samples: SampleSet, predictor: AMDPredictor, applied: bool, qu
     """{scene: factor} of the scenes whose speed lies outside the training scenes' range (predict/speed_norm.py;
     {} where the checkpoint records no training speed), each said on the console: scaled where `applied`,
     else a hint."""
-    from amdcli.console import console
-    from amdcli.predict.speed_norm import SpeedReference, scene_factors
+    from amdcli.console import console                      # looked up when called (tests swap the console)
 
     if not predictor.meta.get("speed_reference"):
         return {}

@@ -55,8 +55,9 @@ def scene_speeds(samples: SampleSet) -> tuple[np.ndarray, np.ndarray]:
     """(scene ids [U], their moving speeds [U], NaN for a scene with too few moving targets); a loop over
     scenes, not samples."""
     speed = last_step_speed(samples)
-    scenes, inverse = np.unique(samples.scene_id.astype(str), return_inverse=True)
-    return scenes, np.array([moving_speed(speed[inverse == u]) for u in range(len(scenes))])
+    scenes, inverse, counts = np.unique(samples.scene_id.astype(str), return_inverse=True, return_counts=True)
+    groups = np.split(speed[np.argsort(inverse, kind="stable")], np.cumsum(counts)[:-1])   # one per scene
+    return scenes, np.array([moving_speed(g) for g in groups])
 
 
 def speed_reference(train: SampleSet) -> SpeedReference:
