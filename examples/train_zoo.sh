@@ -96,13 +96,16 @@ if [[ "$RAW_ETH" != - ]]; then
     [[ -f "$OUT/data/eth-ucy.tails" ]] || { timed "label-tail eth-ucy" "$AMD" label-tail "$OUT/data/eth-ucy"; touch "$OUT/data/eth-ucy.tails"; }
     tv=()                             # the ETH_TRAINVAL scenes that are wanted
     for scene in $ETH_TRAINVAL; do wanted "eth-ucy-$scene" && tv+=("$scene"); done
-    if [[ ${#tv[@]} -gt 0 && ! -f "$OUT/data/eth-ucy-tv/manifest.json" ]]; then
+    missing=()                        # wanted scenes the train-and-val root does not hold yet (built before without them)
+    for scene in "${tv[@]}"; do [[ -d "$OUT/data/eth-ucy-tv/$scene/train" ]] || missing+=("$scene"); done
+    if [[ ${#missing[@]} -gt 0 ]]; then
         for scene in "${tv[@]}"; do   # <scene>/train: the train and val files of the other scenes
             mkdir -p "$OUT/raw-tv/$scene/train"
             for f in "$RAW_ETH/$scene/train/"* "$RAW_ETH/$scene/val/"*; do ln -sfn "$(cd "$(dirname "$f")" && pwd)/$(basename "$f")" "$OUT/raw-tv/$scene/train/"; done
             for sub in val test; do ln -sfn "$(cd "$RAW_ETH/$scene/$sub" && pwd)" "$OUT/raw-tv/$scene/$sub"; done
         done
-        timed "preprocess eth-ucy-tv" "$AMD" preprocess eth-ucy "$OUT/raw-tv" --out "$OUT/data/eth-ucy-tv"
+        rm -f "$OUT/data/eth-ucy-tv.tails"
+        timed "preprocess eth-ucy-tv" "$AMD" preprocess eth-ucy "$OUT/raw-tv" --out "$OUT/data/eth-ucy-tv" --overwrite
     fi
     if [[ ${#tv[@]} -gt 0 && ! -f "$OUT/data/eth-ucy-tv.tails" ]]; then
         timed "label-tail eth-ucy-tv" "$AMD" label-tail "$OUT/data/eth-ucy-tv"; touch "$OUT/data/eth-ucy-tv.tails"

@@ -3,6 +3,7 @@ identical weights, rank 0 alone writes the run folder, and the MoCo queue is the
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import socket
@@ -141,6 +142,19 @@ def _running(pid: int) -> bool:
         return False
 
 
+def _states(pids: list[int]) -> str:
+    """Each process's state and the kernel function it sleeps in, for a failure message."""
+    out = []
+    for pid in pids:
+        d = Path("/proc") / str(pid)
+        try:
+            state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
+            out.append(f"{pid}:{state}:{(d / 'wchan').read_text() or '-'}")
+        except OSError:
+            out.append(f"{pid}:gone")
+    return " ".join(out)
+
+
 @pytest.mark.real_data
 @pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGKILL, signal.SIGINT], ids=["sigterm", "sigkill", "ctrl-c"])
@@ -159,19 +173,27 @@ def test_stopping_amd_train_stops_its_workers(tmp_path, sig):
         time.sleep(0.2)
     assert len(workers) == 2, proc.stderr.read() if proc.poll() is not None else "no workers"
     time.sleep(2)
-    if sig == signal.SIGINT:
-        os.killpg(proc.pid, sig)
-    else:
-        proc.send_signal(sig)
-    _, err = proc.communicate(timeout=60)
-    if sig == signal.SIGTERM:
-        assert proc.returncode == 143 and "continue with --resume" in err, err[-2000:]
-    if sig == signal.SIGINT:
-        assert proc.returncode == 130, err[-2000:]
-    deadline = time.time() + 30
-    while any(_running(w) for w in workers) and time.time() < deadline:
-        time.sleep(0.2)
-    assert not any(_running(w) for w in workers)
+    try:
+        if sig == signal.SIGINT:
+            os.killpg(proc.pid, sig)
+        else:
+            proc.send_signal(sig)
+        try:
+            _, err = proc.communicate(timeout=60)
+        except subprocess.TimeoutExpired:
+            pytest.fail(f"amd train still running 60 s after {sig.name}: {_states([proc.pid, *workers])}")
+        if sig == signal.SIGTERM:
+            assert proc.returncode == 143 and "continue with --resume" in err, err[-2000:]
+        if sig == signal.SIGINT:
+            assert proc.returncode == 130, err[-2000:]
+        deadline = time.time() + 30
+        while any(_running(w) for w in workers) and time.time() < deadline:
+            time.sleep(0.2)
+        assert not any(_running(w) for w in workers), _states(workers)
+    finally:                                    # whatever failed, nothing of this test trains on after it
+        with contextlib.suppress(OSError):
+            os.killpg(proc.pid, signal.SIGKILL)              # its own process group: the workers are in it
+        proc.wait()
 
 
 def test_workers_that_miss_ctrl_c_are_stopped_after_the_grace():

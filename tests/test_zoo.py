@@ -490,13 +490,37 @@ def test_train_zoo_trains_the_trainval_scenes_on_the_val_files_too(tmp_path):
     (out / "data" / "eth-ucy.tails").touch()
     calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ", "eth-ucy-hotel"],
                              {"ETH_TRAINVAL": "univ"})
-    assert f"amd preprocess eth-ucy {out}/raw-tv --out {out}/data/eth-ucy-tv" in calls
+    assert f"amd preprocess eth-ucy {out}/raw-tv --out {out}/data/eth-ucy-tv --overwrite" in calls
     assert sorted(p.name for p in (out / "raw-tv" / "univ" / "train").iterdir()) == ["a_train.txt", "a_val.txt"]
     assert (out / "raw-tv" / "univ" / "test").resolve() == (raw / "univ" / "test").resolve()
     assert not (out / "raw-tv" / "hotel").exists()
     trains = {line.split("--train-part ")[1].split("/")[0]: line for line in calls if line.startswith("amd train")}
     assert f"{out}/data/eth-ucy-tv --train-part univ/train --val-part none" in trains["univ"]
     assert f"{out}/data/eth-ucy --train-part hotel/train " in trains["hotel"] and "--val-part" not in trains["hotel"]
+
+
+def test_train_zoo_rebuilds_the_trainval_root_for_a_scene_it_lacks(tmp_path):
+    """A train-and-val root built for some scenes is kept for them and rebuilt (all scenes linked) when
+    ETH_TRAINVAL names a scene it does not hold yet."""
+    raw = tmp_path / "raw"
+    for scene in ("univ", "eth"):
+        for sub in ("train", "val", "test"):
+            (raw / scene / sub).mkdir(parents=True)
+            (raw / scene / sub / f"a_{sub}.txt").write_text("0\t1\t0\t0\n")
+    out = tmp_path / "out"
+    for root in ("eth-ucy", "eth-ucy-tv/univ/train"):
+        (out / "data" / root).mkdir(parents=True)
+    (out / "data" / "eth-ucy" / "manifest.json").touch()
+    for marker in ("eth-ucy.tails", "eth-ucy-tv.tails"):
+        (out / "data" / marker).touch()
+    calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ"], {"ETH_TRAINVAL": "univ"})
+    assert not any(line.startswith(("amd preprocess", "amd label-tail")) for line in calls)
+    calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ", "eth-ucy-eth"],
+                             {"ETH_TRAINVAL": "univ eth"})
+    assert f"amd preprocess eth-ucy {out}/raw-tv --out {out}/data/eth-ucy-tv --overwrite" in calls
+    assert f"amd label-tail {out}/data/eth-ucy-tv" in calls
+    assert sorted(p.name for p in (out / "raw-tv" / "eth" / "train").iterdir()) == ["a_train.txt", "a_val.txt"]
+    assert (out / "raw-tv" / "univ" / "train").is_dir()
 
 
 def test_train_zoo_all_scenes_model_takes_the_wide_setting(tmp_path):
