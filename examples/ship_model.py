@@ -73,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ranking", choices=("coverage", "miss"), default=None,
                     help="record `amd predict --ranking` for the model's auto (default: coverage; with --rescore: "
                          "keep what it records)")
-    ap.add_argument("--speed-norm", choices=("on", "off"), default=None,
+    ap.add_argument("--speed-norm", choices=("on", "fast", "off"), default=None,
                     help="record `amd predict --speed-norm` for the model's auto (default: off; with --rescore: "
                          "keep what it records)")
     ap.add_argument("--member", type=Path, action="append", default=[], metavar="RUN_DIR",

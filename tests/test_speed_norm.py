@@ -62,12 +62,14 @@ def test_reference_and_factors_by_hand():
     ref = speed_reference(_walkers({"a": [1.0] * 30, "b": [2.0] * 30}))
     assert (ref.moving_ms, ref.ratio_min, ref.ratio_max) == pytest.approx((1.5, 0.75, 1.5))
     # c walks 4 m/s (ratio 0.375 < 0.75: scaled by 0.375), d 1.2 m/s (1.25: inside), e too few to tell
-    test = _walkers({"c": [4.0] * 25, "d": [1.2] * 25, "e": [9.0] * 5})
+    # f 0.5 m/s (ratio 3 > 1.5: scaled by 3, but not when only faster scenes are)
+    test = _walkers({"c": [4.0] * 25, "d": [1.2] * 25, "e": [9.0] * 5, "f": [0.5] * 20})
     factors = scene_factors(test, ref)
-    assert factors == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0})
-    np.testing.assert_allclose(sample_factors(test, factors), [0.375] * 25 + [1.0] * 30)
+    assert factors == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0, "f": 3.0})
+    assert scene_factors(test, ref, faster_only=True) == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0, "f": 1.0})
+    np.testing.assert_allclose(sample_factors(test, factors), [0.375] * 25 + [1.0] * 30 + [3.0] * 20)
     scenes, speeds = scene_speeds(test)
-    assert list(scenes) == ["c", "d", "e"] and np.isnan(speeds[2])
+    assert list(scenes) == ["c", "d", "e", "f"] and np.isnan(speeds[2])
 
 
 def test_reference_of_a_set_with_too_few_moving_targets_is_refused():
@@ -121,21 +123,29 @@ def test_predict_speed_norm_scales_the_scenes_outside_the_range_and_records_them
         res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(ckpt), "--out", str(out), *option])
         assert res.exit_code == 0, res.output
         runs[n] = load_predictions(out)
-    assert runs[0].meta["speed_norm"] is True
+    assert runs[0].meta["speed_norm"] == "on"
     assert runs[0].meta["speed_factors"] == pytest.approx({"synthetic-test": 0.5})  # walks 2x the reference
-    assert runs[1].meta["speed_norm"] is False and runs[2].meta["speed_norm"] is False   # auto: a run records no choice
+    assert runs[1].meta["speed_norm"] == "off" and runs[2].meta["speed_norm"] == "off"  # auto: a run records none
     assert "speed_factors" not in runs[1].meta
     inside = _with_reference(tmp_path / "plain.pt", tmp_path / "inside.pt", SpeedReference(speed, 0.8, 1.25))
-    res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(inside), "--out",
-                                   str(tmp_path / "in.parquet"), "--speed-norm", "on"])
-    assert res.exit_code == 0 and load_predictions(tmp_path / "in.parquet").meta["speed_factors"] == {}
+    fast = _with_reference(tmp_path / "plain.pt", tmp_path / "fast.pt", SpeedReference(speed * 2, 0.8, 1.25))
+    # fast: the scene 2x the reference speed is scaled, the one at half of it is not (only a hint says so)
+    for ckpt, mode, factors in ((inside, "on", {}), (slow, "fast", {"synthetic-test": 0.5}), (fast, "fast", {}),
+                                (fast, "on", {"synthetic-test": 2.0})):
+        res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(ckpt), "--out",
+                                       str(tmp_path / "x.parquet"), "--speed-norm", mode, "--overwrite"])
+        assert res.exit_code == 0, res.output
+        meta = load_predictions(tmp_path / "x.parquet").meta
+        assert meta["speed_norm"] == mode and meta["speed_factors"] == pytest.approx(factors), (ckpt, mode)
+        assert ("check its time step" in res.output) == (ckpt == fast and mode == "fast"), res.output
 
 
 def test_predict_speed_norm_refusals(tmp_path):
     part = write_synthetic_root(tmp_path / "data", {"test": 4}, lanes=True) / "test"
     _checkpoint(tmp_path / "plain.pt")                                       # records no training speed
     for option, message in ((["--speed-norm", "on"], "records no training speed"),
-                            (["--speed-norm", "fast"], "unknown speed_norm 'fast'")):
+                            (["--speed-norm", "fast"], "records no training speed"),
+                            (["--speed-norm", "sideways"], "unknown speed_norm 'sideways'")):
         res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(tmp_path / "plain.pt"), "--out",
                                        str(tmp_path / "x.parquet"), *option])
         assert res.exit_code == 2 and message in res.output, res.output

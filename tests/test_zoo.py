@@ -389,14 +389,15 @@ def test_training_speed_is_shipped_and_recorded_for_older_files(packed, tmp_path
     assert script.main(["--speed-reference", "nope", str(packed["data"]), "--zoo", str(zoo)]) == 2
 
 
-def test_a_recorded_speed_norm_is_what_predict_auto_does(packed, tmp_path):
-    """--speed-norm on is recorded only from predictions made so; then `amd predict`'s auto normalises too."""
-    zoo = _record(packed, tmp_path, "speed-norm", "on", PredictConfig(speed_norm="on"))
+@pytest.mark.parametrize("mode", ["on", "fast"])
+def test_a_recorded_speed_norm_is_what_predict_auto_does(packed, tmp_path, mode):
+    """--speed-norm on / fast is recorded only from predictions made so; then `amd predict`'s auto does the same."""
+    zoo = _record(packed, tmp_path, "speed-norm", mode, PredictConfig(speed_norm=mode))
     shipped = get(NAME, zoo)
-    for cfg, expected in ((PredictConfig(), True), (PredictConfig(speed_norm="off"), False)):
+    for cfg, expected in ((PredictConfig(), mode), (PredictConfig(speed_norm="off"), "off")):
         out = tmp_path / f"{expected}.parquet"
         run_predict(packed["test"], out, cfg, shipped.path, quiet=True)
-        assert load_predictions(out).meta["speed_norm"] is expected, cfg
+        assert load_predictions(out).meta["speed_norm"] == expected, cfg
     check = shipped.metrics["check"]
     assert rescore(AMDPredictor(shipped.path), packed["test"], check) == check["scores"]
 

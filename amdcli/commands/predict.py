@@ -41,11 +41,12 @@ def predict(
                                                      "the 2K of the scene and its mirror image merged by "
                                                      "k-means (needs the mirror); auto = what the shipped "
                                                      "model records (`amd models --json`).")] = None,
-    speed_norm: Annotated[Optional[str], typer.Option(help="auto (default), on or off: a scene whose walkers "
-                                                      "move faster or slower than any training scene is scaled "
-                                                      "to the training speed, predicted and scaled back (for "
-                                                      "data at another frame rate or scale); auto = what the "
-                                                      "shipped model records (none records on).")] = None,
+    speed_norm: Annotated[Optional[str], typer.Option(help="auto (default), on, fast or off: a scene whose "
+                                                      "walkers move faster or slower than any training scene "
+                                                      "(fast: faster only) is scaled to the training speed, "
+                                                      "predicted and scaled back (for data at another frame "
+                                                      "rate or scale); auto = what the shipped model records "
+                                                      "(`amd models --json`).")] = None,
     fps: Annotated[Optional[float], typer.Option(help="Frames per second of a track file that has `frame` "
                                                  "instead of `timestamp`.")] = None,
     plot: Annotated[bool, typer.Option("--plot", help="Also write <out>.png: the scene's tracks and every "

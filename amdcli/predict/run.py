@@ -38,13 +38,15 @@ class PredictConfig:
     aggregate: str = "auto"     # the K modes predicted = the mirrored prediction's 2K modes merged by k-means
                                 # (predict/mode_aggregation.py): on | off | auto (= what a shipped model records)
     speed_norm: str = "auto"    # scale a scene whose speed lies outside the training scenes' range to the training
-                                # speed (predict/speed_norm.py): on | off | auto (= what a shipped model records)
+                                # speed (predict/speed_norm.py): on | fast (only scenes faster than the range) | off
+                                # | auto (= what a shipped model records)
     batch_size: int = 256
     device: str = "cpu"
 
 
 MIRROR_CHOICES = ("auto", "on", "off")
-AGGREGATE_CHOICES = SPEED_NORM_CHOICES = MIRROR_CHOICES
+AGGREGATE_CHOICES = MIRROR_CHOICES
+SPEED_NORM_CHOICES = ("auto", "on", "fast", "off")
 RANKING_CHOICES = ("auto", *RANKINGS)
 
 
@@ -82,31 +84,35 @@ def uses_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
     return mirror and wants_aggregate(cfg, predictor)
 
 
-def uses_speed_norm(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
-    """Whether `cfg.speed_norm` asks for scene speed normalisation: on, or auto where the shipped model records
-    on. Refuses on for a checkpoint that records no training speed (a run's; shipped models record it)."""
-    wanted = cfg.speed_norm == "on" or (cfg.speed_norm == "auto" and recorded(predictor, "speed_norm", "off") == "on")
-    if wanted and not predictor.meta.get("speed_reference"):
+def uses_speed_norm(cfg: PredictConfig, predictor: AMDPredictor) -> str:
+    """The scene speed normalisation `cfg.speed_norm` asks for: on, fast or off (auto = what the shipped model
+    records, else off). Refuses on / fast for a checkpoint that records no training speed (a run's; shipped
+    models record it)."""
+    mode = recorded(predictor, "speed_norm", "off") if cfg.speed_norm == "auto" else cfg.speed_norm
+    if mode != "off" and not predictor.meta.get("speed_reference"):
         raise AmdInputError(predictor.checkpoint, "records no training speed for speed_norm (a run's checkpoint "
                                                   "does not; a shipped model does); predict with --speed-norm off")
-    return wanted
+    return mode
 
 
-def speed_factors(samples: SampleSet, predictor: AMDPredictor, applied: bool, quiet: bool) -> dict[str, float]:
-    """{scene: factor} of the scenes whose speed lies outside the training scenes' range (predict/speed_norm.py;
-    {} where the checkpoint records no training speed), each said on the console: scaled where `applied`,
-    else a hint."""
+def speed_factors(samples: SampleSet, predictor: AMDPredictor, mode: str, quiet: bool) -> dict[str, float]:
+    """{scene: factor} of the scenes that speed normalisation `mode` scales (1 for the others; {} where the
+    checkpoint records no training speed); each scene outside the training scenes' range is said on the
+    console: scaled, or a hint."""
     from amdcli.console import console                      # looked up when called (tests swap the console)
 
     if not predictor.meta.get("speed_reference"):
         return {}
-    factors = scene_factors(samples, SpeedReference.from_dict(predictor.meta["speed_reference"]))
-    for scene, f in factors.items():
+    ref = SpeedReference.from_dict(predictor.meta["speed_reference"])
+    outside = scene_factors(samples, ref)
+    applied = {} if mode == "off" else scene_factors(samples, ref, faster_only=mode == "fast")
+    for scene, f in outside.items():
         if f != 1.0 and not quiet:
-            then = f"scaled by {f:.3f}" if applied else "check its time step and units (--speed-norm on scales it)"
+            then = (f"scaled by {f:.3f}" if applied.get(scene, 1.0) != 1.0
+                    else "check its time step and units (--speed-norm on scales it)")
             console.print(f"speed: scene {scene} moves {1 / f:.2f}x the training speed, outside the training "
                           f"scenes' range; {then}", highlight=False)
-    return factors
+    return applied
 
 
 def config_path_for(out: Path) -> Path:
@@ -141,7 +147,7 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | list[Path] | None) -> 
         raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
     predictor = AMDPredictor(checkpoint, resolve_device(cfg.device))
     uses_aggregate(cfg, predictor)                                   # refuse aggregate = on without the mirror
-    uses_speed_norm(cfg, predictor)                                  # ... and speed_norm = on without a reference
+    uses_speed_norm(cfg, predictor)                                  # ... and speed normalisation without a reference
     return predictor
 
 
@@ -166,12 +172,12 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
         ranking, miss = resolved_ranking(cfg, predictor), (cfg.miss_cost_m, cfg.miss_radius_m)
         normalise = uses_speed_norm(cfg, predictor)
         factors = speed_factors(samples, predictor, normalise, not show_progress)
-        factor = sample_factors(samples, factors) if normalise else None
+        factor = sample_factors(samples, factors) if normalise != "off" else None
         fc = predictor.predict(samples, cfg.batch_size, show_progress, ranking, mirror, aggregate, miss, factor)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
                  "epoch": predictor.meta.get("epoch"), "ranking": ranking, "mirror": mirror,
                  "aggregate": aggregate, "speed_norm": normalise}
-        if normalise:
+        if normalise != "off":
             extra["speed_factors"] = {s: f for s, f in factors.items() if f != 1.0}   # the scenes it scaled
         if ranking == "miss":
             extra["miss_cost_m"], extra["miss_radius_m"] = miss

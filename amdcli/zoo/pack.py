@@ -25,7 +25,7 @@ BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
 REPO = Path(__file__).resolve().parents[2]
 # the `amd predict` settings a shipped model may record (what its auto options follow)
-PREDICT_KEYS = {"aggregate": ("on", "off"), "ranking": ("coverage", "miss"), "speed_norm": ("on", "off")}
+PREDICT_KEYS = {"aggregate": ("on", "off"), "ranking": ("coverage", "miss"), "speed_norm": ("on", "fast", "off")}
 
 
 def git_commit(repo: Path = REPO) -> str:
@@ -157,7 +157,7 @@ def check_predict(predict: dict | None) -> dict:
 
 def with_speed_reference(state: dict, data_root: Path, predict: dict) -> dict:
     """`state` with its training speed (predict/speed_norm.py), computed from its train part under `data_root`
-    where that is there and it has none yet; a model to record speed_norm on needs it."""
+    where that is there and it has none yet; a model to record speed_norm on or fast needs it."""
     if state.get("speed_reference"):
         return state
     from amdcli.data.samples import SampleSet
@@ -165,7 +165,7 @@ def with_speed_reference(state: dict, data_root: Path, predict: dict) -> dict:
 
     train_dir = Path(data_root) / str(state.get("train_part") or "")
     if not (train_dir / AGENTS).is_file():
-        if predict.get("speed_norm") == "on":
+        if predict.get("speed_norm", "off") != "off":
             raise AmdInputError(train_dir, "no agents.parquet: the model's train part sets its speed reference")
         return state
     try:
@@ -174,17 +174,22 @@ def with_speed_reference(state: dict, data_root: Path, predict: dict) -> dict:
         return state
 
 
+def _made_with(value) -> str:
+    """A predictions file's on / off (/ fast) setting: a string, or a bool as aggregate (and older files'
+    speed_norm) record it."""
+    return value if isinstance(value, str) else ("on" if value else "off")
+
+
 def _check_made_as(inputs: list[dict], predict: dict, report_path: Path) -> None:
     """Refuse a report whose predictions were not made with the aggregation, ranking and speed normalisation
     the model is to record."""
-    for key in ("aggregate", "speed_norm"):                        # on / off settings
-        want = predict.get(key) == "on"
-        made = {bool(i.get("meta", {}).get(key, False)) for i in inputs}
-        if made != {want}:
-            have, should = ("off", "on") if want else ("on", "off")
-            raise AmdInputError(report_path, f"its predictions were made with {key} {have}, but the model is to "
-                                             f"record {key} {should}: predict again with --{key.replace('_', '-')} "
-                                             f"{should}")
+    for key in ("aggregate", "speed_norm"):                        # on / off (/ fast) settings
+        should = predict.get(key, "off")
+        made = {_made_with(i.get("meta", {}).get(key, False)) for i in inputs}
+        if made != {should}:
+            raise AmdInputError(report_path, f"its predictions were made with {key} {', '.join(sorted(made))}, but "
+                                             f"the model is to record {key} {should}: predict again with "
+                                             f"--{key.replace('_', '-')} {should}")
     ranking = predict.get("ranking")
     made = {i.get("meta", {}).get("ranking", "coverage") for i in inputs}
     if ranking is not None and made != {ranking}:
