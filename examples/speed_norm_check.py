@@ -4,7 +4,8 @@ For each held-out scene Y, a model trained on a train part less Y (`amd train DA
 holdout:Y ...`, its run folder RUNS/Y) predicts Y's windows twice, as they are and speed-normalised (the factor
 from the histories alone, against the speed reference of the windows it trained on), on Y's own windows and on
 copies of Y's raw file resampled in time (the position at time r·t shown at time t: the same walkers seen r
-times faster, as a recording at another frame rate looks). Prints minADE_K / minFDE_K (all K modes) per case.
+times faster, as a recording at another frame rate looks). Prints minADE_K / minFDE_K (all K modes) per case;
+--faster-only judges `--speed-norm fast` (only scenes faster than every training scene are scaled).
 
     .venv/bin/python examples/speed_norm_check.py data/eth-ucy eth/train ../shared/data/eth_ucy/eth/train RUNS \\
         crowds_zara01 biwi_hotel crowds_zara02 students00
@@ -62,6 +63,8 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("raw", type=Path, help="the raw folder of that part's files (<scene>_train.txt)")
     ap.add_argument("runs", type=Path, help="folder of one run per held-out scene, named after it")
     ap.add_argument("scenes", nargs="+", help="held-out scene id prefixes (as --val-part holdout:Y)")
+    ap.add_argument("--rates", type=float, nargs="+", default=list(RATES), help="the time resampling rates")
+    ap.add_argument("--faster-only", action="store_true", help="scale only scenes faster than the range")
     args = ap.parse_args(argv)
     print(f"{'held out':14s} {'case':12s} {'n':>6s} {'factor':>7s}  as they are    normalised")
     for y in args.scenes:
@@ -71,7 +74,7 @@ def main(argv: list[str] | None = None) -> None:
         ref = speed_reference(part.subset(np.flatnonzero(~held)))
         cases = [("windows", part.subset(np.flatnonzero(held)))]
         with tempfile.TemporaryDirectory() as tmp:
-            for r in RATES:
+            for r in args.rates:
                 raw = Path(tmp) / f"r{r}" / "copy"
                 for sub in ("train", "val", "test"):
                     (raw / sub).mkdir(parents=True)
@@ -82,9 +85,10 @@ def main(argv: list[str] | None = None) -> None:
                 preprocess_eth_ucy(raw.parent, Path(tmp) / f"d{r}", EthUcyConfig(workers=1), quiet=True)
                 cases.append((f"speed x{r:g}", load_samples(Path(tmp) / f"d{r}" / "copy" / "test", predictor)))
             for name, samples in cases:
-                factors = scene_factors(samples, ref)
+                factors = scene_factors(samples, ref, args.faster_only)
                 factor = sample_factors(samples, factors)
-                plain, normed = scores(predictor, samples, None), scores(predictor, samples, factor)
+                plain = scores(predictor, samples, None)
+                normed = scores(predictor, samples, factor) if (factor != 1.0).any() else plain
                 shown = "/".join(f"{f:.2f}" for f in sorted(set(factors.values())))
                 print(f"{y:14s} {name:12s} {len(samples):6d} {shown:>7s}  {plain[0]:.4f}/{plain[1]:.4f}  "
                       f"{normed[0]:.4f}/{normed[1]:.4f}", flush=True)

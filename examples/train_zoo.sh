@@ -24,6 +24,9 @@
 # (a root of symbolic links, raw-tv/, preprocessed into data/eth-ucy-tv) for their fixed schedule with no
 # validation part (default "univ zara1"; docs/model.md "Training on the val files too"); the others keep
 # <scene>/val to choose best.pt on.
+# ETH_PREDICT: `amd predict` options of the ETH/UCY models' test predictions, recorded with them (default
+# "--speed-norm fast", which helped every faster-than-training scene held out of training; docs/model.md "Scene
+# speed normalisation").
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
 # "--aggregate on --ranking miss", which gave the better hold-out figures; docs/model.md "Mode aggregation",
 # docs/evaluate.md "Ranking for misses").
@@ -38,7 +41,7 @@ RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
 ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
-ETH_TRAINVAL="${ETH_TRAINVAL-univ zara1}"
+ETH_TRAINVAL="${ETH_TRAINVAL-univ zara1}" ETH_PREDICT="${ETH_PREDICT---speed-norm fast}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}"
 NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
 mkdir -p "$OUT"
@@ -115,10 +118,10 @@ if [[ "$RAW_ETH" != - ]]; then
         for kv in $ETH_LONG; do [[ "${kv%%=*}" == "$scene" ]] && epochs="${kv#*=}"; done
         if listed "$ETH_TRAINVAL" "$scene"; then
             ship "eth-ucy-$scene" "$OUT/data/eth-ucy-tv" "--train-part $scene/train --val-part none" "$scene/test" \
-                "$(eth_settings "$scene")" "$epochs"
+                "$(eth_settings "$scene")" "$epochs" "" "$ETH_PREDICT"
         else
             ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$(eth_settings "$scene")" \
-                "$epochs"
+                "$epochs" "" "$ETH_PREDICT"
         fi
     done
     if wanted eth-ucy-all; then       # raw/ of the Social-GAN download: every scene's train and val files
@@ -130,7 +133,7 @@ if [[ "$RAW_ETH" != - ]]; then
         [[ -f "$OUT/data/eth-ucy-all/manifest.json" ]] || timed "preprocess eth-ucy-all" "$AMD" preprocess eth-ucy "$OUT/raw-all" --out "$OUT/data/eth-ucy-all"
         [[ -f "$OUT/data/eth-ucy-all.tails" ]] || { timed "label-tail eth-ucy-all" "$AMD" label-tail "$OUT/data/eth-ucy-all"; touch "$OUT/data/eth-ucy-all.tails"; }
         ship eth-ucy-all "$OUT/data/eth-ucy-all" "--train-part all/train --val-part none" all/test \
-            "$(eth_settings all)" "$ALL_EPOCHS" "--scene none"
+            "$(eth_settings all)" "$ALL_EPOCHS" "--scene none" "$ETH_PREDICT"
     fi
 fi
 if [[ "$RAW_NUS" != - ]]; then

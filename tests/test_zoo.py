@@ -475,6 +475,10 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     assert epochs == {"eth": "36", "hotel": "24", "univ": "48", "zara1": "24", "zara2": "24"}
     assert [s for s, line in trains.items() if "random_mirror=true" in line] == ["eth"]
     assert [s for s, line in trains.items() if "hidden_dim=128" in line] == ["zara2"]
+    predicts = [line for line in calls if line.startswith("amd predict")]
+    ships = [line for line in calls if "ship_model.py" in line and "--rescore" not in line]
+    assert len(predicts) == 10 and len(ships) == 5                  # ETH_PREDICT: what they predict and record
+    assert all(line.endswith("--speed-norm fast") or "--speed-norm fast " in line for line in predicts + ships)
 
 
 def test_train_zoo_trains_the_trainval_scenes_on_the_val_files_too(tmp_path):
