@@ -1,6 +1,8 @@
 """minADE_K / minFDE_K (all K modes) of runs on the windows of one scene of a part: the scene a run held out of
 training (`amd train ... --val-part holdout:PREFIX`), scored on the same windows for runs whose data roots differ
-(docs/model.md "Training on the val files too").
+(docs/model.md "Training on the val files too"); --ensemble scores the runs as one ensemble too, --mirror predicts
+the mirrored scene as well (as `amd predict` does for models trained on mirrored scenes; an ensemble then merges
+both views' modes of every run).
 
     .venv/bin/python examples/holdout_scores.py data/eth-ucy/eth/train crowds_zara01 RUN_A/best.pt RUN_B/best.pt
 """
@@ -25,15 +27,18 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("part", type=Path, help="a part folder holding the scene's windows")
     ap.add_argument("scene", help="scene id prefix, as --val-part holdout:PREFIX")
     ap.add_argument("checkpoints", type=Path, nargs="+")
+    ap.add_argument("--ensemble", action="store_true", help="also score the checkpoints as one ensemble")
+    ap.add_argument("--mirror", action="store_true", help="predict the mirrored scenes too")
     args = ap.parse_args(argv)
-    for ckpt in args.checkpoints:
+    for ckpt in args.checkpoints + ([list(args.checkpoints)] if args.ensemble else []):
         predictor = AMDPredictor(ckpt)
         part = load_samples(args.part, predictor)                  # capped at the run's neighbours / lanes
         held = part.subset(np.flatnonzero(np.char.startswith(part.scene_id.astype(str), args.scene)))
         if not len(held):
             sys.exit(f"error: {args.part}: no windows of a scene starting with {args.scene!r}")
-        ade, fde = scores(predictor, held, None)
-        print(f"{ckpt}  {args.scene} n={len(held)}  minADE/minFDE {ade:.4f}/{fde:.4f}")
+        ade, fde = scores(predictor, held, None, args.mirror)
+        name = " + ".join(map(str, ckpt)) if isinstance(ckpt, list) else ckpt
+        print(f"{name}  {args.scene} n={len(held)}  minADE/minFDE {ade:.4f}/{fde:.4f}", flush=True)
 
 
 if __name__ == "__main__":

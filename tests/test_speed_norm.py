@@ -167,3 +167,22 @@ def test_resampled_copies_show_the_same_walker_r_times_faster():
     two = slow[slow[:, 1] == 2]                                                 # nothing inside the gap
     np.testing.assert_allclose(two[:, 0], [0, 10, 20, 80, 90, 100])
     np.testing.assert_allclose(two[:, 2], [0, 0.5, 1, 4, 4.5, 5])
+
+
+def test_holdout_scores_of_runs_and_of_their_ensemble(tmp_path, capsys):
+    """examples/holdout_scores.py scores each checkpoint on the scene's windows, and with --ensemble the runs as
+    one ensemble: a model pooled with itself merges each mode with its copy, so it scores as the model alone."""
+    from example_scripts import load_example
+
+    scores = load_example("speed_norm_check").scores
+    part = write_synthetic_root(tmp_path / "data", {"test": 12}, lanes=True) / "test"
+    ckpt = tmp_path / "best.pt"
+    _checkpoint(ckpt)
+    load_example("holdout_scores").main([str(part), "synthetic", str(ckpt), str(ckpt), "--ensemble"])
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == 3 and lines[2].startswith(f"{ckpt} + {ckpt}  synthetic n=12")
+    ade, fde = scores(AMDPredictor(ckpt), SampleSet.from_part(part), None)
+    figures = [line.rsplit(" ", 1)[1] for line in lines]
+    assert figures[0] == figures[1] == f"{ade:.4f}/{fde:.4f}"
+    pooled = [float(v) for v in figures[2].split("/")]
+    assert pooled == pytest.approx([ade, fde], abs=2e-4)
