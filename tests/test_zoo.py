@@ -481,14 +481,19 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     assert all(line.endswith("--speed-norm fast") or "--speed-norm fast " in line for line in predicts + ships)
 
 
-def test_train_zoo_trains_the_trainval_scenes_on_the_val_files_too(tmp_path):
-    """ETH_TRAINVAL scenes train on raw-tv/<scene>/train (links to the train and val files of the other scenes)
-    with no validation part; the other scenes keep the plain root and choose best.pt on <scene>/val."""
-    raw = tmp_path / "raw"
-    for scene in ("univ", "hotel"):
+def _raw_eth(raw: Path, *scenes: str) -> Path:
+    """A raw ETH/UCY folder with one one-row file in each scene's train, val and test folders."""
+    for scene in scenes:
         for sub in ("train", "val", "test"):
             (raw / scene / sub).mkdir(parents=True)
             (raw / scene / sub / f"a_{sub}.txt").write_text("0\t1\t0\t0\n")
+    return raw
+
+
+def test_train_zoo_trains_the_trainval_scenes_on_the_val_files_too(tmp_path):
+    """ETH_TRAINVAL scenes train on raw-tv/<scene>/train (links to the train and val files of the other scenes)
+    with no validation part; the other scenes keep the plain root and choose best.pt on <scene>/val."""
+    raw = _raw_eth(tmp_path / "raw", "univ", "hotel")
     out = tmp_path / "out"
     (out / "data" / "eth-ucy").mkdir(parents=True)
     (out / "data" / "eth-ucy" / "manifest.json").touch()
@@ -507,11 +512,7 @@ def test_train_zoo_trains_the_trainval_scenes_on_the_val_files_too(tmp_path):
 def test_train_zoo_rebuilds_the_trainval_root_for_a_scene_it_lacks(tmp_path):
     """A train-and-val root built for some scenes is kept for them and rebuilt (all scenes linked) when
     ETH_TRAINVAL names a scene it does not hold yet."""
-    raw = tmp_path / "raw"
-    for scene in ("univ", "eth"):
-        for sub in ("train", "val", "test"):
-            (raw / scene / sub).mkdir(parents=True)
-            (raw / scene / sub / f"a_{sub}.txt").write_text("0\t1\t0\t0\n")
+    raw = _raw_eth(tmp_path / "raw", "univ", "eth")
     out = tmp_path / "out"
     for root in ("eth-ucy", "eth-ucy-tv/univ/train"):
         (out / "data" / root).mkdir(parents=True)
