@@ -24,7 +24,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.evaluate.metrics import min_ade, min_fde
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
-from amdcli.predict.speed_norm import sample_factors, scene_factors, speed_reference
+from amdcli.predict.speed_norm import faster_only, sample_factors, scene_factors, speed_reference
 from amdcli.preprocess.eth_ucy import EthUcyConfig, preprocess_eth_ucy
 
 RATES = (0.5, 0.667, 1.5, 2.0)
@@ -88,7 +88,8 @@ def main(argv: list[str] | None = None) -> None:
                 preprocess_eth_ucy(raw.parent, Path(tmp) / f"d{r}", EthUcyConfig(workers=1), quiet=True)
                 cases.append((f"speed x{r:g}", load_samples(Path(tmp) / f"d{r}" / "copy" / "test", predictor)))
             for name, samples in cases:
-                factors = scene_factors(samples, ref, args.faster_only)
+                factors = scene_factors(samples, ref)
+                factors = faster_only(factors) if args.faster_only else factors
                 factor = sample_factors(samples, factors)
                 plain = scores(predictor, samples, None)
                 normed = scores(predictor, samples, factor) if (factor != 1.0).any() else plain

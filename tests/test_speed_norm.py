@@ -17,8 +17,8 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.predict.predictions_io import load_predictions
 from amdcli.predict.predictors import AMDPredictor
-from amdcli.predict.speed_norm import (MIN_MOVING, SpeedReference, last_step_speed, moving_speed, sample_factors,
-                                       scaled_samples, scene_factors, scene_speeds, speed_reference)
+from amdcli.predict.speed_norm import (MIN_MOVING, SpeedReference, faster_only, last_step_speed, moving_speed,
+                                       sample_factors, scaled_samples, scene_factors, scene_speeds, speed_reference)
 from amdcli.train.checkpoint import save_checkpoint
 
 from test_predict_amd import _checkpoint
@@ -66,7 +66,7 @@ def test_reference_and_factors_by_hand():
     test = _walkers({"c": [4.0] * 25, "d": [1.2] * 25, "e": [9.0] * 5, "f": [0.5] * 20})
     factors = scene_factors(test, ref)
     assert factors == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0, "f": 3.0})
-    assert scene_factors(test, ref, faster_only=True) == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0, "f": 1.0})
+    assert faster_only(factors) == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0, "f": 1.0})
     np.testing.assert_allclose(sample_factors(test, factors), [0.375] * 25 + [1.0] * 30 + [3.0] * 20)
     scenes, speeds = scene_speeds(test)
     assert list(scenes) == ["c", "d", "e", "f"] and np.isnan(speeds[2])

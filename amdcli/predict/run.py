@@ -20,7 +20,7 @@ from amdcli.errors import AmdInputError
 from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
-from amdcli.predict.speed_norm import SpeedReference, sample_factors, scene_factors
+from amdcli.predict.speed_norm import SpeedReference, faster_only, sample_factors, scene_factors
 
 
 @dataclass
@@ -103,9 +103,8 @@ def speed_factors(samples: SampleSet, predictor: AMDPredictor, mode: str, quiet:
 
     if not predictor.meta.get("speed_reference"):
         return {}
-    ref = SpeedReference.from_dict(predictor.meta["speed_reference"])
-    outside = scene_factors(samples, ref)
-    applied = {} if mode == "off" else scene_factors(samples, ref, faster_only=mode == "fast")
+    outside = scene_factors(samples, SpeedReference.from_dict(predictor.meta["speed_reference"]))
+    applied = {} if mode == "off" else faster_only(outside) if mode == "fast" else outside
     for scene, f in outside.items():
         if f != 1.0 and not quiet:
             then = (f"scaled by {f:.3f}" if applied.get(scene, 1.0) != 1.0
@@ -170,14 +169,14 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
     if predictor is not None:
         mirror, aggregate = uses_mirror(cfg, predictor), uses_aggregate(cfg, predictor)
         ranking, miss = resolved_ranking(cfg, predictor), (cfg.miss_cost_m, cfg.miss_radius_m)
-        normalise = uses_speed_norm(cfg, predictor)
-        factors = speed_factors(samples, predictor, normalise, not show_progress)
-        factor = sample_factors(samples, factors) if normalise != "off" else None
+        speed_mode = uses_speed_norm(cfg, predictor)
+        factors = speed_factors(samples, predictor, speed_mode, not show_progress)
+        factor = sample_factors(samples, factors) if speed_mode != "off" else None
         fc = predictor.predict(samples, cfg.batch_size, show_progress, ranking, mirror, aggregate, miss, factor)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
                  "epoch": predictor.meta.get("epoch"), "ranking": ranking, "mirror": mirror,
-                 "aggregate": aggregate, "speed_norm": normalise}
-        if normalise != "off":
+                 "aggregate": aggregate, "speed_norm": speed_mode}
+        if speed_mode != "off":
             extra["speed_factors"] = {s: f for s, f in factors.items() if f != 1.0}   # the scenes it scaled
         if ranking == "miss":
             extra["miss_cost_m"], extra["miss_radius_m"] = miss

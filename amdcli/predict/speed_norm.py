@@ -4,7 +4,7 @@ A scene whose walkers move at a speed outside the range that the training scenes
 recording at another frame rate or scale: the eth file of ETH/UCY walks about 2.4 times faster than the other
 scenes) is scaled about each target so that its speed matches the training windows', predicted, and the modes
 scaled back. Scenes inside that range are left as they are: there a speed difference is behaviour the model
-has seen. `faster_only` scales only the scenes faster than every training scene: walkers at twice the usual
+has seen. `faster_only` keeps only the scenes faster than every training scene: walkers at twice the usual
 speed point to another time scale, where a slow scene may be a dense crowd. Only the histories set the
 factor, never the futures. Measured in docs/model.md "Scene speed normalisation".
 """
@@ -72,14 +72,19 @@ def speed_reference(train: SampleSet) -> SpeedReference:
     return SpeedReference(ref, float(ratios.min(initial=1.0)), float(ratios.max(initial=1.0)))
 
 
-def scene_factors(samples: SampleSet, ref: SpeedReference, faster_only: bool = False) -> dict[str, float]:
+def scene_factors(samples: SampleSet, ref: SpeedReference) -> dict[str, float]:
     """{scene id: the factor its positions are scaled by}: ref.moving_ms / the scene's speed where that ratio
-    lies outside the training scenes' [ratio_min, ratio_max] (below ratio_min only, if `faster_only`), else 1
-    (and 1 for a scene too still to tell)."""
+    lies outside the training scenes' [ratio_min, ratio_max], else 1 (and 1 for a scene too still to tell)."""
     scenes, speeds = scene_speeds(samples)
     ratio = ref.moving_ms / speeds                                           # [U], NaN where unknown
-    outside = np.isfinite(ratio) & ((ratio < ref.ratio_min) | ((not faster_only) & (ratio > ref.ratio_max)))
+    outside = np.isfinite(ratio) & ((ratio < ref.ratio_min) | (ratio > ref.ratio_max))
     return {str(s): float(r) if o else 1.0 for s, r, o in zip(scenes, ratio, outside)}
+
+
+def faster_only(factors: dict[str, float]) -> dict[str, float]:
+    """`scene_factors` of the scenes faster than every training scene alone (the others 1): a reference's range
+    holds 1 (ratio_min <= 1 <= ratio_max), so those are the factors below 1."""
+    return {s: f if f < 1.0 else 1.0 for s, f in factors.items()}
 
 
 def sample_factors(samples: SampleSet, factors: dict[str, float]) -> np.ndarray:
