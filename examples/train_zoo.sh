@@ -63,8 +63,9 @@ eth_settings() {
 }
 
 # ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS [PREDICT_ARGS [MEMBERS]]]: train (seed 0), predict
-# the test part with best.pt (PREDICT_ARGS, which the shipped model records), evaluate, pack; then predict and
-# evaluate the test part once more with the shipped (float16) file and re-record its test metrics from those
+# the test part with best.pt (PREDICT_ARGS but --speed-norm), evaluate, pack; then predict and evaluate the test
+# part once more with the shipped (float16) file and all of PREDICT_ARGS, which the model records with the test
+# metrics of those predictions
 # (docs/shipped-models.md). MEMBERS: more runs of an ensemble shipped as NAME, words TAG:SEED[:KEY=VALUE+...]
 # (each trained as NAME plus those settings into runs/NAME-TAG; the test predictions are of them all).
 ship() {
@@ -72,6 +73,14 @@ ship() {
     wanted "$name" || return 0
     local run="$OUT/runs/$name" pred="$OUT/preds/$name.parquet" report="$OUT/reports/$name"
     mapfile -t extra < <(sets "$settings")
+    # a run's checkpoint records no training speed, so its own predictions leave --speed-norm out; the shipped
+    # model (which records it) predicts with it, and the re-score records it
+    local run_args=() speed_args=() words i
+    read -ra words <<< "$predict_args"
+    for ((i = 0; i < ${#words[@]}; i++)); do
+        if [[ "${words[i]}" == --speed-norm ]]; then speed_args=(--speed-norm "${words[i + 1]}"); i=$((i + 1))
+        else run_args+=("${words[i]}"); fi
+    done
     # shellcheck disable=SC2086
     train_run "$name" "$run" "$epochs" "$data" $train_args --seed 0 "${extra[@]}"
     local checkpoints=(--checkpoint "$run/best.pt") member_args=() word tag seed more
@@ -84,18 +93,18 @@ ship() {
         member_args+=(--member "$run-$tag")
     done
     # shellcheck disable=SC2086
-    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" "${checkpoints[@]}" --out "$pred" $predict_args
+    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" "${checkpoints[@]}" --out "$pred" "${run_args[@]}"
     [[ -f "$report/report.json" ]] || timed "$name evaluate" "$AMD" evaluate "$pred" --data "$data/$test" --out "$report"
     # shellcheck disable=SC2086
     timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" "${member_args[@]}" \
-        --test-report "$report/report.json" --overwrite $ship_args $predict_args
+        --test-report "$report/report.json" --overwrite $ship_args "${run_args[@]}"
     local shipped_pred="$OUT/preds/$name.shipped.parquet" shipped_report="$OUT/reports/$name.shipped"
     # shellcheck disable=SC2086
     timed "$name predict shipped" "$AMD" predict "$data/$test" --checkpoint "$name" --out "$shipped_pred" --overwrite \
         $predict_args
     timed "$name evaluate shipped" "$AMD" evaluate "$shipped_pred" --data "$data/$test" --out "$shipped_report" --overwrite
     timed "$name rescore" "$PYTHON" "$REPO/examples/ship_model.py" --rescore "$name" \
-        --test-report "$shipped_report/report.json"
+        --test-report "$shipped_report/report.json" "${speed_args[@]}"
 }
 
 if [[ "$RAW_ETH" != - ]]; then

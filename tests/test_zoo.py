@@ -479,8 +479,14 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     assert [s for s, line in trains.items() if "model.refine=true" in line] == ["hotel", "univ"]
     predicts = [line for line in calls if line.startswith("amd predict")]
     ships = [line for line in calls if "ship_model.py" in line and "--rescore" not in line]
-    assert len(predicts) == 10 and len(ships) == 5                  # ETH_PREDICT: what they predict and record
-    assert all(line.endswith("--speed-norm fast") or "--speed-norm fast " in line for line in predicts + ships)
+    rescores = [line for line in calls if "ship_model.py --rescore" in line]
+    assert len(predicts) == 10 and len(ships) == 5 and len(rescores) == 5
+    # ETH_PREDICT: what the shipped models predict and record; a run's best.pt records no training speed, so its
+    # own predictions (and the ship made from them) leave --speed-norm out
+    run_predicts = [line for line in predicts if "best.pt" in line]
+    assert len(run_predicts) == 5 and not any("--speed-norm" in line for line in run_predicts + ships)
+    assert all(line.endswith("--speed-norm fast") for line in rescores)
+    assert all(line.endswith("--speed-norm fast") for line in predicts if line not in run_predicts)
 
 
 def _raw_eth(raw: Path, *scenes: str) -> Path:
