@@ -20,9 +20,10 @@
 # where that gave the better val minADE_20 at 24 epochs; docs/model.md "Schedules: ETH/UCY"), and "all" for the
 # all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose
 # (ETH_MIRROR may name "all" too; by default it does not).
-# ETH_REFINE: the held-out scenes whose models refine their paths (model.refine=true, propose-then-refine; default
-# "univ", where that gave the better val minADE_20/minFDE_20 at its 48-epoch schedule; docs/model.md
-# "Propose-then-refine").
+# ETH_REFINE: the held-out scenes whose models refine their paths (model.refine, propose-then-refine, the ETH/UCY
+# default of `amd train` since it gave the better figures on univ/val and on two scenes held out of the eth split;
+# docs/model.md "Propose-then-refine"); the others train with model.refine=false, as their shipped models did
+# (default "eth univ", the two retrained since; "all" may be named too).
 # ETH_TRAINVAL: the held-out scenes whose models train on the train and val files of the other scenes together
 # (a root of symbolic links, raw-tv/, preprocessed into data/eth-ucy-tv) for their fixed schedule with no
 # validation part (default all five; docs/model.md "Training on the val files too"); the others keep
@@ -44,7 +45,7 @@ RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
 ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
-ETH_REFINE="${ETH_REFINE-univ}" ETH_TRAINVAL="${ETH_TRAINVAL-eth hotel univ zara1 zara2}" ETH_PREDICT="${ETH_PREDICT---speed-norm fast}"
+ETH_REFINE="${ETH_REFINE-eth univ}" ETH_TRAINVAL="${ETH_TRAINVAL-eth hotel univ zara1 zara2}" ETH_PREDICT="${ETH_PREDICT---speed-norm fast}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}"
 NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
 mkdir -p "$OUT"
@@ -58,7 +59,7 @@ eth_settings() {
     local settings="${ETH_SET:-}"
     listed "$ETH_MIRROR" "$1" && settings+=" contrastive.augment.random_mirror=true"
     listed "$ETH_WIDE" "$1" && settings+=" model.hidden_dim=128"
-    listed "$ETH_REFINE" "$1" && settings+=" model.refine=true"
+    listed "$ETH_REFINE" "$1" && settings+=" model.refine=true" || settings+=" model.refine=false"
     printf '%s' "$settings"
 }
 

@@ -92,7 +92,7 @@ def _write_scene(path: Path, vehicles: bool) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
-def test_nuscenes_trains_ten_modes_by_default():
+def test_each_data_set_trains_at_its_own_defaults():
     def config(dataset, overrides=()):
         return train_config_for(Path("nowhere"), None, list(overrides), False, dataset)
 
@@ -103,6 +103,7 @@ def test_nuscenes_trains_ten_modes_by_default():
     assert config("nuscenes", ["optim.lr=5e-4"]).optim.lr == 5e-4
     assert nus.contrastive.augment.random_mirror and nus.contrastive.augment.p_apply == 0.5   # merged, not replaced
     assert not eth.contrastive.augment.random_mirror and eth.data.max_neighbors == 4
+    assert eth.model.refine and not nus.model.refine and not config("eth-ucy", ["model.refine=false"]).model.refine
     assert not config("nuscenes", ["contrastive.augment.random_mirror=false"]).contrastive.augment.random_mirror
 
 

@@ -477,6 +477,7 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     assert [s for s, line in trains.items() if "random_mirror=true" in line] == ["eth"]
     assert [s for s, line in trains.items() if "hidden_dim=128" in line] == ["zara2"]
     assert [s for s, line in trains.items() if "model.refine=true" in line] == ["hotel", "univ"]
+    assert [s for s, line in trains.items() if "model.refine=false" in line] == ["eth", "zara1", "zara2"]
     predicts = [line for line in calls if line.startswith("amd predict")]
     ships = [line for line in calls if "ship_model.py" in line and "--rescore" not in line]
     rescores = [line for line in calls if "ship_model.py --rescore" in line]

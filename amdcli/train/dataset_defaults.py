@@ -1,7 +1,8 @@
 """Training defaults that depend on the data set (the manifest's `dataset`), under --config and --set.
 
 nuScenes: K = 10 modes, as the paper's nuScenes protocol (minADE_5/10, minFDE_1), a peak lr of 4e-3 and mirrored scenes;
-ETH/UCY keeps the ModelConfig default of K = 20 (best-of-20) and trains on the 4 nearest neighbours of each window.
+ETH/UCY keeps the ModelConfig default of K = 20 (best-of-20), trains on the 4 nearest neighbours of each window and
+refines its paths.
 """
 
 from __future__ import annotations
@@ -15,11 +16,16 @@ DATASET_DEFAULTS: dict[str, dict] = {
     "nuscenes": {"model": {"num_modes": 10}, "optim": {"lr": 4e-3}, "contrastive": {"augment": {"random_mirror": True}}},
     # The 4 nearest of the 16 neighbours a window keeps: as accurate at one schedule (3 epochs, seed 0, val
     # best-of-20 minADE/minFDE, m) on zara1 (0.200/0.362 vs 0.203/0.370 with 8 and 0.202/0.367 with 16) and on
-    # the crowded univ split (0.222/0.439 vs 0.229/0.468 and 0.230/0.448), at 1.4-1.9x the samples/s.
+    # the crowded univ split (0.222/0.439 vs 0.229/0.468 and 0.230/0.448), at 1.4-1.9x the samples/s; at univ's
+    # shipped 48 epochs still no clear gain: 0.1633/0.3019 vs 0.1647/0.2968 (8) and 0.1644/0.3007 (16), at 1.15x
+    # and 1.3x the time (docs/model.md "Schedules: ETH/UCY").
     # No mirrored scenes by default: at 12 epochs the mirror moved the five splits' val minADE_20 by -1.0 % to
     # +1.0 % (mean 0.1836 vs 0.1839 m; 3 better, 1 equal, 1 worse): too small and mixed to call (docs/model.md
     # "Random mirror").
-    "eth-ucy": {"data": {"max_neighbors": 4}},
+    # Propose-then-refine (model.refine): univ/val at 48 epochs 0.1587/0.2854 against 0.1633/0.3019, and lower on
+    # both figures of the two scenes held out of the eth split that were tried (zara2, hotel; docs/model.md
+    # "Propose-then-refine"), at about 1.1x the training time.
+    "eth-ucy": {"data": {"max_neighbors": 4}, "model": {"refine": True}},
 }
 
 
