@@ -76,12 +76,10 @@ ship() {
     mapfile -t extra < <(sets "$settings")
     # a run's checkpoint records no training speed, so its own predictions leave --speed-norm out; the shipped
     # model (which records it) predicts with it, and the re-score records it
-    local run_args=() speed_args=() words i
-    read -ra words <<< "$predict_args"
-    for ((i = 0; i < ${#words[@]}; i++)); do
-        if [[ "${words[i]}" == --speed-norm ]]; then speed_args=(--speed-norm "${words[i + 1]}"); i=$((i + 1))
-        else run_args+=("${words[i]}"); fi
-    done
+    local speed_args="" run_args="$predict_args"
+    if [[ "$predict_args" =~ --speed-norm\ +[a-z]+ ]]; then
+        speed_args="${BASH_REMATCH[0]}" run_args="${predict_args/"${BASH_REMATCH[0]}"/}"
+    fi
     # shellcheck disable=SC2086
     train_run "$name" "$run" "$epochs" "$data" $train_args --seed 0 "${extra[@]}"
     local checkpoints=(--checkpoint "$run/best.pt") member_args=() word tag seed more
@@ -94,18 +92,19 @@ ship() {
         member_args+=(--member "$run-$tag")
     done
     # shellcheck disable=SC2086
-    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" "${checkpoints[@]}" --out "$pred" "${run_args[@]}"
+    [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" "${checkpoints[@]}" --out "$pred" $run_args
     [[ -f "$report/report.json" ]] || timed "$name evaluate" "$AMD" evaluate "$pred" --data "$data/$test" --out "$report"
     # shellcheck disable=SC2086
     timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" "${member_args[@]}" \
-        --test-report "$report/report.json" --overwrite $ship_args "${run_args[@]}"
+        --test-report "$report/report.json" --overwrite $ship_args $run_args
     local shipped_pred="$OUT/preds/$name.shipped.parquet" shipped_report="$OUT/reports/$name.shipped"
     # shellcheck disable=SC2086
     timed "$name predict shipped" "$AMD" predict "$data/$test" --checkpoint "$name" --out "$shipped_pred" --overwrite \
         $predict_args
     timed "$name evaluate shipped" "$AMD" evaluate "$shipped_pred" --data "$data/$test" --out "$shipped_report" --overwrite
+    # shellcheck disable=SC2086
     timed "$name rescore" "$PYTHON" "$REPO/examples/ship_model.py" --rescore "$name" \
-        --test-report "$shipped_report/report.json" "${speed_args[@]}"
+        --test-report "$shipped_report/report.json" $speed_args
 }
 
 if [[ "$RAW_ETH" != - ]]; then
