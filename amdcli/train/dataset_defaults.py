@@ -24,8 +24,8 @@ DATASET_DEFAULTS: dict[str, dict] = {
     # "Random mirror").
     # Propose-then-refine (model.refine): univ/val at 48 epochs 0.1587/0.2854 against 0.1633/0.3019, and lower on
     # both figures of the two scenes held out of the eth split that were tried (zara2, hotel; docs/model.md
-    # "Propose-then-refine"), at about 1.1x the training time; all of those at 64 wide. The 128-wide eth and zara1
-    # models retrained with it scored worse on their test scenes (univ's better): unsettled at 128 wide.
+    # "Propose-then-refine"), at about 1.1x the training time, 64 wide; at 128 wide lower on both figures of the
+    # same two held-out scenes too (zara2 0.1244/0.2272 vs 0.1277/0.2335, hotel 0.1282/0.1916 vs 0.1290/0.1952).
     "eth-ucy": {"data": {"max_neighbors": 4}, "model": {"refine": True}},
 }
 
