@@ -143,13 +143,16 @@ def _running(pid: int) -> bool:
 
 
 def _states(pids: list[int]) -> str:
-    """Each process's state and the kernel function it sleeps in, for a failure message."""
+    """Each process's state, the kernel function it sleeps in and its blocked / ignored / caught signal masks
+    (/proc status SigBlk, SigIgn, SigCgt: SIGINT is bit 0x2), for a failure message."""
     out = []
     for pid in pids:
         d = Path("/proc") / str(pid)
         try:
             state = (d / "stat").read_text().rsplit(")", 1)[1].split()[0]
-            out.append(f"{pid}:{state}:{(d / 'wchan').read_text() or '-'}")
+            masks = [ln.split()[1].lstrip("0") or "0" for ln in (d / "status").read_text().splitlines()
+                     if ln.startswith(("SigBlk", "SigIgn", "SigCgt"))]
+            out.append(f"{pid}:{state}:{(d / 'wchan').read_text() or '-'}:blk/ign/cgt={'/'.join(masks)}")
         except OSError:
             out.append(f"{pid}:gone")
     return " ".join(out)
