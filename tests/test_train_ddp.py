@@ -142,6 +142,13 @@ def _running(pid: int) -> bool:
         return False
 
 
+def _hear_ctrl_c() -> None:
+    """In the child, before exec: SIGINT and SIGQUIT back to their defaults, as a terminal's foreground job has
+    them (a suite started as a background job of a script inherits both ignored, and so would its `amd train`)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGQUIT, signal.SIG_DFL)
+
+
 def _states(pids: list[int]) -> str:
     """Each process's state, the kernel function it sleeps in and its blocked / ignored / caught signal masks
     (/proc status SigBlk, SigIgn, SigCgt: SIGINT is bit 0x2), for a failure message."""
@@ -169,7 +176,8 @@ def test_stopping_amd_train_stops_its_workers(tmp_path, sig):
     cmd = [sys.executable, "-m", "amdcli.cli", "train", str(root), "--out", str(tmp_path / "run"), "--quiet",
            "--epochs", "500", *[a for kv in TINY + ["processes=2"] for a in ("--set", kv)]]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path,
-                            start_new_session=True)                  # its own process group, as a terminal's job
+                            start_new_session=True,                  # its own process group, as a terminal's job
+                            preexec_fn=_hear_ctrl_c)
     deadline, workers = time.time() + 120, []
     while len(workers) < 2 and time.time() < deadline and proc.poll() is None:
         workers = _workers(proc.pid)
