@@ -24,6 +24,9 @@
 # default of `amd train` since it gave the better figures on univ/val and on two scenes held out of the eth split,
 # 64 and 128 wide; docs/model.md "Propose-then-refine"); the others train with model.refine=false, as their shipped
 # models did (default all five leave-one-out scenes, retrained since; "all" may be named too).
+# ETH_LR1: the held-out scenes whose models train at a peak lr of 1e-3 (optim.lr=0.001), as their shipped models
+# did, instead of the ETH/UCY default 2e-3 of `amd train` (chosen on two scenes held out of the eth split;
+# docs/model.md "Schedules: ETH/UCY"); default the models not retrained since ("all": the all-scenes model).
 # ETH_TRAINVAL: the held-out scenes whose models train on the train and val files of the other scenes together
 # (a root of symbolic links, raw-tv/, preprocessed into data/eth-ucy-tv) for their fixed schedule with no
 # validation part (default all five; docs/model.md "Training on the val files too"); the others keep
@@ -45,7 +48,7 @@ RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
 ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
-ETH_REFINE="${ETH_REFINE-eth hotel univ zara1 zara2}" ETH_TRAINVAL="${ETH_TRAINVAL-eth hotel univ zara1 zara2}" ETH_PREDICT="${ETH_PREDICT---speed-norm fast}"
+ETH_REFINE="${ETH_REFINE-eth hotel univ zara1 zara2}" ETH_LR1="${ETH_LR1-eth hotel univ zara1 zara2 all}" ETH_TRAINVAL="${ETH_TRAINVAL-eth hotel univ zara1 zara2}" ETH_PREDICT="${ETH_PREDICT---speed-norm fast}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}"
 NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
 mkdir -p "$OUT"
@@ -60,6 +63,7 @@ eth_settings() {
     listed "$ETH_MIRROR" "$1" && settings+=" contrastive.augment.random_mirror=true"
     listed "$ETH_WIDE" "$1" && settings+=" model.hidden_dim=128"
     listed "$ETH_REFINE" "$1" && settings+=" model.refine=true" || settings+=" model.refine=false"
+    listed "$ETH_LR1" "$1" && settings+=" optim.lr=0.001"
     printf '%s' "$settings"
 }
 

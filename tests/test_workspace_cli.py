@@ -99,7 +99,7 @@ def test_each_data_set_trains_at_its_own_defaults():
     nus, eth = config("nuscenes"), config("eth-ucy")
     assert nus.model.num_modes == 10 and eth.model.num_modes == 20
     assert config("nuscenes", ["model.num_modes=6"]).model.num_modes == 6
-    assert nus.optim.lr == 4e-3 and eth.optim.lr == 1e-3
+    assert nus.optim.lr == 4e-3 and eth.optim.lr == 2e-3
     assert config("nuscenes", ["optim.lr=5e-4"]).optim.lr == 5e-4
     assert nus.contrastive.augment.random_mirror and nus.contrastive.augment.p_apply == 0.5   # merged, not replaced
     assert not eth.contrastive.augment.random_mirror and eth.data.max_neighbors == 4

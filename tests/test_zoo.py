@@ -461,8 +461,8 @@ def test_train_zoo_trains_the_nuscenes_ensemble(tmp_path):
 
 
 def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
-    """ETH_LONG's SCENE=EPOCHS words override ETH_EPOCHS per held-out scene; ETH_MIRROR / ETH_WIDE / ETH_REFINE add
-    settings."""
+    """ETH_LONG's SCENE=EPOCHS words override ETH_EPOCHS per held-out scene; ETH_MIRROR / ETH_WIDE / ETH_REFINE /
+    ETH_LR1 add settings."""
     out = tmp_path / "out"
     (out / "data" / "eth-ucy").mkdir(parents=True)
     (out / "data" / "eth-ucy" / "manifest.json").touch()
@@ -470,7 +470,7 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     names = [f"eth-ucy-{scene}" for scene in ("eth", "hotel", "univ", "zara1", "zara2")]
     calls = _train_zoo_calls(tmp_path, [str(tmp_path), "-", str(out), *names],
                              {"ETH_LONG": "univ=48 eth=36", "ETH_MIRROR": "eth", "ETH_WIDE": "zara2",
-                              "ETH_REFINE": "hotel univ", "ETH_TRAINVAL": ""})
+                              "ETH_REFINE": "hotel univ", "ETH_LR1": "zara1", "ETH_TRAINVAL": ""})
     trains = {line.split("--train-part ")[1].split("/")[0]: line for line in calls if line.startswith("amd train")}
     epochs = {scene: line.split("--epochs ")[1].split()[0] for scene, line in trains.items()}
     assert epochs == {"eth": "36", "hotel": "24", "univ": "48", "zara1": "24", "zara2": "24"}
@@ -478,6 +478,7 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     assert [s for s, line in trains.items() if "hidden_dim=128" in line] == ["zara2"]
     assert [s for s, line in trains.items() if "model.refine=true" in line] == ["hotel", "univ"]
     assert [s for s, line in trains.items() if "model.refine=false" in line] == ["eth", "zara1", "zara2"]
+    assert [s for s, line in trains.items() if "optim.lr=" in line] == ["zara1"] and "optim.lr=0.001" in trains["zara1"]
     predicts = [line for line in calls if line.startswith("amd predict")]
     ships = [line for line in calls if "ship_model.py" in line and "--rescore" not in line]
     rescores = [line for line in calls if "ship_model.py --rescore" in line]

@@ -1,8 +1,8 @@
 """Training defaults that depend on the data set (the manifest's `dataset`), under --config and --set.
 
 nuScenes: K = 10 modes, as the paper's nuScenes protocol (minADE_5/10, minFDE_1), a peak lr of 4e-3 and mirrored scenes;
-ETH/UCY keeps the ModelConfig default of K = 20 (best-of-20), trains on the 4 nearest neighbours of each window and
-refines its paths.
+ETH/UCY keeps the ModelConfig default of K = 20 (best-of-20), trains on the 4 nearest neighbours of each window at a
+peak lr of 2e-3 and refines its paths.
 """
 
 from __future__ import annotations
@@ -26,7 +26,10 @@ DATASET_DEFAULTS: dict[str, dict] = {
     # both figures of the two scenes held out of the eth split that were tried (zara2, hotel; docs/model.md
     # "Propose-then-refine"), at about 1.1x the training time, 64 wide; at 128 wide lower on both figures of the
     # same two held-out scenes too (zara2 0.1244/0.2272 vs 0.1277/0.2335, hotel 0.1282/0.1916 vs 0.1290/0.1952).
-    "eth-ucy": {"data": {"max_neighbors": 4}, "model": {"refine": True}},
+    # Peak lr 2e-3: on the same two held-out scenes at 128 wide, 12 epochs, minADE_20/minFDE_20 zara2 0.1252/0.2270
+    # against 0.1244/0.2272 at 1e-3 (4e-3: 0.1263/0.2278), hotel 0.1254/0.1847 against 0.1282/0.1916
+    # (docs/model.md "Schedules: ETH/UCY").
+    "eth-ucy": {"data": {"max_neighbors": 4}, "model": {"refine": True}, "optim": {"lr": 2e-3}},
 }
 
 
