@@ -19,9 +19,10 @@ from amdcli.predict.predictions_io import load_predictions
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.speed_norm import (MIN_MOVING, SpeedReference, faster_only, last_step_speed, moving_speed,
                                        sample_factors, scaled_samples, scene_factors, scene_speeds, speed_reference)
+from amdcli.model.amd import AMDModel
 from amdcli.train.checkpoint import save_checkpoint
 
-from test_predict_amd import _checkpoint
+from test_predict_amd import CFG, _checkpoint
 
 DT = 0.4
 
@@ -186,3 +187,26 @@ def test_holdout_scores_of_runs_and_of_their_ensemble(tmp_path, capsys):
     assert figures[0] == figures[1] == f"{ade:.4f}/{fde:.4f}"
     pooled = [float(v) for v in figures[2].split("/")]
     assert pooled == pytest.approx([ade, fde], abs=2e-4)
+
+
+def test_holdout_scores_of_a_runs_key_encoder(tmp_path, capsys):
+    """--key-encoder scores the model whose weights the checkpoint's MoCo-DT key encoder holds: a run whose key
+    encoder is another model scores as that model's own checkpoint; a checkpoint without one is an error."""
+    from example_scripts import load_example
+
+    holdout = load_example("holdout_scores")
+    part = write_synthetic_root(tmp_path / "data", {"test": 12}, lanes=True) / "test"
+    run, other = tmp_path / "run.pt", tmp_path / "other.pt"
+    _checkpoint(run)
+    torch.manual_seed(1)
+    key = AMDModel(CFG, 8, 12).state_dict()                      # another model: other initial weights
+    state = torch.load(run, weights_only=True)
+    save_checkpoint({**state, "moco": {f"key_encoder.{k}": v for k, v in key.items()}}, run)
+    save_checkpoint({**state, "model": key}, other)
+    holdout.main([str(part), "synthetic", str(run), "--key-encoder"])
+    holdout.main([str(part), "synthetic", str(other)])
+    holdout.main([str(part), "synthetic", str(run)])
+    figures = [line.rsplit(" ", 1)[1] for line in capsys.readouterr().out.splitlines()]
+    assert figures[0] == figures[1] != figures[2]
+    with pytest.raises(SystemExit, match="no key encoder"):
+        holdout.main([str(part), "synthetic", str(other), "--key-encoder"])
