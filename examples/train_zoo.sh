@@ -14,8 +14,9 @@
 # of ETH_LONG ("univ=48 eth=36 hotel=36 zara2=36") for those held-out scenes, ALL_EPOCHS (24, the all-scenes model) and
 # NUS_EPOCHS (60, nuScenes); extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
 # NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
-# ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
-# where that gave the better val minADE_20 at 12 epochs and so the models shipped; docs/model.md "Random mirror").
+# ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ zara2", the splits
+# where that gave the better val minADE_20, at 12 epochs and zara2's at its later settings; docs/model.md "Random
+# mirror", "Peak learning rate").
 # ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "eth hotel zara1 zara2",
 # where that gave the better val minADE_20; docs/model.md "Schedules: ETH/UCY"), and "all" for the
 # all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose
@@ -48,7 +49,7 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
-ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
+ETH_MIRROR="${ETH_MIRROR-eth hotel univ zara2}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
 ETH_REFINE="${ETH_REFINE-eth hotel univ zara1 zara2}" ETH_LR1="${ETH_LR1-univ all}" ETH_TRAINVAL="${ETH_TRAINVAL-eth hotel univ zara1 zara2}" ETH_PREDICT="${ETH_PREDICT---speed-norm fast}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}"
 NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
