@@ -57,6 +57,8 @@ class AugmentConfig:
     shift_sigma_m: float = 0.1      # std of the Gaussian offset added to each valid point
     mask_ratio: float = 0.3         # share of the valid points dropped (never the last observed one)
     subset_ratio: float = 0.7       # length of the contiguous window kept, as a share of T_h
+    query_p: float = 0.0            # TA on the query view too: the share of samples whose history the predictor
+                                    # (and q) sees augmented; 0 = only the key view (docs/model.md "Two views")
     random_rotation: bool = False   # rotate each training sample's whole scene by a random angle
     rotation_max_deg: float = 180.0  # the angle is uniform in [-max, max]
     random_mirror: bool = False     # reflect each training sample's whole scene, y -> -y, with probability 1/2
@@ -80,4 +82,10 @@ class ContrastiveConfig:
     stage_boundaries: list[float] = field(default_factory=lambda: [1.0 / 3.0, 2.0 / 3.0])
     n_clusters: int = 20            # k of the iterative-clustering k-means (pseudo-labels)
     kmeans_n_init: int = 1          # k-means restarts (k-means++ seeding); more is slower
+    # what the pseudo-labels cluster: "embedding" (the model's contrastive feature), "motion" (the window's
+    # future minus its constant-velocity extrapolation; fixed), "motion+embedding" (motion first, then IC on
+    # both side by side); amdcli/contrastive/motion_labels.py, docs/model.md "Pseudo-labels"
+    label_source: str = "embedding"
+    motion_stride: int = 2          # every this many future steps form the motion descriptor
+    diag_every: int = 50            # contrastive-to-task gradient diagnostics every this many steps (0 = off)
     augment: AugmentConfig = field(default_factory=AugmentConfig)

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from amdcli.config import load_config
+from amdcli.contrastive.motion_labels import LABEL_SOURCES
 from amdcli.errors import AmdInputError
 from amdcli.model.config import ContrastiveConfig, LossConfig, ModelConfig
 from amdcli.train.ablations import ABLATIONS
@@ -94,6 +95,12 @@ def check_train_config(cfg: TrainConfig, source: Path | str | None = None) -> Tr
     if aug.random_scale and not 0 < aug.scale_min <= aug.scale_max:
         raise AmdInputError(source, "config keys 'contrastive.augment.scale_min' and 'scale_max' must satisfy "
                                     f"0 < scale_min <= scale_max, got {aug.scale_min} and {aug.scale_max}")
+    if cfg.contrastive.label_source not in LABEL_SOURCES:
+        raise AmdInputError(source, f"config key 'contrastive.label_source' must be one of "
+                                    f"{', '.join(LABEL_SOURCES)}, got {cfg.contrastive.label_source!r}")
+    if not 0.0 <= aug.query_p <= 1.0 or cfg.contrastive.motion_stride < 1 or cfg.contrastive.diag_every < 0:
+        raise AmdInputError(source, "config keys 'contrastive.augment.query_p' must be in [0, 1], "
+                                    "'contrastive.motion_stride' >= 1 and 'contrastive.diag_every' >= 0")
     return cfg
 
 

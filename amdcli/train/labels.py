@@ -14,6 +14,7 @@ from sklearn.metrics import adjusted_rand_score
 
 from amdcli.cluster.encode import encode_all
 from amdcli.contrastive.iterative_clustering import kmeans_labels
+from amdcli.contrastive.motion_labels import clustering_features, motion_descriptors
 from amdcli.data.samples import SampleSet
 from amdcli.train.config import TrainConfig
 from amdcli.train.distributed import DistInfo, broadcast_
@@ -37,13 +38,23 @@ def read_init_labels(init_labels: Path | None, train: SampleSet, train_part: str
     return torch.from_numpy(labels_from_clusters(init_labels, train.sample_id, train_part))
 
 
+def train_motion(train: SampleSet, cfg: TrainConfig) -> np.ndarray:
+    """[S, M] motion descriptors of the training windows (contrastive/motion_labels.py)."""
+    a = train.arrays
+    return motion_descriptors(a["target_hist"], a["target_hist_mask"], a["target_fut"], a["target_fut_mask"],
+                              cfg.contrastive.motion_stride)
+
+
 def initial_labels(model: torch.nn.Module, train: SampleSet, cfg: TrainConfig, info: DistInfo,
                    device: torch.device, preset: torch.Tensor | None) -> torch.Tensor:
-    """[S] labels the run starts with: `preset` (from --init-labels), else k-means of the initial encoder's
-    features. For the noIC ablation these stay fixed for the whole run (the paper's static clustering).
+    """[S] labels the run starts with: `preset` (from --init-labels), else k-means of the windows' motion
+    (`label_source` "motion", "motion+embedding") or of the initial encoder's features. For the noIC ablation
+    these stay fixed for the whole run (the paper's static clustering).
     """
     if preset is not None:
         return preset
+    if cfg.contrastive.label_source != "embedding":
+        return _kmeans_broadcast(clustering_features(train_motion(train, cfg), None, "motion"), cfg, info, cfg.seed)
     features = encode_all(model, train, cfg.val_batch_size, device)             # [S, D]
     return _kmeans_broadcast(features, cfg, info, cfg.seed)
 
@@ -55,11 +66,16 @@ def cluster_labels(model: torch.nn.Module, train: SampleSet, state: RunState, cf
     Samples the epoch did not visit (the remainder after equal shards of whole batches) are encoded
     now with the current encoder, so every sample gets a label from this clustering.
     """
+    source = cfg.contrastive.label_source
+    if source == "motion":                       # the motion does not change: the same clustering every time
+        return initial_labels(model, train, cfg, info, device, None)
     bank = state.bank
     missing = np.flatnonzero(~bank.filled)
     if len(missing):
         bank.add(missing, encode_all(model, train, cfg.val_batch_size, device, indices=missing))
-    return _kmeans_broadcast(bank.features, cfg, info, cfg.seed + state.epoch + 1)
+    motion = train_motion(train, cfg) if source == "motion+embedding" else None
+    return _kmeans_broadcast(clustering_features(motion, bank.features, source), cfg, info,
+                             cfg.seed + state.epoch + 1)
 
 
 def label_agreement(old: np.ndarray, new: np.ndarray) -> float:

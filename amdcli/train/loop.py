@@ -29,6 +29,7 @@ from amdcli.model.amd import AMDModel
 from amdcli.train.ablations import ablation_flags
 from amdcli.train.checkpoint import BEST, LAST, capture_rng
 from amdcli.train.config import TrainConfig
+from amdcli.train.diagnostics import chance_losses, gradient_alignment, label_diagnostics, tail_tags
 from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean, init_from_env, shard_indices,
                                       wrap_ddp)
 from amdcli.train.labels import cluster_labels, initial_labels, label_agreement, read_init_labels
@@ -90,6 +91,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     steps_per_epoch = _steps_per_epoch(len(train), cfg.batch_size, info, parts.train_dir)
     preset = read_init_labels(init_labels, train, parts.train_name) if needs_labels and not resume else None
     folder = prepare_run(Path(out), cfg, resume=resume, info=info)   # the first write, after every check
+    tags = tail_tags(parts.train_dir, train.sample_id) if needs_labels and info.is_main else None
 
     torch.manual_seed(cfg.seed)                      # identical initial weights on every rank
     model = AMDModel(cfg.model, train.history_steps, train.future_steps).to(device)
@@ -106,10 +108,10 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
         state = folder.restore(saved, model, moco, optimizer, scheduler, generator, info)
     else:
         state = RunState(bank=FeatureBank(len(train), cfg.model.embedding_dim))
-        if needs_labels and (preset is not None or not flags.ic):
-            # Static labels (noIC) come from the initial encoder; with IC, as the paper describes it, the
-            # first labels are the first clustering of the feature set filled during epoch 1 (L_dcl is 0
-            # until then), which spares encoding the whole training set before the first step.
+        if needs_labels and (preset is not None or not flags.ic or cfg.contrastive.label_source != "embedding"):
+            # Static labels (noIC) come from the initial encoder (or the motion); with IC on the embedding, as
+            # the paper describes it, the first labels are the first clustering of the feature set filled
+            # during epoch 1 (L_dcl is 0 until then), which spares encoding the whole training set first.
             with start_up("initial pseudo-labels: encoding + k-means", show and preset is None):
                 state.record_labels(-1, initial_labels(model, train, cfg, info, device, preset))
         torch.manual_seed(cfg.seed * 7919 + 1 + info.rank)   # per-rank streams for dropout / augmentation
@@ -134,6 +136,9 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
                 terms = compute_losses(net, moco, batch, labels_dev, flags, cfg.loss, cfg.contrastive,
                                        progress, generator)
                 optimizer.zero_grad(set_to_none=True)
+                diag = cfg.contrastive.diag_every
+                if diag and terms.contrastive is not None and state.step % diag == 0:
+                    _add_gradient_diagnostics(state, terms, params)
                 terms.total.backward()
                 if cfg.optim.grad_clip > 0:
                     torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
@@ -157,7 +162,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
                     on_step(state.step)
             epoch_s = time.perf_counter() - t_epoch
             with live.phase("clustering / validating"):
-                row = _end_epoch(state, cfg, flags, model, train, val, info, device, epochs, needs_labels)
+                row = _end_epoch(state, cfg, flags, model, train, val, info, device, epochs, needs_labels, tags)
             labels_dev = state.pseudo_labels.to(device)
             row.update(step=state.step, lr=scheduler.get_last_lr()[0],
                        momentum=moco.momentum_at(min(state.step / total_steps, 1.0)),
@@ -204,10 +209,18 @@ def _check_sizes(cfg: TrainConfig, flags, n: int, path: Path, needs_labels: bool
                                   f"({cfg.contrastive.n_clusters})")
 
 
+def _add_gradient_diagnostics(state: RunState, terms, params) -> None:
+    """Sum this step's contrastive-to-task gradient ratio and cosine on the shared trunk into the epoch's."""
+    ratio, cos = gradient_alignment(terms.task, terms.contrastive, params)
+    if not (math.isnan(ratio) or math.isnan(cos)):
+        for key, v in (("diag_ratio", ratio), ("diag_cos", cos), ("diag_n", 1.0)):
+            state.epoch_sums[key] = state.epoch_sums.get(key, 0.0) + v
+
+
 def _end_epoch(state: RunState, cfg: TrainConfig, flags, model: AMDModel, train: SampleSet,
                val: SampleSet | None, info: DistInfo, device: torch.device, epochs: int,
-               needs_labels: bool) -> dict:
-    """Epoch means of the loss terms, iterative clustering when due, validation when due."""
+               needs_labels: bool, tags: dict | None) -> dict:
+    """Epoch means of the loss terms, iterative clustering when due, the diagnostics, validation when due."""
     sums = torch.tensor([state.epoch_sums.get(n, 0.0) for n in TERMS], dtype=torch.float64)
     means = all_reduce_mean(sums, info) / max(state.epoch_steps, 1)
     row = {"epoch": state.epoch + 1, **{n: float(v) for n, v in zip(TERMS, means)}}
@@ -216,6 +229,13 @@ def _end_epoch(state: RunState, cfg: TrainConfig, flags, model: AMDModel, train:
         new = cluster_labels(model, train, state, cfg, info, device)
         row["label_ari"] = label_agreement(state.pseudo_labels.numpy(), new.numpy())
         state.record_labels(state.epoch, new)
+    if needs_labels:
+        row.update(label_diagnostics(state.pseudo_labels.numpy(), tags))
+    if flags.contrastive:
+        row.update(chance_losses(cfg.batch_size, cfg.contrastive.queue_size, cfg.contrastive.top_k))
+    n_diag = state.epoch_sums.get("diag_n", 0.0)
+    if n_diag:
+        row.update(grad_ratio=state.epoch_sums["diag_ratio"] / n_diag, grad_cos=state.epoch_sums["diag_cos"] / n_diag)
     if val is not None and info.is_main and ((state.epoch + 1) % cfg.val_every == 0 or last):
         row.update(validate(model, val, cfg.val_batch_size, device))
     return row

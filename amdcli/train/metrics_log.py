@@ -12,11 +12,12 @@ import math
 from pathlib import Path
 
 from amdcli.atomic import write_text
+from amdcli.train.diagnostics import DIAG_COLUMNS, LABEL_COLUMNS
 
 METRICS = "metrics.csv"
 LOSS_TERMS = ("total", "target", "reg", "cls", "moco", "dcl")
 COLUMNS = ("epoch", "step", *LOSS_TERMS, "val_min_ade", "val_min_fde", "val_fde1", "val_top1", "val_top_prob",
-           "lr", "momentum", "samples_per_s", "epoch_s", "wall_s", "label_ari")
+           "lr", "momentum", "samples_per_s", "epoch_s", "wall_s", "label_ari", *LABEL_COLUMNS, *DIAG_COLUMNS)
 
 
 def write_metrics(rows: list[dict], path: Path) -> None:

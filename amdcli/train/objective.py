@@ -24,6 +24,7 @@ set (validation) pass None: their `batch.index` does not index the training set.
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import torch
@@ -53,6 +54,8 @@ class LossTerms:
     dcl: float
     embedding: torch.Tensor  # [B, D] detached query embeddings, for the feature bank
     momentum: float = float("nan")  # m used this step (NaN: no key-encoder update)
+    task: torch.Tensor | None = None         # L_task with gradient (for the gradient diagnostics)
+    contrastive: torch.Tensor | None = None  # lambda1 L_moco + lambda2 L_dcl with gradient (None: no term)
 
 
 def _check(loss_cfg: LossConfig) -> None:
@@ -90,6 +93,9 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
         batch = random_mirror(batch, generator)
     if training and aug.random_scale:
         batch = random_scale(batch, generator, aug.scale_min, aug.scale_max)
+    raw_hist, raw_mask = batch.target_hist, batch.target_hist_mask            # [B, T_h, 2], [B, T_h]
+    if training and flags.ta and aug.query_p > 0:   # TA on what the predictor learns from too (docs/model.md)
+        batch = _augment_query(batch, aug, generator)
     gt, gt_mask = batch.target_fut, batch.target_fut_mask                    # [B, T_f, 2], [B, T_f]
     # query view; only the winning mode's path is decoded with autograd (the WTA terms train no other)
     nested = list(loss_cfg.nested_modes)
@@ -111,6 +117,7 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     if refined:  # the proposals keep their own winner-takes-all terms
         total = total + (loss_cfg.target_weight * target_loss(out.proposal_loc, gt, gt_mask, winner, fde_weight=fde_w)
                          + loss_cfg.gamma1 * laplace_nll(out.proposal_loc, out.proposal_scale, gt, gt_mask, winner))
+    task = total
     # Keeps the projection head in the graph when no contrastive term uses it (DDP wants every
     # parameter to get a gradient each step); adds exactly 0.
     total = total + 0.0 * out.embedding.sum()
@@ -120,9 +127,9 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     if flags.contrastive and moco is not None:
         q = out.embedding                                                    # [B, D]
         if flags.ta:
-            key_hist, key_mask, _ = augment_trajectories(batch.target_hist, batch.target_hist_mask, aug, generator)
+            key_hist, key_mask, _ = augment_trajectories(raw_hist, raw_mask, aug, generator)
         else:
-            key_hist, key_mask = batch.target_hist, batch.target_hist_mask
+            key_hist, key_mask = raw_hist, raw_mask
         if training:
             m = moco.momentum_at(progress)
             moco.update_key_encoder(model, m)
@@ -144,6 +151,16 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
         if training:
             moco.enqueue(k, batch.index)
 
+    contrastive = loss_cfg.lambda1 * l_moco + loss_cfg.lambda2 * l_dcl
     return LossTerms(total=total, target=float(l_target.detach()), reg=float(l_reg.detach()),
                      cls=float(l_cls.detach()), moco=float(l_moco.detach()), dcl=float(l_dcl.detach()),
-                     embedding=out.embedding.detach(), momentum=m)
+                     embedding=out.embedding.detach(), momentum=m, task=task,
+                     contrastive=contrastive if contrastive.requires_grad else None)
+
+
+def _augment_query(batch: AgentBatch, aug, generator: torch.Generator) -> AgentBatch:
+    """The batch with the TA view of the target's history for a random `aug.query_p` share of its samples."""
+    hist, mask, _ = augment_trajectories(batch.target_hist, batch.target_hist_mask, aug, generator)
+    pick = torch.rand(len(batch), generator=generator, device=hist.device) < aug.query_p     # [B]
+    return dataclasses.replace(batch, target_hist=torch.where(pick[:, None, None], hist, batch.target_hist),
+                               target_hist_mask=torch.where(pick[:, None], mask, batch.target_hist_mask))
