@@ -234,3 +234,30 @@ def test_moco_alone_learns_without_collapse(tmp_path):
     mean_cos = ((emb @ emb.T).sum() - len(emb)) / (len(emb) * (len(emb) - 1))
     assert np.mean(losses[-10:]) < 0.85 * math.log(32 + 1)
     assert mean_cos < 0.9                                         # the collapsed version had 0.9999
+
+
+def test_query_view_augmentation_reaches_the_predictor(samples):
+    """augment.query_p = 1: the task losses are those of the batch whose histories are the TA view the generator
+    draws first; query_p = 0 keeps today's step (the predictor sees the raw history); noTA never augments it."""
+    from amdcli.augment.trajectory_augmentation import augment_trajectories
+
+    batch = samples.batch(np.arange(8))
+    on = dataclasses.replace(CONTRAST, augment=AugmentConfig(query_p=1.0))
+    model, moco = _setup(samples)
+    got = compute_losses(model, moco, batch, None, ABLATIONS["full"], LossConfig(), on, 0.0,
+                         torch.Generator().manual_seed(3))
+    hist, mask, _ = augment_trajectories(batch.target_hist, batch.target_hist_mask, on.augment,
+                                         torch.Generator().manual_seed(3))
+    assert not torch.equal(mask, batch.target_hist_mask)
+    aug_batch = dataclasses.replace(batch, target_hist=hist, target_hist_mask=mask)
+    model, moco = _setup(samples)
+    want = compute_losses(model, moco, aug_batch, None, ABLATIONS["base"], LossConfig(), CONTRAST, 0.0,
+                          torch.Generator())
+    assert got.target == pytest.approx(want.target, abs=1e-6) and got.reg == pytest.approx(want.reg, abs=1e-6)
+    model, moco = _setup(samples)
+    raw = compute_losses(model, moco, batch, None, ABLATIONS["base"], LossConfig(), CONTRAST, 0.0, torch.Generator())
+    for flags, cfg in ((ABLATIONS["full"], CONTRAST), (ABLATIONS["noTA"], on)):
+        model, moco = _setup(samples)
+        same = compute_losses(model, moco, batch, None, flags, LossConfig(), cfg, 0.0, torch.Generator().manual_seed(3))
+        assert same.target == pytest.approx(raw.target, abs=1e-6)
+    assert got.task is not None and got.contrastive is not None and raw.contrastive is None

@@ -51,3 +51,24 @@ def test_every_ablation_trains_and_its_loss_goes_down(eth_root, tmp_path, ablati
         assert all(not math.isnan(r["label_ari"]) for r in rows)
         assert state["pseudo_labels"].max() < 4
         assert (tmp_path / "run" / "loss_curve.png").stat().st_size > 5000
+
+
+@pytest.mark.real_data
+@pytest.mark.parametrize("source", ["motion", "motion+embedding"])
+def test_motion_pseudo_labels_from_the_start_and_the_diagnostics_in_metrics(eth_root, tmp_path, source):
+    """label_source motion*: DCL has labels from step one (the windows' motion), IC re-clusters only with
+    the embedding beside it; every row carries the label, chance and gradient diagnostics."""
+    cfg = resolve_train_config(None, TINY + ["epochs=2", f'contrastive.label_source="{source}"',
+                                             "contrastive.diag_every=2", "contrastive.augment.query_p=0.5"])
+    fit(eth_root, tmp_path / "run", cfg, quiet=True)
+    rows = read_metrics(tmp_path / "run" / "metrics.csv")
+    assert all(r["dcl"] > 0 for r in rows)
+    history = read_checkpoint(tmp_path / "run" / "last.pt")["label_history"]
+    assert history["epochs"] == [INITIAL_EPOCH, 0, 1]
+    labels = history["labels"]
+    same = all(torch.equal(labels[0], lab) for lab in labels[1:])
+    assert same == (source == "motion")
+    for r in rows:
+        assert 0 < r["label_min_share"] <= r["label_max_share"] < 1 and 0 < r["label_entropy"] <= 1
+        assert r["moco_chance"] == pytest.approx(math.log(17)) and r["dcl_chance"] == pytest.approx(math.log(127))
+        assert r["grad_ratio"] > 0 and -1 <= r["grad_cos"] <= 1

@@ -30,7 +30,8 @@ def _torchrun_train(root, out, cwd):
     cmd = [sys.executable, "-m", "torch.distributed.run", "--nnodes", "1", "--nproc-per-node", "2",
            "--master-addr", "127.0.0.1", "--master-port", str(_free_port()),
            "-m", "amdcli.cli", "train", str(root), "--out", str(out), "--quiet", "--epochs", "2",
-           *[a for kv in TINY + ["model.dropout=0.1", "checkpoint_every=3"] for a in ("--set", kv)]]
+           *[a for kv in TINY + ["model.dropout=0.1", "checkpoint_every=3", "contrastive.diag_every=2"]
+             for a in ("--set", kv)]]
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
     return subprocess.run(cmd, capture_output=True, text=True, timeout=240, env=env, cwd=cwd)
 
@@ -56,6 +57,9 @@ def test_two_processes_agree_on_the_weights(tmp_path):
     assert (state["moco"]["queue_index"] >= 0).all()
     # the per-rank RNG streams differ (different augmentations on the two shards)
     assert not (state["rank_rng"]["generator"][0] == state["rank_rng"]["generator"][1]).all()
+    from amdcli.train.metrics_log import read_metrics
+
+    assert all(r["grad_ratio"] > 0 for r in read_metrics(out / "metrics.csv"))   # the diagnostics under DDP
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(
         ["config.toml", "metrics.csv", "last.pt", "best.pt", "pseudo_labels.parquet", "loss_curve.png", "run.json"])
 
@@ -69,7 +73,8 @@ def test_plain_amd_train_starts_its_own_workers_and_matches_torchrun(tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = tmp_path / "own"
     cmd = [sys.executable, "-m", "amdcli.cli", "train", str(root), "--out", str(out), "--quiet", "--epochs", "2",
-           *[a for kv in TINY + ["model.dropout=0.1", "checkpoint_every=3", "processes=2"] for a in ("--set", kv)]]
+           *[a for kv in TINY + ["model.dropout=0.1", "checkpoint_every=3", "contrastive.diag_every=2", "processes=2"]
+             for a in ("--set", kv)]]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=240, cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr[-3000:]
     ours, ref = read_checkpoint(out / "last.pt"), read_checkpoint(tmp_path / "torchrun" / "last.pt")
