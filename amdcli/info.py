@@ -141,12 +141,15 @@ def _run(run: Path) -> Info:
     except tomllib.TOMLDecodeError as exc:
         raise AmdInputError(run / RUN_CONFIG, f"not valid TOML ({exc})") from None
     rows = [(k, _fmt(cfg[k])) for k in RUN_KEYS if k in cfg]
-    marker = run / "run.json"
-    if marker.is_file():
-        try:
-            rows += [(f"run.json {k}", _fmt(v)) for k, v in json.loads(marker.read_text()).items()]
-        except json.JSONDecodeError:
-            rows.append(("run.json", "unreadable"))
+    from amdcli.workspace.runs import read_run_marker
+
+    marker = read_run_marker(run)
+    if marker is not None:
+        rows.append(("finished", f"yes ({marker.get('finished', 'run.json')})"))
+        rows += [(f"run.json {k}", _fmt(v)) for k, v in marker.items() if k != "finished"]
+    else:
+        state = "not a JSON object" if (run / "run.json").is_file() else "no run.json"
+        rows.append(("finished", f"no ({state}): continue with amd train --out {run} --resume"))
     rows += [(f, "yes" if (run / f).is_file() else "no") for f in ("best.pt", "last.pt", "pseudo_labels.parquet")]
     tables = [_metrics_table(run / METRICS)] if (run / METRICS).is_file() else []
     return Info(run, "training run folder (amd train)", rows, tables)

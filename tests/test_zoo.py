@@ -169,13 +169,20 @@ def test_tampered_file_refused(packed, tmp_path):
 
 def test_contract_mismatch_refused(packed, tmp_path):
     state = torch.load(packed["zoo"] / f"{NAME}.amdw", weights_only=True)
-    state["contract"]["future_steps"] = 99
     path = tmp_path / f"{NAME}.amdw"
-    torch.save(state, path)
+    edited = {**state, "dt_s": 0.5}             # a copy with no index beside it: its records are sealed too
+    torch.save(edited, path)
+    with pytest.raises(AmdInputError, match="records .* do not match their recorded sha256"):
+        read_shipped(path)
+    torch.save({k: v for k, v in state.items() if k != "meta_sha256"}, path)
+    with pytest.raises(AmdInputError, match="records no metadata checksum"):
+        read_shipped(path)
+    state["contract"]["future_steps"] = 99
+    write_shipped(state, path)                  # re-sealed: the contract check itself
     with pytest.raises(AmdInputError, match="contract future_steps 99"):
         read_shipped(path)
     del state["metrics"]
-    torch.save(state, path)
+    write_shipped(state, path)
     with pytest.raises(AmdInputError, match="lacks metrics"):
         read_shipped(path)
 

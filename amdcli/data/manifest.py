@@ -37,6 +37,12 @@ def read_manifest(root: Path) -> dict:
     if type(version) is not int or version != SCHEMA_VERSION:
         raise AmdInputError(path, f"schema version {version!r} is not supported "
                                   f"(this amdcli reads version {SCHEMA_VERSION}); re-run `amd preprocess`")
+    parts = manifest.get("parts")
+    for name in parts if isinstance(parts, dict) else ():
+        inside = (Path(root) / name).resolve()
+        if Path(name).is_absolute() or ".." in Path(name).parts or Path(root).resolve() not in inside.parents:
+            raise AmdInputError(path, f"part name {name!r} is not a folder inside the preprocessed root; "
+                                      "re-run `amd preprocess`")
     return manifest
 
 

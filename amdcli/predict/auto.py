@@ -90,10 +90,15 @@ def predict_input(input_path: Path, out: Path | None, cfg: PredictConfig, checkp
                   fps: float | None = None, plot: bool = False, quiet: bool = False, overwrite: bool = False) -> dict:
     """`amd predict`: a raw scene or a preprocessed part, with the defaults above."""
     input_path = Path(input_path)
+    if cfg.batch_size < 1:
+        raise AmdInputError(None, f"batch_size must be >= 1, got {cfg.batch_size}")
     if is_raw_tracks(input_path):
-        if out is not None:
-            check_out(out, overwrite)
-        from amdcli.predict.scene_run import run_predict_scene
+        from amdcli.predict.scene_run import check_plot_out, run_predict_scene, scene_out_path
+
+        out = Path(out) if out is not None else scene_out_path(input_path)
+        check_out(out, overwrite)                    # the default path too: nothing is replaced unasked
+        if plot:
+            check_plot_out(out, overwrite)
 
         def choose(dataset: str, scene: str | None):
             return make_predictor(cfg, resolve_checkpoint(cfg, checkpoint, dataset, scene, None, quiet))

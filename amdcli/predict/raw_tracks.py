@@ -14,7 +14,7 @@ within `radius_m`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -23,13 +23,13 @@ import pyarrow.compute as pc
 import pyarrow.csv as pcsv
 import pyarrow.parquet as pq
 
-from amdcli.data.frames import heading_from_track
+from amdcli.data.frames import heading_from_track, headings_from_motion
 from amdcli.data.schema import AGENT_TYPES, AgentRows, table_metadata
 from amdcli.errors import AmdInputError
 
 TRACK_TYPES = {"pedestrian": "pedestrian", "vehicle": "car", "cyclist": "bicycle", **{t: t for t in AGENT_TYPES}}
 VEHICLE_TYPES = frozenset(("car", "truck", "bus", "emergency", "construction", "motorcycle", "vehicle"))
-STEP_TOLERANCE = 1e-3       # share of a time step within which two time stamps are the same instant
+STEP_TOLERANCE = 0.1        # share of a time step within which two time stamps are the same instant (logs jitter)
 
 
 @dataclass
@@ -64,6 +64,7 @@ class RawTracks:
     heading: np.ndarray | None      # [R] float64 rad
     size: np.ndarray                # [A, 2] (length, width) metres, NaN where unknown
     frame: np.ndarray | None        # [R] int64 where the file gave frames
+    notes: list[str] = field(default_factory=list)   # what was repaired on reading, one line each
 
     @property
     def dataset(self) -> str:
@@ -99,15 +100,20 @@ def _read_table(path: Path) -> pa.Table:
     if not path.is_file():
         raise AmdInputError(path, "file not found")
     try:
-        return pcsv.read_csv(path) if path.suffix.lower() == ".csv" else pq.read_table(path)
+        if path.suffix.lower() == ".csv":   # ids as the text the file holds: 001 stays 001, 1 and 01 are two agents
+            return pcsv.read_csv(path, convert_options=pcsv.ConvertOptions(column_types={"agent_id": pa.string()}))
+        return pq.read_table(path)
     except (pa.ArrowInvalid, OSError) as exc:
         raise AmdInputError(path, f"cannot be read as {'CSV' if path.suffix.lower() == '.csv' else 'Parquet'} "
                                   f"({str(exc).splitlines()[0][:120]})") from None
 
 
 def _floats(table: pa.Table, name: str, path: Path) -> np.ndarray:
+    column = table.column(name)
     try:
-        values = table.column(name).cast(pa.float64()).to_numpy(zero_copy_only=False)
+        if pa.types.is_integer(column.type):          # e.g. nanosecond stamps: beyond 2^53, not exact in float64
+            column = column.cast(pa.float64(), safe=False)
+        values = column.cast(pa.float64()).to_numpy(zero_copy_only=False)
     except (pa.ArrowInvalid, pa.ArrowNotImplementedError):
         raise AmdInputError(path, f"column '{name}' is not numeric") from None
     return np.asarray(values, np.float64)
@@ -127,10 +133,14 @@ def read_tracks(path: Path, fps: float | None = None) -> RawTracks:
     if table.num_rows < 2:
         raise AmdInputError(path, "has fewer than two rows")
     frame = None
+    if fps is not None and not (np.isfinite(fps) and fps > 0):
+        raise AmdInputError(path, f"--fps must be a positive number of frames per second, got {fps:g}")
     if "timestamp" in names:
+        if fps is not None:
+            raise AmdInputError(path, "has timestamps (seconds); --fps is only for a file with frames")
         time_s = _floats(table, "timestamp", path)
     else:
-        if not fps or fps <= 0:
+        if fps is None:
             raise AmdInputError(path, "has frames but no timestamps: give the frame rate with --fps")
         frame = _floats(table, "frame", path)
         time_s = frame / fps
@@ -153,10 +163,20 @@ def read_tracks(path: Path, fps: float | None = None) -> RawTracks:
         if col in names:
             size[:, j] = _floats(table, col, path)[order][last]
     heading = _floats(table, "heading", path)[order] if "heading" in names else None
+    notes = []
     if heading is not None and not np.isfinite(heading).all():
-        heading = None
+        bad = ~np.isfinite(heading)
+        who = agent_names[np.unique(agent[bad])].astype(str)
+        notes.append(f"{int(bad.sum())} rows without a heading (agents {_first(who)}): those steps take the "
+                     "direction of motion")
     return RawTracks(path, time_s, agent.astype(np.int64), agent_names, xy, kinds, heading, size,
-                     None if frame is None else frame[order].astype(np.int64))
+                     None if frame is None else frame[order].astype(np.int64), notes)
+
+
+def _first(names, n: int = 5) -> str:
+    """'a, b, c' or 'a, b, c, ... (12 in all)'."""
+    names = list(names)
+    return ", ".join(names[:n]) + (f", ... ({len(names)} in all)" if len(names) > n else "")
 
 
 def _agent_types(table: pa.Table, path: Path, order: np.ndarray) -> np.ndarray:
@@ -207,7 +227,7 @@ def scene_rows(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[Agen
     if step > window.dt_s * (1.0 + STEP_TOLERANCE):
         raise AmdInputError(tracks.source, f"is sampled every {step:g} s, coarser than the model's {window.dt_s:g} s "
                                            f"step: it cannot be resampled (give tracks at {1 / window.dt_s:g} Hz "
-                                           "or faster)")
+                                           f"or faster){_unit_hint(step, window.dt_s)}")
     t_h = window.history_steps
     now = float(tracks.time_s.max())
     grid = now - window.dt_s * np.arange(t_h - 1, -1, -1)                     # [T_h] oldest first
@@ -218,6 +238,9 @@ def scene_rows(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[Agen
         raise AmdInputError(tracks.source, f"no agent present at the last time stamp ({now:g} s) has "
                                            f"{t_h} observed steps of {window.dt_s:g} s ({t_h * window.dt_s:g} s "
                                            f"of history); the longest has {int(observed.max())}")
+    dropped = _dropped(tracks, mask, now, t_h, window.dt_s)
+    if dropped:
+        tracks.notes.append(dropped)
     tgt, nbr = _neighbours(xy, mask, targets, window)                         # [M] pairs, nearest first
     counts = np.bincount(tgt, minlength=len(targets)) + 1                     # [S] rows per sample
     row_sample = np.repeat(np.arange(len(targets)), counts)                   # [R]
@@ -227,7 +250,8 @@ def scene_rows(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[Agen
     rank = np.arange(len(tgt)) - (np.cumsum(counts - 1) - (counts - 1))[tgt]
     row_agent[first[tgt] + 1 + rank] = nbr
     hist, hmask = xy[row_agent], mask[row_agent]
-    if heading is not None:
+    if heading is not None:                                                   # missing headings: from motion
+        heading = np.where(np.isfinite(heading), heading, headings_from_motion(xy, mask))
         rot = heading[targets, -1]
     else:
         rot = heading_from_track(xy[targets], mask[targets])
@@ -243,6 +267,28 @@ def scene_rows(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[Agen
                      hist_heading=None if heading is None else np.where(hmask, heading[row_agent], 0.0),
                      length=tracks.size[row_agent, 0], width=tracks.size[row_agent, 1])
     return rows, now
+
+
+def _unit_hint(step: float, dt_s: float) -> str:
+    """'; timestamps look like milliseconds ...' where the step is a power of 1000 times a plausible one."""
+    for unit, factor in (("milliseconds", 1e3), ("microseconds", 1e6), ("nanoseconds", 1e9)):
+        if 0.01 <= step / factor <= 10 * dt_s:
+            return f"; the timestamps look like {unit}: give seconds (divide by {factor:g})"
+    return ""
+
+
+def _dropped(tracks: RawTracks, mask: np.ndarray, now: float, t_h: int, dt_s: float) -> str | None:
+    """One line naming the agents that are not predicted, with why; None where every agent is."""
+    present = mask[:, -1]
+    unbroken = np.cumprod(mask[:, ::-1], 1).sum(1)                           # [A] steps back from now
+    names = tracks.agent_names.astype(str)
+    gone, short = names[~present], names[present & (unbroken < t_h)]
+    parts = []
+    if len(gone):
+        parts.append(f"{len(gone)} not present at the last time stamp {now:g} s ({_first(gone)})")
+    if len(short):
+        parts.append(f"{len(short)} without {t_h} unbroken steps of {dt_s:g} s of history ({_first(short)})")
+    return ("not predicted: " + "; ".join(parts)) if parts else None
 
 
 def _neighbours(xy: np.ndarray, mask: np.ndarray, targets: np.ndarray,

@@ -20,6 +20,7 @@ from amdcli.data.frames import to_global
 from amdcli.data.manifest import AGENTS
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import agents_table
+from amdcli.errors import AmdInputError
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.raw_tracks import DATASET_WINDOWS, VEHICLE_TYPES, RawTracks, SceneWindow, read_tracks, scene_rows
 
@@ -27,6 +28,25 @@ from amdcli.predict.raw_tracks import DATASET_WINDOWS, VEHICLE_TYPES, RawTracks,
 def scene_out_path(scene: Path) -> Path:
     """scene.parquet -> scene.predictions.parquet beside it."""
     return Path(scene).with_name(f"{Path(scene).stem}.predictions.parquet")
+
+
+def plot_path(out: Path) -> Path:
+    """The --plot PNG of a predictions file: <out stem>.png beside it."""
+    return Path(out).with_suffix(".png")
+
+
+def check_plot_out(out: Path, overwrite: bool) -> None:
+    """Refuse a plot path that is the predictions file itself, or an existing file (without --overwrite, or that
+    is not a PNG)."""
+    png = plot_path(out)
+    if png == Path(out):
+        raise AmdInputError(out, "is where --plot would write its PNG; give --out a .parquet name")
+    if png.exists():
+        if not overwrite:
+            raise AmdInputError(png, "already exists (the plot of --plot); pass --overwrite to replace it")
+        with open(png, "rb") as f:
+            if f.read(8) != b"\x89PNG\r\n\x1a\n":
+                raise AmdInputError(png, "is not a PNG (--overwrite only replaces an earlier plot); choose another --out")
 
 
 def model_window(tracks: RawTracks, meta: dict | None) -> SceneWindow:
@@ -55,7 +75,7 @@ def scene_samples(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[S
 def run_predict_scene(scene: Path, out: Path | None, cfg, choose, fps: float | None = None, plot: bool = False,
                       quiet: bool = False) -> dict:
     """Predict every agent of a raw track file; `choose(dataset, scene)` gives the AMD predictor (None: baseline)."""
-    from amdcli.predict.run import forecast
+    from amdcli.predict.run import config_path_for, forecast, save_config
 
     started = time.perf_counter()
     scene = Path(scene)
@@ -63,6 +83,9 @@ def run_predict_scene(scene: Path, out: Path | None, cfg, choose, fps: float | N
     predictor = choose(tracks.dataset, None)
     window = model_window(tracks, predictor.meta if predictor is not None else None)
     samples, now = scene_samples(tracks, window, scene.stem)
+    if not quiet:
+        for note in tracks.notes:
+            err_console.print(f"note: {scene}: {note}", highlight=False, soft_wrap=True)
     target_types = {str(t) for t in tracks.agent_type} & VEHICLE_TYPES
     if target_types and not quiet:
         err_console.print("note: no map for a raw scene: vehicles are predicted with no lanes", highlight=False)
@@ -80,10 +103,11 @@ def run_predict_scene(scene: Path, out: Path | None, cfg, choose, fps: float | N
                       pa.array(np.tile(future_t, len(samples) * k)), t_f)))
     out = Path(out) if out is not None else scene_out_path(scene)
     write_parquet(table, out)
+    save_config(cfg, config_path_for(out))
     if plot:
         from amdcli.predict.scene_plot import plot_scene
 
-        plot_scene(tracks, xy, fc.mode_prob, samples.target_agent_id, out.with_suffix(".png"), name)
+        plot_scene(tracks, xy, fc.mode_prob, samples.target_agent_id, plot_path(out), name)
     summary = {"model": name, "agents": len(samples), "modes": k, "future_steps": t_f, "timestamp": now,
                "seconds": time.perf_counter() - started, "out": str(out)}
     if not quiet:

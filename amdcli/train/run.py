@@ -19,6 +19,7 @@ from amdcli.train.launch import auto_processes, count_samples, run_workers
 from amdcli.train.loop import FitResult, fit
 from amdcli.train.parts import RunParts, select_parts
 from amdcli.train.run_folder import discard_unstarted, run_files_state
+from amdcli.train.run_lock import run_lock
 from amdcli.workspace.data_sets import default_data, manifest_dataset
 from amdcli.workspace.runs import RUN_MARKER, new_run_dir, resume_run_dir, run_base, write_run_marker
 
@@ -75,6 +76,13 @@ def run_training(data_dir: Path | None, out: Path | None, config_path: Path | No
             err_console.print(f"{'resuming' if resume else 'training'} {parts.train_name} of {data_dir} "
                               f"-> {out}", highlight=False)
     out = Path(out)
+    with run_lock(out):
+        return _train_in(data_dir, out, dataset, config_path, overrides, resume, overwrite, init_labels, device,
+                         quiet)
+
+
+def _train_in(data_dir: Path, out: Path, dataset: str, config_path: Path | None, overrides: list[str], resume: bool,
+              overwrite: bool, init_labels: Path | None, device: str, quiet: bool) -> FitResult | None:
     cfg = train_config_for(out, config_path, overrides, resume, dataset)
     parts = select_parts(data_dir, cfg.data.train_part, cfg.data.val_part)
     if not launched_by_torchrun():

@@ -20,7 +20,6 @@ from amdcli.train.checkpoint import BEST, LAST
 
 RUNS_DIR = Path("runs")
 RUN_MARKER = "run.json"
-METRICS = "metrics.csv"
 
 
 def run_base(dataset: str, train_part: str, ablation: str) -> str:
@@ -53,6 +52,15 @@ def resume_run_dir(base: str, runs: Path = RUNS_DIR) -> Path:
     return max(found, key=lambda p: (p / LAST).stat().st_mtime)
 
 
+def read_run_marker(run_dir: Path) -> dict | None:
+    """run.json as a dict; None where it is missing, unreadable or not a JSON object (the run is not finished)."""
+    try:
+        meta = json.loads((Path(run_dir) / RUN_MARKER).read_text())
+    except (OSError, ValueError):
+        return None
+    return meta if isinstance(meta, dict) else None
+
+
 def write_run_marker(run_dir: Path, **info) -> None:
     """run.json: the finished marker, with what later stages match a run on (data set, parts, window)."""
     write_json({**info, "finished": time.strftime("%Y-%m-%dT%H:%M:%S")}, Path(run_dir) / RUN_MARKER)
@@ -75,25 +83,19 @@ class RunInfo:
 
 
 def _run_info(path: Path) -> RunInfo | None:
+    """A finished run (run.json, an object, beside best.pt or last.pt); None for anything else, an unfinished
+    run included: its data set is unknown, and it may be mid-write."""
     ckpt = path / BEST if (path / BEST).is_file() else path / LAST
-    if not ckpt.is_file() or not ((path / RUN_MARKER).is_file() or (path / METRICS).is_file()):
+    meta = read_run_marker(path)
+    if not ckpt.is_file() or meta is None:
         return None
-    try:
-        meta = json.loads((path / RUN_MARKER).read_text())
-    except (OSError, ValueError):
-        from amdcli.train.checkpoint import read_checkpoint
-
-        try:
-            meta = read_checkpoint(ckpt)
-        except AmdInputError:
-            return None
     return RunInfo(path, ckpt, str(meta.get("dataset", "")), str(meta.get("data", "")),
                    str(meta.get("train_part") or ""), meta.get("history_steps"), meta.get("future_steps"),
                    meta.get("dt_s"))
 
 
 def finished_runs(runs: Path = RUNS_DIR) -> list[RunInfo]:
-    """Every finished run under runs/ (best.pt or last.pt, plus run.json or metrics.csv), newest first."""
+    """Every finished run under runs/ (best.pt or last.pt, plus run.json), newest first."""
     if not Path(runs).is_dir():
         return []
     infos = [i for i in (_run_info(p) for p in Path(runs).iterdir() if p.is_dir()) if i is not None]
@@ -103,8 +105,8 @@ def finished_runs(runs: Path = RUNS_DIR) -> list[RunInfo]:
 def fits(info: RunInfo, dataset: str | None, scene: str | None = None,
          window: tuple[int, int, float] | None = None) -> bool:
     """Whether a run suits an input of `dataset` (its ETH/UCY split `scene`, its (T_h, T_f, dt_s) `window`)."""
-    if dataset and info.dataset and info.dataset != dataset:
-        return False
+    if dataset and info.dataset != dataset:
+        return False          # a run that does not name its data set is never used for one
     if scene and info.split and info.split != scene:
         return False          # leave-one-out: a split's model is for that split's test scenes only
     if window is not None and None not in (info.history_steps, info.future_steps, info.dt_s):
@@ -133,10 +135,7 @@ def run_data(run_dir: Path) -> Path:
     one data set of its kind (else of any kind) in data/."""
     from amdcli.workspace.data_sets import default_data
 
-    try:
-        meta = json.loads((Path(run_dir) / RUN_MARKER).read_text())
-    except (OSError, ValueError):
-        meta = {}
+    meta = read_run_marker(run_dir) or {}
     if meta.get("data") and Path(meta["data"]).is_dir():
         return Path(meta["data"])
     return default_data(meta.get("dataset") or None)

@@ -8,6 +8,8 @@ queue, no RNG state):
     model                the AMDModel state_dict, floating tensors stored as float16 (half the file; the
                          model computes in float32; minADE moves by well under 1 mm: docs/shipped-models.md)
     weights_sha256       sha256 over the state_dict's names, dtypes, shapes and bytes (checked on every load)
+    meta_sha256          sha256 over every other key (the records below; checked on every load, so a copy with no
+                         index beside it cannot be altered either, e.g. its dt_s)
     config               the run's resolved TrainConfig as a dict (model sizes, data limits, schedule)
     history_steps, future_steps, dt_s, ablation, epoch, step, train_part, val_part   as in a checkpoint
     contract             the data the model expects: dataset, scene (held out), history/future steps, dt_s,
@@ -60,6 +62,19 @@ def weights_sha256(state_dict: dict[str, torch.Tensor]) -> str:
     return h.hexdigest()
 
 
+def meta_sha256(state: dict[str, Any]) -> str:
+    """A digest of everything in a shipped state but its weights and digests (canonical JSON)."""
+    import json
+
+    def strip(d: dict) -> dict:
+        return {k: v for k, v in d.items() if k not in ("model", "weights_sha256", "meta_sha256")}
+
+    meta = strip(state)
+    if meta.get("members"):
+        meta["members"] = [strip(m) for m in meta["members"]]
+    return hashlib.sha256(json.dumps(meta, sort_keys=True, default=repr).encode()).hexdigest()
+
+
 def stored_weights(state_dict: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
     """The weights as a shipped file holds them: floating tensors in float16, the rest as they are."""
     return {k: (v.detach().cpu().half() if v.is_floating_point() else v.detach().cpu()).clone()
@@ -84,8 +99,10 @@ def shipped_state(checkpoint: dict[str, Any], name: str, contract: dict, provena
 
 
 def write_shipped(state: dict[str, Any], path: Path) -> str:
-    """Write `state` atomically and return the file's sha256 (refusing anything weights_only cannot read)."""
+    """Seal `state`'s records (meta_sha256), write it atomically and return the file's sha256 (refusing anything
+    weights_only cannot read)."""
     path = Path(path)
+    state = {**state, "meta_sha256": meta_sha256(state)}
     with atomic_path(path) as tmp:
         torch.save(state, tmp)
         torch.load(tmp, map_location="cpu", weights_only=True)      # fails here, not at a user's load
@@ -113,6 +130,11 @@ def read_shipped(path: Path, sha256: str | None = None) -> dict[str, Any]:
         if weights_sha256(member["model"]) != member.get("weights_sha256"):
             what = "weights" if i == 0 else f"ensemble member {i}'s weights"
             raise AmdInputError(path, f"{what} do not match their recorded sha256 (file altered)")
+    if state.get("meta_sha256") is None and sha256 is None:
+        raise AmdInputError(path, "records no metadata checksum and no zoo index lists it; re-ship the model")
+    if state.get("meta_sha256") is not None and meta_sha256(state) != state["meta_sha256"]:
+        raise AmdInputError(path, "its records (time step, window, config, ...) do not match their recorded "
+                                  "sha256 (file altered)")
     contract = state["contract"]
     for key in ("history_steps", "future_steps"):
         if contract.get(key) != state[key]:
