@@ -4,6 +4,8 @@ so an interrupted or failed stage never leaves a partial file behind."""
 from __future__ import annotations
 
 import contextlib
+import glob
+import hashlib
 import json
 import os
 import shutil
@@ -15,11 +17,23 @@ from typing import Any, Iterable, Iterator
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from amdcli.errors import AmdInputError
 from amdcli.outputs import check_output_dir
 
 
+NAME_MAX = 255     # bytes in one file name on the usual file systems
+
+
+def _tmp_stem(path: Path) -> str:
+    """The name the temporary siblings of `path` start from: its own, or a shortened one where that is too long."""
+    name = path.name
+    if len(f".{name}.tmp-{os.getpid()}".encode()) <= NAME_MAX:
+        return name
+    return f"{name.encode()[:160].decode(errors='ignore')}-{hashlib.sha1(name.encode()).hexdigest()[:12]}"
+
+
 def _tmp_name(path: Path) -> Path:
-    return path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    return path.with_name(f".{_tmp_stem(path)}.tmp-{os.getpid()}")
 
 
 def _alive(pid: int) -> bool:
@@ -38,7 +52,7 @@ def sweep_stale(path: Path) -> None:
     if not path.parent.is_dir():
         return
     for kind in ("tmp", "old"):
-        for stale in path.parent.glob(f".{path.name}.{kind}-*"):
+        for stale in path.parent.glob(f".{glob.escape(_tmp_stem(path))}.{kind}-*"):
             pid = stale.name.rsplit("-", 1)[-1]
             if pid.isdigit() and int(pid) != os.getpid() and not _alive(int(pid)):
                 if stale.is_dir() and not stale.is_symlink():
@@ -68,12 +82,18 @@ def sigterm_as_interrupt() -> Iterator[None]:
 def atomic_path(path: Path) -> Iterator[Path]:
     """Yield a temporary sibling of `path`; rename it onto `path` only if the block succeeds."""
     path = Path(path)
+    if len(path.name.encode()) > NAME_MAX:
+        raise AmdInputError(path, f"file name too long ({len(path.name.encode())} bytes; the limit is {NAME_MAX}): "
+                                  "choose a shorter name")
     path.parent.mkdir(parents=True, exist_ok=True)
     sweep_stale(path)
     tmp = _tmp_name(path)
     try:
         yield tmp
         os.replace(tmp, path)
+    except OSError as exc:      # a full disk, a quota, ...: name the file meant, not the temporary one
+        reason = exc.strerror or str(exc).splitlines()[0]
+        raise AmdInputError(path, f"cannot be written ({reason})") from None
     finally:
         if tmp.exists():
             tmp.unlink()

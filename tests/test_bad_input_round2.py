@@ -7,6 +7,7 @@ import fcntl
 import json
 import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -191,3 +192,62 @@ def test_e7_dropped_agents_are_named_with_the_reason(tmp_path):
     note = [ln for ln in res.stderr.splitlines() if "not predicted" in ln]
     assert len(note) == 1 and "1 not present at the last time stamp 2.8 s (gone)" in note[0]
     assert "1 without 8 unbroken steps" in note[0] and "(late)" in note[0]
+
+
+def _predictions_with_rows(tmp_path, modes_per_sample):
+    """A predictions file from `amd predict --model cv`, its sample rows replaced so that each sample has the
+    given mode ids."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    tmp_path.mkdir()
+    scene = _csv(tmp_path / "s.csv", _walkers())
+    assert invoke("predict", scene, "--model", "cv").exit_code == 0
+    path = tmp_path / "s.predictions.parquet"
+    t = pq.read_table(path)
+    first = t.slice(0, 1)
+    rows = []
+    for sample, modes in enumerate(modes_per_sample):
+        for m in modes:
+            rows.append(first.set_column(first.schema.get_field_index("sample_id"), "sample_id",
+                                         pa.array([f"s{sample}"]))
+                        .set_column(first.schema.get_field_index("mode"), "mode", pa.array([m], t.schema.field("mode").type)))
+    bad = pa.concat_tables(rows).replace_schema_metadata(t.schema.metadata)
+    pq.write_table(bad, path)
+    return path
+
+
+def test_e3_mode_counts_and_ids_are_said_the_right_way_round(tmp_path):
+    from amdcli.errors import AmdInputError
+    from amdcli.predict.predictions_io import load_predictions
+
+    path = _predictions_with_rows(tmp_path / "a", [range(21), range(20)])
+    with pytest.raises(AmdInputError, match=r"samples have 20 to 21 mode rows \(sample s0 has 21\)"):
+        load_predictions(path)
+    path = _predictions_with_rows(tmp_path / "b", [range(0, 40, 2), range(0, 40, 2)])
+    with pytest.raises(AmdInputError, match=r"mode ids run from 0 to 38, but 20 rows per sample need ids 0..19"):
+        load_predictions(path)
+
+
+def test_e4_a_full_disk_and_a_too_long_name_name_the_file_meant(tmp_path, monkeypatch):
+    import pyarrow.parquet as pq
+
+    scene = _csv(tmp_path / "s.csv", _walkers())
+
+    def full(*args, **kwargs):
+        raise OSError("Error writing bytes to file. Detail: [errno 28] No space left on device")
+
+    monkeypatch.setattr(pq, "write_table", full)
+    one_error_line(invoke("predict", scene, "--model", "cv"), "s.predictions.parquet", "cannot be written",
+                   "No space left on device")
+    monkeypatch.undo()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["s.csv"]
+    long = _csv(tmp_path / ("x" * 240 + ".csv"), _walkers())
+    line = one_error_line(invoke("predict", long, "--model", "cv"), "name too long")
+    assert ".tmp-" not in line and "x" * 240 + ".predictions.parquet" in line
+
+
+def test_e5_option_text_reaches_the_config_as_typed(tmp_path):
+    scene = _csv(tmp_path / "s.csv", _walkers())
+    zara1 = Path(__file__).parents[1] / "amdcli" / "zoo" / "models" / "eth-ucy-zara1.amdw"
+    one_error_line(invoke("predict", scene, "--checkpoint", zara1, "--ranking", 'a" b'), "unknown ranking 'a\" b'")

@@ -82,7 +82,7 @@ def test_refuses_missing_mode_duplicate_and_wrong_kind(tmp_path):
     sid, prob, xy, local, scale = _arrays(2, 3, 4)
     table = predictions_table(sid, prob, xy, local, scale, model="m", dt_s=0.4)
     write_parquet(table.slice(0, 5), tmp_path / "missing.parquet")
-    with pytest.raises(AmdInputError, match="modes 0..2"):
+    with pytest.raises(AmdInputError, match="numbered 0..K-1 once each"):
         load_predictions(tmp_path / "missing.parquet")
     dup = pa.concat_tables([table.slice(0, 1), table.slice(0, 1), table.slice(2, 4)])
     write_parquet(dup, tmp_path / "dup.parquet")

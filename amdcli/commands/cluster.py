@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from amdcli.commands.common import exits_on_input_error
+from amdcli.commands.common import exits_on_input_error, toml_string
 from amdcli.errors import AmdInputError
 
 
@@ -48,7 +48,7 @@ def cluster(
     overrides = list(set_ or [])
     for key, value in (("part", part), ("n_clusters", n_clusters), ("tails", tails)):
         if value is not None:
-            overrides.append(f"{key}={value}" if isinstance(value, int) else f'{key}="{value}"')
+            overrides.append(f"{key}={value}" if isinstance(value, int) else f"{key}={toml_string(value)}")
     from amdcli.workspace.runs import default_run, run_data
 
     run_dir = run_dir if run_dir is not None else default_run().path

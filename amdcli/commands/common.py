@@ -4,6 +4,7 @@ and exit code 2."""
 from __future__ import annotations
 
 import functools
+import json
 from typing import Callable, TypeVar
 
 import typer
@@ -13,6 +14,11 @@ from amdcli.console import err_console
 from amdcli.errors import AmdInputError
 
 F = TypeVar("F", bound=Callable)
+
+
+def toml_string(value: str) -> str:
+    """`value` as a TOML basic string (JSON's escapes are TOML's), so an option's text reaches the config as typed."""
+    return json.dumps(str(value), ensure_ascii=False)
 
 
 def os_error_message(exc: OSError) -> str:

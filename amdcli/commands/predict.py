@@ -7,7 +7,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from amdcli.commands.common import exits_on_input_error
+from amdcli.commands.common import exits_on_input_error, toml_string
 from amdcli.config import load_config
 
 
@@ -83,7 +83,7 @@ def predict(
                        ("speed_norm", speed_norm), ("device", device),
                        ("batch_size", batch_size)):
         if value is not None:
-            overrides.append(f"{key}={value}" if key == "batch_size" else f'{key}="{value}"')
+            overrides.append(f"{key}={value}" if key == "batch_size" else f"{key}={toml_string(value)}")
     cfg = load_config(PredictConfig, config, overrides)
     if checkpoint:
         checkpoint = checkpoint[0] if len(checkpoint) == 1 else list(checkpoint)

@@ -8,7 +8,7 @@ from typing import Annotated, Optional
 
 import typer
 
-from amdcli.commands.common import exits_on_input_error
+from amdcli.commands.common import exits_on_input_error, toml_string
 from amdcli.console import err_console
 
 
@@ -78,7 +78,7 @@ def train(
     direct.update({TABLE8_OPTIONS[k]: v for k, v in table8.items()})
     for key, value in direct.items():
         if value is not None:
-            overrides.append(f'{key}="{value}"' if isinstance(value, str) else f"{key}={value!r}")
+            overrides.append(f"{key}={toml_string(value)}" if isinstance(value, str) else f"{key}={value!r}")
     try:
         run_training(data_dir, out, config, overrides, resume=resume, overwrite=overwrite,
                      init_labels=init_labels, device=device, quiet=quiet)

@@ -112,14 +112,23 @@ class SampleSet:
         if sample_ids is not None:
             want = pa.array(sorted({str(i) for i in sample_ids}), pa.string())
             table = table.filter(pc.is_in(table.column("sample_id"), value_set=want))
-        arrays, ids, scenes, frames, agents = _agent_arrays(table, path, max_neighbors)
         lanes_path = path.with_name(LANES)
         if lanes and not lanes_path.is_file() and lanes_listed(path):
             raise AmdInputError(lanes_path, "missing, but manifest.json lists lanes for this part "
                                             "(re-run `amd preprocess`, or restore the file)")
-        if lanes and lanes_path.is_file():
-            arrays.update(_lane_arrays(read_checked(lanes_path, "lanes", LANE_COLUMNS), ids, arrays["origin"],
-                                       arrays["rotation"], max_lanes, lanes_path))
+        lane_table = read_checked(lanes_path, "lanes", LANE_COLUMNS) if lanes and lanes_path.is_file() else None
+        return cls.from_tables(table, lane_table, path, max_neighbors, max_lanes)
+
+    @classmethod
+    def from_tables(cls, table: pa.Table, lane_table: pa.Table | None, source: Path,
+                    max_neighbors: int | None = None, max_lanes: int | None = None) -> "SampleSet":
+        """The samples of an agents table (and lanes table) in memory, as `amd preprocess` or a raw scene makes
+        them; `source` names them in messages."""
+        path = Path(source)
+        arrays, ids, scenes, frames, agents = _agent_arrays(table, path, max_neighbors)
+        if lane_table is not None:
+            arrays.update(_lane_arrays(lane_table, ids, arrays["origin"], arrays["rotation"], max_lanes,
+                                       path.with_name(LANES)))
         else:
             s = len(ids)
             arrays.update(lane_nodes=np.zeros((s, 1, 1, 2), np.float32), lane_node_mask=np.zeros((s, 1, 1), bool),

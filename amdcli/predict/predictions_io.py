@@ -120,8 +120,13 @@ def load_predictions(path: Path) -> Predictions:
     uniq, first, inv = np.unique(sid.astype(str), return_index=True, return_inverse=True)
     counts = np.bincount(inv)
     k = int(counts.max())
-    if (counts != k).any() or (mode < 0).any() or (mode >= k).any():
-        raise AmdInputError(path, f"every sample needs modes 0..{k - 1} (found samples with {counts.min()} rows)")
+    if (counts != k).any():
+        odd = int(np.flatnonzero(counts != np.bincount(counts).argmax())[0])
+        raise AmdInputError(path, f"samples have {counts.min()} to {k} mode rows (sample {uniq[odd]} has "
+                                  f"{counts[odd]}): every sample needs the same K modes, numbered 0..K-1 once each")
+    if (mode < 0).any() or (mode >= k).any():
+        raise AmdInputError(path, f"mode ids run from {mode.min()} to {mode.max()}, but {k} rows per sample need "
+                                  f"ids 0..{k - 1}, each once")
     slot = inv * k + mode                                                     # [R] flat (sample, mode)
     if len(np.unique(slot)) != len(slot):
         raise AmdInputError(path, "a (sample_id, mode) pair appears twice")

@@ -7,7 +7,6 @@ predicted step); positions are in the input's frame.
 
 from __future__ import annotations
 
-import tempfile
 import time
 from pathlib import Path
 
@@ -17,7 +16,6 @@ import pyarrow as pa
 from amdcli.atomic import write_parquet
 from amdcli.console import err_console, print_summary
 from amdcli.data.frames import to_global
-from amdcli.data.manifest import AGENTS
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import agents_table
 from amdcli.errors import AmdInputError
@@ -64,11 +62,8 @@ def model_window(tracks: RawTracks, meta: dict | None) -> SceneWindow:
 def scene_samples(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[SampleSet, float]:
     """The scene's samples as a SampleSet (no lanes), through the internal agents table; and the time predicted from."""
     rows, now = scene_rows(tracks, window, scene)
-    with tempfile.TemporaryDirectory(prefix="amd-scene-") as tmp:
-        path = Path(tmp) / AGENTS
-        write_parquet(agents_table(rows, window.dt_s), path)
-        samples = SampleSet.from_part(path, max_neighbors=window.max_neighbors or None, lanes=False)
-    samples.source = tracks.source
+    samples = SampleSet.from_tables(agents_table(rows, window.dt_s), None, tracks.source,
+                                    max_neighbors=window.max_neighbors or None)
     return samples, now
 
 
