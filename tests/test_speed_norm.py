@@ -1,4 +1,4 @@
-"""predict/speed_norm.py: scene speeds, the training reference and the scene factors against hand-computed
+"""predict/speed_norm.py: window speeds, the training reference and the window factors against hand-computed
 cases; scaling the inputs and the modes back; `amd predict --speed-norm` (refusals, what the predictions record)."""
 
 from __future__ import annotations
@@ -17,8 +17,9 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.predict.predictions_io import load_predictions
 from amdcli.predict.predictors import AMDPredictor
-from amdcli.predict.speed_norm import (MIN_MOVING, SpeedReference, faster_only, last_step_speed, moving_speed,
-                                       sample_factors, scaled_samples, scene_factors, scene_speeds, speed_reference)
+from amdcli.predict.speed_norm import (MIN_MOVING, MIN_WINDOW_MOVING, SpeedReference, faster_only, last_step_speed,
+                                       moving_speed, scaled_samples, scene_speeds, speed_reference, window_factors,
+                                       window_speeds)
 from amdcli.model.amd import AMDModel
 from amdcli.train.checkpoint import save_checkpoint
 
@@ -27,17 +28,22 @@ from test_predict_amd import CFG, _checkpoint
 DT = 0.4
 
 
-def _walkers(speeds: dict[str, list[float]]) -> SampleSet:
-    """Targets walking straight along +x at the given speeds (m/s), one scene per key; no neighbours."""
+def _walkers(speeds: dict[str, list[float]], neighbours: int = 0) -> SampleSet:
+    """Targets walking straight along +x at the given speeds (m/s), one scene per key; with `neighbours`, that many
+    neighbours walking beside each target at its speed (the last one standing still)."""
     v = np.concatenate([np.asarray(s, float) for s in speeds.values()])      # [S]
     steps = np.arange(-7, 1) * DT                                            # [T_h] the last step ends at 0
     hist = np.zeros((len(v), 8, 2), np.float32)
     hist[..., 0] = v[:, None] * steps
     scenes = np.concatenate([[name] * len(s) for name, s in speeds.items()]).astype(object)
     s = len(v)
+    n = max(neighbours, 1)
+    nbr = np.repeat(hist[:, None], n, 1) + 1.0                               # [S, N, T_h, 2]
+    nbr[:, -1] = 1.0 if neighbours else nbr[:, -1]
     arrays = {"target_hist": hist, "target_hist_mask": np.ones((s, 8), bool),
               "target_fut": np.zeros((s, 12, 2), np.float32), "target_fut_mask": np.ones((s, 12), bool),
-              "nbr_hist": np.ones((s, 1, 8, 2), np.float32), "lane_nodes": np.ones((s, 1, 1, 2), np.float32)}
+              "nbr_hist": nbr, "nbr_hist_mask": np.full((s, n, 8), bool(neighbours)),
+              "lane_nodes": np.ones((s, 1, 1, 2), np.float32)}
     ids = np.array([f"s{i}" for i in range(s)], object)
     return SampleSet(arrays, ids, scenes, np.arange(s), DT, Path("walkers"), ids)
 
@@ -62,15 +68,30 @@ def test_reference_and_factors_by_hand():
     # training: scene a walks 1.0 m/s, b 2.0 m/s (30 each) -> median 1.5, ratios 1.5 / 1 and 1.5 / 2
     ref = speed_reference(_walkers({"a": [1.0] * 30, "b": [2.0] * 30}))
     assert (ref.moving_ms, ref.ratio_min, ref.ratio_max) == pytest.approx((1.5, 0.75, 1.5))
-    # c walks 4 m/s (ratio 0.375 < 0.75: scaled by 0.375), d 1.2 m/s (1.25: inside), e too few to tell
-    # f 0.5 m/s (ratio 3 > 1.5: scaled by 3, but not when only faster scenes are)
-    test = _walkers({"c": [4.0] * 25, "d": [1.2] * 25, "e": [9.0] * 5, "f": [0.5] * 20})
-    factors = scene_factors(test, ref)
-    assert factors == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0, "f": 3.0})
-    assert faster_only(factors) == pytest.approx({"c": 0.375, "d": 1.0, "e": 1.0, "f": 1.0})
-    np.testing.assert_allclose(sample_factors(test, factors), [0.375] * 25 + [1.0] * 30 + [3.0] * 20)
-    scenes, speeds = scene_speeds(test)
-    assert list(scenes) == ["c", "d", "e", "f"] and np.isnan(speeds[2])
+    # windows (target + 2 walking neighbours + 1 standing): c walks 4 m/s (ratio 0.375 < 0.75: scaled by 0.375),
+    # d 1.2 m/s (1.25: inside), f 0.5 m/s (ratio 3 > 1.5: scaled by 3, but not when only faster ones are)
+    test = _walkers({"c": [4.0] * 2, "d": [1.2] * 2, "f": [0.5] * 2}, neighbours=3)
+    np.testing.assert_allclose(window_speeds(test), [4.0, 4.0, 1.2, 1.2, 0.5, 0.5], rtol=1e-5)
+    factors = window_factors(test, ref)
+    np.testing.assert_allclose(factors, [0.375] * 2 + [1.0] * 2 + [3.0] * 2, rtol=1e-5)
+    np.testing.assert_allclose(faster_only(factors), [0.375] * 2 + [1.0] * 4, rtol=1e-5)
+    # fewer than MIN_WINDOW_MOVING moving agents: no speed of its own, never scaled
+    lone = _walkers({"e": [9.0]}, neighbours=MIN_WINDOW_MOVING - 1)     # target + 1 walking + 1 standing
+    assert np.isnan(window_speeds(lone)).all() and (window_factors(lone, ref) == 1.0).all()
+    scenes, speeds = scene_speeds(_walkers({"c": [4.0] * 25, "e": [9.0] * 5}))
+    assert list(scenes) == ["c", "e"] and speeds[0] == pytest.approx(4.0) and np.isnan(speeds[1])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 29), st.integers(1, 30))
+def test_a_window_factor_depends_on_its_own_window_only(start, size):
+    """Every prediction is a function of its own window: the factors of a subset are the subset of the factors."""
+    rng = np.random.default_rng(start * 31 + size)
+    speeds = {"a": list(rng.uniform(0.2, 5.0, 30))}
+    whole = _walkers(speeds, neighbours=4)
+    ref = SpeedReference(1.3, 0.8, 1.25)
+    idx = np.arange(start, min(30, start + size))
+    np.testing.assert_array_equal(window_factors(whole.subset(idx), ref), window_factors(whole, ref)[idx])
 
 
 def test_reference_of_a_set_with_too_few_moving_targets_is_refused():
@@ -113,32 +134,30 @@ def _with_reference(src: Path, dst: Path, ref: SpeedReference) -> Path:
     return dst
 
 
-def test_predict_speed_norm_scales_the_scenes_outside_the_range_and_records_them(tmp_path):
+def test_predict_speed_norm_scales_the_windows_outside_the_range_and_records_how_many(tmp_path):
     part = write_synthetic_root(tmp_path / "data", {"test": 30}, lanes=True) / "test"
     _checkpoint(tmp_path / "plain.pt")
-    speed = moving_speed(last_step_speed(SampleSet.from_part(part)))
-    slow = _with_reference(tmp_path / "plain.pt", tmp_path / "slow.pt", SpeedReference(speed / 2, 0.8, 1.25))
-    runs = {}
-    for n, (ckpt, option) in enumerate(((slow, ["--speed-norm", "on"]), (slow, []), (slow, ["--speed-norm", "off"]))):
-        out = tmp_path / f"{n}.parquet"
-        res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(ckpt), "--out", str(out), *option])
-        assert res.exit_code == 0, res.output
-        runs[n] = load_predictions(out)
-    assert runs[0].meta["speed_norm"] == "on"
-    assert runs[0].meta["speed_factors"] == pytest.approx({"synthetic-test": 0.5})  # walks 2x the reference
-    assert runs[1].meta["speed_norm"] == "off" and runs[2].meta["speed_norm"] == "off"  # auto: a run records none
-    assert "speed_factors" not in runs[1].meta
-    inside = _with_reference(tmp_path / "plain.pt", tmp_path / "inside.pt", SpeedReference(speed, 0.8, 1.25))
-    fast = _with_reference(tmp_path / "plain.pt", tmp_path / "fast.pt", SpeedReference(speed * 2, 0.8, 1.25))
-    # fast: the scene 2x the reference speed is scaled, the one at half of it is not (only a hint says so)
-    for ckpt, mode, factors in ((inside, "on", {}), (slow, "fast", {"synthetic-test": 0.5}), (fast, "fast", {}),
-                                (fast, "on", {"synthetic-test": 2.0})):
-        res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(ckpt), "--out",
+    samples = SampleSet.from_part(part)
+    speed = float(np.nanmedian(window_speeds(samples)))
+    assert np.isfinite(window_speeds(samples)).sum() >= 10                  # enough windows with a speed of their own
+    refs = {"slow": SpeedReference(speed / 2, 0.8, 1.25), "inside": SpeedReference(speed, 0.8, 1.25),
+            "fast": SpeedReference(speed * 2, 0.8, 1.25)}
+    ckpts = {k: _with_reference(tmp_path / "plain.pt", tmp_path / f"{k}.pt", r) for k, r in refs.items()}
+    for name, mode in (("slow", "on"), ("slow", "fast"), ("inside", "on"), ("fast", "fast"), ("fast", "on"),
+                       ("slow", "off")):
+        factors = window_factors(samples, refs[name])
+        want = None if mode == "off" else faster_only(factors) if mode == "fast" else factors
+        res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(ckpts[name]), "--out",
                                        str(tmp_path / "x.parquet"), "--speed-norm", mode, "--overwrite"])
         assert res.exit_code == 0, res.output
         meta = load_predictions(tmp_path / "x.parquet").meta
-        assert meta["speed_norm"] == mode and meta["speed_factors"] == pytest.approx(factors), (ckpt, mode)
-        assert ("check its time step" in res.output) == (ckpt == fast and mode == "fast"), res.output
+        assert meta["speed_norm"] == mode
+        assert meta.get("speed_scaled_windows") == (None if want is None else int((want != 1.0).sum())), (name, mode)
+        if want is not None and (factors != 1.0).any() and not (want != 1.0).any():
+            assert "check their time step" in " ".join(res.output.split())
+    res = CliRunner().invoke(app, ["predict", str(part), "--checkpoint", str(ckpts["slow"]), "--out",
+                                   str(tmp_path / "auto.parquet")])
+    assert res.exit_code == 0 and load_predictions(tmp_path / "auto.parquet").meta["speed_norm"] == "off"
 
 
 def test_predict_speed_norm_refusals(tmp_path):
@@ -171,7 +190,7 @@ def test_resampled_copies_show_the_same_walker_r_times_faster():
 
 
 def test_holdout_scores_of_runs_and_of_their_ensemble(tmp_path, capsys):
-    """examples/holdout_scores.py scores each checkpoint on the scene's windows, and with --ensemble the runs as
+    """tools/holdout_scores.py scores each checkpoint on the scene's windows, and with --ensemble the runs as
     one ensemble: a model pooled with itself merges each mode with its copy, so it scores as the model alone."""
     from example_scripts import load_example
 

@@ -6,6 +6,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 import torch
 
@@ -20,7 +21,7 @@ from amdcli.errors import AmdInputError
 from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
-from amdcli.predict.speed_norm import SpeedReference, faster_only, sample_factors, scene_factors
+from amdcli.predict.speed_norm import SpeedReference, faster_only, window_factors
 
 
 @dataclass
@@ -37,8 +38,8 @@ class PredictConfig:
                                 # or to aggregate)
     aggregate: str = "auto"     # the K modes predicted = the mirrored prediction's 2K modes merged by k-means
                                 # (predict/mode_aggregation.py): on | off | auto (= what a shipped model records)
-    speed_norm: str = "auto"    # scale a scene whose speed lies outside the training scenes' range to the training
-                                # speed (predict/speed_norm.py): on | fast (only scenes faster than the range) | off
+    speed_norm: str = "auto"    # scale a window whose speed lies outside the training scenes' range to the training
+                                # speed (predict/speed_norm.py): on | fast (only windows faster than the range) | off
                                 # | auto (= what a shipped model records)
     batch_size: int = 256
     device: str = "cpu"
@@ -95,22 +96,21 @@ def uses_speed_norm(cfg: PredictConfig, predictor: AMDPredictor) -> str:
     return mode
 
 
-def speed_factors(samples: SampleSet, predictor: AMDPredictor, mode: str, quiet: bool) -> dict[str, float]:
-    """{scene: factor} of the scenes that speed normalisation `mode` scales (1 for the others; {} where the
-    checkpoint records no training speed); each scene outside the training scenes' range is said on the
-    console: scaled, or a hint."""
+def speed_factors(samples: SampleSet, predictor: AMDPredictor, mode: str, quiet: bool) -> np.ndarray | None:
+    """[S] the factor speed normalisation `mode` scales each window by (None for off); how many windows were
+    scaled, and how many lie outside the training scenes' range but were left, is said on the console."""
     from amdcli.console import console                      # looked up when called (tests swap the console)
 
     if not predictor.meta.get("speed_reference"):
-        return {}
-    outside = scene_factors(samples, SpeedReference.from_dict(predictor.meta["speed_reference"]))
-    applied = {} if mode == "off" else faster_only(outside) if mode == "fast" else outside
-    for scene, f in outside.items():
-        if f != 1.0 and not quiet:
-            then = (f"scaled by {f:.3f}" if applied.get(scene, 1.0) != 1.0
-                    else "check its time step and units (--speed-norm on scales it)")
-            console.print(f"speed: scene {scene} moves {1 / f:.2f}x the training speed, outside the training "
-                          f"scenes' range; {then}", highlight=False)
+        return None
+    outside = window_factors(samples, SpeedReference.from_dict(predictor.meta["speed_reference"]))
+    applied = None if mode == "off" else faster_only(outside) if mode == "fast" else outside
+    n_out, n_scaled = int((outside != 1.0).sum()), 0 if applied is None else int((applied != 1.0).sum())
+    if n_out and not quiet:
+        then = (f"{n_scaled} scaled to the training speed" if n_scaled
+                else "check their time step and units (--speed-norm on scales them)")
+        console.print(f"speed: {n_out} of {len(outside)} windows move outside the training scenes' speed range; "
+                      f"{then}", highlight=False)
     return applied
 
 
@@ -170,14 +170,13 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
         mirror, aggregate = uses_mirror(cfg, predictor), uses_aggregate(cfg, predictor)
         ranking, miss = resolved_ranking(cfg, predictor), (cfg.miss_cost_m, cfg.miss_radius_m)
         speed_mode = uses_speed_norm(cfg, predictor)
-        factors = speed_factors(samples, predictor, speed_mode, not show_progress)
-        factor = sample_factors(samples, factors) if speed_mode != "off" else None
+        factor = speed_factors(samples, predictor, speed_mode, not show_progress)
         fc = predictor.predict(samples, cfg.batch_size, show_progress, ranking, mirror, aggregate, miss, factor)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
                  "epoch": predictor.meta.get("epoch"), "ranking": ranking, "mirror": mirror,
                  "aggregate": aggregate, "speed_norm": speed_mode}
-        if speed_mode != "off":
-            extra["speed_factors"] = {s: f for s, f in factors.items() if f != 1.0}   # the scenes it scaled
+        if factor is not None:
+            extra["speed_scaled_windows"] = int((factor != 1.0).sum())
         if ranking == "miss":
             extra["miss_cost_m"], extra["miss_radius_m"] = miss
         if predictor.meta.get("members"):

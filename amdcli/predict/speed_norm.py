@@ -1,12 +1,13 @@
-"""Scene speed normalisation at prediction time (`amd predict --speed-norm`).
+"""Speed normalisation at prediction time (`amd predict --speed-norm`), window by window.
 
-A scene whose walkers move at a speed outside the range that the training scenes span among themselves (a
+A window whose agents move at a speed outside the range that the training scenes span among themselves (a
 recording at another frame rate or scale: the eth file of ETH/UCY walks about 2.4 times faster than the other
-scenes) is scaled about each target so that its speed matches the training windows', predicted, and the modes
-scaled back. Scenes inside that range are left as they are: there a speed difference is behaviour the model
-has seen. `faster_only` keeps only the scenes faster than every training scene: walkers at twice the usual
-speed point to another time scale, where a slow scene may be a dense crowd. Only the histories set the
-factor, never the futures. Measured in docs/model.md "Scene speed normalisation".
+scenes) is scaled about its target so that its speed matches the training windows', predicted, and the modes
+scaled back. `faster_only` scales only the windows faster than every training scene. A window's speed is the
+median last-step speed of its moving agents (the target and its neighbours, as observed at the window's
+time): every prediction stays a function of its own window, online as offline; a predicted part and any
+subset of it give the same predictions for the windows they share. Only histories set the factor, never
+futures. Off unless asked for; measured in docs/experiments.md "Speed normalisation".
 """
 
 from __future__ import annotations
@@ -18,7 +19,8 @@ import numpy as np
 from amdcli.data.samples import SampleSet
 
 MOVING_MS = 0.3     # a target moves if its last observed step is faster (m/s): standing groups do not set a speed
-MIN_MOVING = 20     # moving targets a scene needs to have a speed of its own; fewer: never normalised
+MIN_MOVING = 20     # moving targets a training scene needs to have a speed of its own (the reference)
+MIN_WINDOW_MOVING = 3   # moving agents a window needs to have a speed of its own; fewer: never normalised
 SCALED = ("target_hist", "nbr_hist", "lane_nodes")   # the positions an input scene is scaled by (target frame)
 
 
@@ -72,25 +74,34 @@ def speed_reference(train: SampleSet) -> SpeedReference:
     return SpeedReference(ref, float(ratios.min(initial=1.0)), float(ratios.max(initial=1.0)))
 
 
-def scene_factors(samples: SampleSet, ref: SpeedReference) -> dict[str, float]:
-    """{scene id: the factor its positions are scaled by}: ref.moving_ms / the scene's speed where that ratio
-    lies outside the training scenes' [ratio_min, ratio_max], else 1 (and 1 for a scene too still to tell)."""
-    scenes, speeds = scene_speeds(samples)
-    ratio = ref.moving_ms / speeds                                           # [U], NaN where unknown
+def window_speeds(samples: SampleSet) -> np.ndarray:
+    """[S] float64 m/s: the median last-step speed of each window's moving agents (target and neighbours, speed
+    > MOVING_MS, their last two steps observed); NaN with fewer than MIN_WINDOW_MOVING of them."""
+    a = samples.arrays
+    hist = np.concatenate([a["target_hist"][:, None], a["nbr_hist"]], 1).astype(np.float64)      # [S, 1+N, T_h, 2]
+    mask = np.concatenate([a["target_hist_mask"][:, None], a["nbr_hist_mask"]], 1)              # [S, 1+N, T_h]
+    speed = np.linalg.norm(hist[..., -1, :] - hist[..., -2, :], axis=-1) / samples.dt_s      # [S, 1+N]
+    moving = mask[..., -1] & mask[..., -2] & (speed > MOVING_MS)
+    enough = moving.sum(1) >= MIN_WINDOW_MOVING
+    ranked = np.sort(np.where(moving, speed, np.inf), axis=1)                # [S, 1+N] moving ones first
+    n = moving.sum(1)
+    rows = np.arange(len(n))
+    lo, hi = ranked[rows, np.maximum((n - 1) // 2, 0)], ranked[rows, np.maximum(n // 2, 0)]
+    return np.where(enough, (lo + hi) / 2, np.nan)                            # the median of the moving ones
+
+
+def window_factors(samples: SampleSet, ref: SpeedReference) -> np.ndarray:
+    """[S] float64: ref.moving_ms / the window's speed where that ratio lies outside the training scenes'
+    [ratio_min, ratio_max], else 1 (and 1 for a window too still to tell)."""
+    ratio = ref.moving_ms / window_speeds(samples)                           # [S], NaN where unknown
     outside = np.isfinite(ratio) & ((ratio < ref.ratio_min) | (ratio > ref.ratio_max))
-    return {str(s): float(r) if o else 1.0 for s, r, o in zip(scenes, ratio, outside)}
+    return np.where(outside, ratio, 1.0)
 
 
-def faster_only(factors: dict[str, float]) -> dict[str, float]:
-    """`scene_factors` of the scenes faster than every training scene alone (the others 1): a reference's range
+def faster_only(factors: np.ndarray) -> np.ndarray:
+    """`window_factors` of the windows faster than every training scene alone (the others 1): a reference's range
     holds 1 (ratio_min <= 1 <= ratio_max), so those are the factors below 1."""
-    return {s: f if f < 1.0 else 1.0 for s, f in factors.items()}
-
-
-def sample_factors(samples: SampleSet, factors: dict[str, float]) -> np.ndarray:
-    """[S] float64: each sample's scene factor."""
-    scenes, inverse = np.unique(samples.scene_id.astype(str), return_inverse=True)
-    return np.array([factors[s] for s in scenes], np.float64)[inverse]
+    return np.where(factors < 1.0, factors, 1.0)
 
 
 def scaled_samples(samples: SampleSet, factor: np.ndarray) -> SampleSet:

@@ -1,13 +1,13 @@
-"""Judge `amd predict --speed-norm` on scenes held out of training (docs/model.md "Scene speed normalisation").
+"""Judge `amd predict --speed-norm` on scenes held out of training (docs/experiments.md "Speed normalisation").
 
 For each held-out scene Y, a model trained on a train part less Y (`amd train DATA --train-part eth/train --val-part
 holdout:Y ...`, its run folder RUNS/Y) predicts Y's windows twice, as they are and speed-normalised (the factor
 from the histories alone, against the speed reference of the windows it trained on), on Y's own windows and on
 copies of Y's raw file resampled in time (the position at time r·t shown at time t: the same walkers seen r
 times faster, as a recording at another frame rate looks). Prints minADE_K / minFDE_K (all K modes) per case;
---faster-only judges `--speed-norm fast` (only scenes faster than every training scene are scaled).
+--faster-only judges `--speed-norm fast` (only windows faster than every training scene are scaled).
 
-    .venv/bin/python examples/speed_norm_check.py data/eth-ucy eth/train ../shared/data/eth_ucy/eth/train RUNS \\
+    .venv/bin/python tools/speed_norm_check.py data/eth-ucy eth/train ../shared/data/eth_ucy/eth/train RUNS \\
         crowds_zara01 biwi_hotel crowds_zara02 students00
 """
 
@@ -24,7 +24,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.evaluate.metrics import min_ade, min_fde
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
-from amdcli.predict.speed_norm import faster_only, sample_factors, scene_factors, speed_reference
+from amdcli.predict.speed_norm import faster_only, speed_reference, window_factors
 from amdcli.preprocess.eth_ucy import EthUcyConfig, preprocess_eth_ucy
 
 RATES = (0.5, 0.667, 1.5, 2.0)
@@ -89,12 +89,11 @@ def main(argv: list[str] | None = None) -> None:
                 preprocess_eth_ucy(raw.parent, Path(tmp) / f"d{r}", EthUcyConfig(workers=1), quiet=True)
                 cases.append((f"speed x{r:g}", load_samples(Path(tmp) / f"d{r}" / "copy" / "test", predictor)))
             for name, samples in cases:
-                factors = scene_factors(samples, ref)
-                factors = faster_only(factors) if args.faster_only else factors
-                factor = sample_factors(samples, factors)
+                factor = window_factors(samples, ref)
+                factor = faster_only(factor) if args.faster_only else factor
                 plain = scores(predictor, samples, None)
                 normed = scores(predictor, samples, factor) if (factor != 1.0).any() else plain
-                shown = "/".join(f"{f:.2f}" for f in sorted(set(factors.values())))
+                shown = f"{(factor != 1.0).mean():.0%}"                     # share of the windows scaled
                 print(f"{y:14s} {name:12s} {len(samples):6d} {shown:>7s}  {plain[0]:.4f}/{plain[1]:.4f}  "
                       f"{normed[0]:.4f}/{normed[1]:.4f}", flush=True)
 

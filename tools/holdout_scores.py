@@ -5,7 +5,7 @@ the mirrored scene as well (as `amd predict` does for models trained on mirrored
 both views' modes of every run), --aggregate merges them for a single run too (`amd predict --aggregate on`),
 --key-encoder predicts with each run's MoCo-DT key encoder (the EMA of the whole model its checkpoint holds).
 
-    .venv/bin/python examples/holdout_scores.py data/eth-ucy/eth/train crowds_zara01 RUN_A/best.pt RUN_B/best.pt
+    .venv/bin/python tools/holdout_scores.py data/eth-ucy/eth/train crowds_zara01 RUN_A/best.pt RUN_B/best.pt
 """
 
 from __future__ import annotations
