@@ -19,6 +19,10 @@ check from a new report of its predictions (weights and provenance unchanged):
 
     .venv/bin/python examples/ship_model.py --rescore eth-ucy-zara1 --test-report reports/zara1/report.json
 
+A file shipped before amdcli sealed its records (meta_sha256) is sealed, with nothing else changed:
+
+    .venv/bin/python examples/ship_model.py --reseal nuscenes
+
 A shipped model packed before amdcli recorded the training speed gets it (for `amd predict --speed-norm`) from its
 train part, with nothing else changed:
 
@@ -39,7 +43,7 @@ import sys
 from pathlib import Path
 
 from amdcli.errors import AmdInputError
-from amdcli.zoo.pack import record_speed_reference, rescore_shipped, ship_run
+from amdcli.zoo.pack import record_speed_reference, rescore_shipped, reseal_shipped, ship_run
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,6 +62,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--speed-reference", nargs=2, metavar=("NAME", "DATA_ROOT"), default=None,
                     help="record the shipped model NAME's training speed (for `amd predict --speed-norm`), from "
                          "its train part under the preprocessed DATA_ROOT; nothing else changes")
+    ap.add_argument("--reseal", metavar="NAME", default=None,
+                    help="rewrite the shipped model NAME as it is with its records sealed (meta_sha256), for files "
+                         "shipped before amdcli sealed them; nothing else changes")
     ap.add_argument("--test-data", type=Path, default=None,
                     help="the test part folder (default: the source recorded in the predictions)")
     ap.add_argument("--scene", default=None, help="held-out ETH/UCY scene; 'none' for an all-scenes or "
@@ -89,6 +96,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return 2
         print(f"recorded the training speed of {entry['name']}, sha256 {entry['sha256'][:12]}…")
+        return 0
+    if args.reseal:
+        try:
+            entry = reseal_shipped(args.reseal, zoo=args.zoo)
+        except AmdInputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        print(f"resealed {entry['name']}, sha256 {entry['sha256'][:12]}…")
         return 0
     if args.test_report is None:
         ap.error("--test-report is required")

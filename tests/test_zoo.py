@@ -561,3 +561,28 @@ def test_train_zoo_all_scenes_model_takes_the_wide_setting(tmp_path):
         assert len(train) == 1 and "--train-part all/train --val-part none" in train[0]
         assert ("hidden_dim=128" in train[0]) == wide
         assert train[0].split("--epochs ")[1].split()[0] == env.get("ALL_EPOCHS", "24")
+
+
+def test_a_file_shipped_before_sealing_is_resealed_with_nothing_else_changed(packed, tmp_path):
+    """examples/ship_model.py --reseal: the file's records get their meta_sha256, so a copy outside the zoo loads;
+    weights, records and index entry otherwise unchanged."""
+    zoo = tmp_path / "zoo"
+    shutil.copytree(packed["zoo"], zoo)
+    path = get(NAME, zoo).path
+    state = torch.load(path, weights_only=True)
+    old = {k: v for k, v in state.items() if k != "meta_sha256"}
+    torch.save(old, path)                                            # as shipped before sealing
+    entry = {**json.loads((zoo / "index.json").read_text())["models"][0], "sha256": file_sha256(path)}
+    write_index([entry], zoo)
+    lone = tmp_path / "copy" / path.name
+    lone.parent.mkdir()
+    shutil.copy(path, lone)
+    with pytest.raises(AmdInputError, match="records no metadata checksum"):
+        read_shipped(lone)
+    assert load_example("ship_model").main(["--reseal", NAME, "--zoo", str(zoo)]) == 0
+    shutil.copy(path, lone)
+    sealed = read_shipped(lone)
+    assert sealed["meta_sha256"] and sealed["weights_sha256"] == old["weights_sha256"]
+    assert {k: v for k, v in sealed.items() if k not in ("meta_sha256", "model")} == \
+        {k: v for k, v in old.items() if k != "model"}
+    assert get(NAME, zoo).sha256 == file_sha256(path)

@@ -331,6 +331,22 @@ def record_speed_reference(name: str, data_root: Path, *, zoo: Path | None = Non
     return entry
 
 
+def reseal_shipped(name: str, *, zoo: Path | None = None) -> dict:
+    """Rewrite NAME.amdw as it is, sealing its records (meta_sha256, shipped_file.py), and its index entry's
+    checksum: for files shipped before amdcli sealed them. Returns the entry."""
+    folder = zoo_dir(zoo)
+    entries = read_index(folder)
+    entry = next((e for e in entries if e["name"] == name), None)
+    if entry is None:
+        raise AmdInputError(folder, f"ships no model named {name!r}")
+    path = folder / entry["file"]
+    sha = write_shipped(read_shipped(path), path)
+    entry = {**entry, "sha256": sha, "bytes": path.stat().st_size}
+    write_index([entry if e["name"] == name else e for e in entries], folder)
+    read_shipped(path)
+    return entry
+
+
 def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
                     report_model: str | None = None, check_samples: int = CHECK_SAMPLES,
                     predict: dict | None = None) -> dict:
