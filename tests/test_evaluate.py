@@ -177,6 +177,9 @@ def test_several_files_one_row_per_model_and_table5(tmp_path):
     pooled = _get(_records(tmp_path / "rep"), model="a", part="all parts", subset="all", k=1)
     assert float(pooled["minADE"]) == pytest.approx((10 * 1.0 + 12 * 2.0) / 22)
     assert [r[0] for r in tables["table4"]["rows"]] == ["a", "b"]
+    note = " ".join(res.stderr.split())                       # no tails.parquet: says which tables need it
+    assert "no tails.parquet for eth/test, hotel/test: Tables 1-3" in note
+    assert f"run `amd label-tail {root}` first" in note and "1 figures" not in res.output
 
 
 def test_ablation_table(root, tmp_path):

@@ -80,9 +80,32 @@ def test_resume_checks(data, run, tmp_path):
     _one_error_line(runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "new"), "--resume"]),
                     "nothing to resume")
     # more epochs on resume: continues from epoch 1 of the saved run
-    res = runner.invoke(app, ["train", str(data), "--out", str(copy), "--resume", "--epochs", "2", "--quiet"])
+    res = runner.invoke(app, ["train", str(data), "--out", str(copy), "--resume", "--epochs", "2"])
     assert res.exit_code == 0, res.output
     assert len((copy / "metrics.csv").read_text().splitlines()) == 3
+    assert f"resuming {copy} from last.pt: epoch 2 of 2, step" in " ".join(res.stderr.split())
+
+
+def test_an_interrupted_run_says_the_exact_command_that_continues_it(data, tmp_path):
+    from amdcli.train.loop import fit
+    from amdcli.train.run import resume_command
+
+    def stop(step):
+        if step == 3:
+            raise KeyboardInterrupt
+
+    import amdcli.train.run as run_module
+
+    original = run_module.fit
+    run_module.fit = lambda *a, **k: fit(*a, **{**k, "on_step": stop})
+    try:
+        res = runner.invoke(app, ["train", str(data), "--out", str(tmp_path / "r"), *SETS, "--set",
+                                  "checkpoint_every=2", "--set", "processes=1"])
+    finally:
+        run_module.fit = original
+    assert res.exit_code == 130
+    want = resume_command(data, tmp_path / "r")
+    assert f"interrupted; continue with: {want}" in " ".join(res.stderr.split()) and "..." not in want
 
 
 def test_foreign_checkpoint_is_refused_without_unpickling(run, tmp_path):

@@ -199,7 +199,7 @@ def test_stopping_amd_train_stops_its_workers(tmp_path, sig):
         except subprocess.TimeoutExpired:
             pytest.fail(f"amd train still running 60 s after {sig.name}: {_states([proc.pid, *workers])}")
         if sig == signal.SIGTERM:
-            assert proc.returncode == 143 and "continue with --resume" in err, err[-2000:]
+            assert proc.returncode == 143 and "continue with: amd train " in err and " --resume" in err, err[-2000:]
         if sig == signal.SIGINT:
             assert proc.returncode == 130, err[-2000:]
         deadline = time.time() + 30

@@ -82,7 +82,5 @@ def train(
     try:
         run_training(data_dir, out, config, overrides, resume=resume, overwrite=overwrite,
                      init_labels=init_labels, device=device, quiet=quiet)
-    except KeyboardInterrupt:
-        where = f" --out {out}" if out is not None else ""
-        err_console.print(f"interrupted; continue with: amd train ...{where} --resume")
+    except KeyboardInterrupt:                      # run_training has said how to continue
         raise typer.Exit(130) from None

@@ -200,6 +200,14 @@ def run_evaluate(pred_paths: list[Path], data: Path, out: Path, cfg: EvaluateCon
         save_config(cfg, tmp / "config.toml")
     if not quiet:
         print_tables(tables)
+        n = len(figures)
         console.print(f"report: {Path(out) / 'report.md'} (+ report.csv, report.json"
-                      f"{', ' + str(len(figures)) + ' figures' if figures else ''})")
+                      f"{f', {n} figure' + ('s' if n != 1 else '') if n else ''})")
+        untagged = sorted({s.scores.part for s in scored if set(s.scores.subsets) <= {"all"}})
+        if untagged:
+            from amdcli.console import err_console
+
+            err_console.print(f"note: no tails.parquet for {', '.join(untagged)}: Tables 1-3 (the Top 1-5 %, "
+                              f"risk and vehicle-state subsets) need one; run `amd label-tail {data}` first",
+                              highlight=False, soft_wrap=True)
     return {"records": records, "tables": tables, "out": str(out), "figures": figures, "horizons_s": horizons}

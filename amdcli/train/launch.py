@@ -121,6 +121,12 @@ def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict, parent
 CTRL_C_GRACE_S = 10.0  # after Ctrl-C, how long the workers have to stop on their own (all together) before SIGTERM
 
 
+def _resume(kwargs: dict) -> str:
+    from amdcli.train.run import resume_command
+
+    return resume_command(kwargs["data_dir"], kwargs["out"])
+
+
 def stop_workers(procs: list, grace_s: float) -> None:
     """Wait `grace_s` in all for the started processes to end on their own (after Ctrl-C every worker got the
     SIGINT, but one may sit in a collective whose peer is gone), then SIGTERM what is left, SIGKILL after as long
@@ -174,11 +180,12 @@ def run_workers(world: int, kwargs: dict) -> int:
     from amdcli.console import err_console
 
     if code == 143:
-        err_console.print("error: training stopped by SIGTERM; continue with --resume", highlight=False)
+        err_console.print(f"error: training stopped by SIGTERM; continue with: {_resume(kwargs)}", highlight=False,
+                          soft_wrap=True)
         return code
     code = code or next((p.exitcode for p in started if p.exitcode), 0)
     if code < 0:
-        err_console.print(f"error: a training process was killed by signal {-code}; continue with --resume",
-                          highlight=False)
+        err_console.print(f"error: a training process was killed by signal {-code}; continue with: "
+                          f"{_resume(kwargs)}", highlight=False, soft_wrap=True)
         return 1
     return code

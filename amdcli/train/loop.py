@@ -106,6 +106,11 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
 
     if saved is not None:
         state = folder.restore(saved, model, moco, optimizer, scheduler, generator, info)
+        if show:
+            from amdcli.console import err_console
+
+            err_console.print(f"resuming {folder.path} from last.pt: epoch {state.epoch + 1} of {epochs}, step "
+                              f"{state.step} of {total_steps} done", highlight=False, soft_wrap=True)
     else:
         state = RunState(bank=FeatureBank(len(train), cfg.model.embedding_dim))
         if needs_labels and (preset is not None or not flags.ic or cfg.contrastive.label_source != "embedding"):

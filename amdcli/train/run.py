@@ -76,9 +76,22 @@ def run_training(data_dir: Path | None, out: Path | None, config_path: Path | No
             err_console.print(f"{'resuming' if resume else 'training'} {parts.train_name} of {data_dir} "
                               f"-> {out}", highlight=False)
     out = Path(out)
-    with run_lock(out):
-        return _train_in(data_dir, out, dataset, config_path, overrides, resume, overwrite, init_labels, device,
-                         quiet)
+    try:
+        with run_lock(out):
+            return _train_in(data_dir, out, dataset, config_path, overrides, resume, overwrite, init_labels, device,
+                             quiet)
+    except KeyboardInterrupt:
+        if not launched_by_torchrun() and (out / LAST).is_file():
+            err_console.print(f"interrupted; continue with: {resume_command(data_dir, out)}", highlight=False,
+                              soft_wrap=True)
+        raise
+
+
+def resume_command(data_dir: Path, out: Path) -> str:
+    """The command that continues the run in `out` (its config and schedule come from its last.pt)."""
+    import shlex
+
+    return f"amd train {shlex.quote(str(data_dir))} --out {shlex.quote(str(out))} --resume"
 
 
 def _train_in(data_dir: Path, out: Path, dataset: str, config_path: Path | None, overrides: list[str], resume: bool,
