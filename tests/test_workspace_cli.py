@@ -15,6 +15,7 @@ from amdcli.cli import app
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.train.run import train_config_for
 from amdcli.workspace.runs import new_run_dir, resume_run_dir, run_base
+from conftest import real_data
 from test_preprocess_nuscenes_cli import scene_rows, write_agentformer
 from test_train_fixtures import TINY
 from bad_input import one_error_line as _one_error
@@ -116,10 +117,7 @@ def test_preprocess_says_where_it_looked(fresh):
 
 def test_preprocess_eth_ucy_from_its_environment_variable_writes_data_eth_ucy(fresh, tmp_path, monkeypatch):
     raw = tmp_path / "eth-raw" / "zara1"
-    text = (Path(__file__).resolve().parents[1].parent / "shared" / "data" / "eth_ucy" / "zara1" / "test" /
-            "crowds_zara01.txt")
-    if not text.is_file():
-        pytest.skip("real ETH/UCY data not available")
+    text = real_data("eth_ucy", "zara1", "test", "crowds_zara01.txt")
     for subset in ("train", "val", "test"):
         (raw / subset).mkdir(parents=True)
         (raw / subset / "z.txt").write_text("\n".join(text.read_text().splitlines()[:600]) + "\n")

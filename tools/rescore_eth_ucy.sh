@@ -16,6 +16,7 @@ ROOT="$(cd "$OUT" && pwd)"
 if [[ " $SCENES " == *" all "* && ! -f "$ROOT/data-all/manifest.json" ]]; then   # as examples/train_zoo.sh makes it
     mkdir -p "$ROOT/raw-all/all"
     ln -sfn "$(cd "$RAW/raw/train" && pwd)" "$ROOT/raw-all/all/train"
+    ln -sfn "$(cd "$RAW/raw/val" && pwd)" "$ROOT/raw-all/all/val"
     ln -sfn "$(cd "$RAW/raw/val" && pwd)" "$ROOT/raw-all/all/test"
     timed "preprocess all" "$AMD" preprocess eth-ucy "$ROOT/raw-all" --out "$ROOT/data-all"
     timed "label-tail all" "$AMD" label-tail "$ROOT/data-all"
