@@ -39,3 +39,17 @@ def _empty_zoo(tmp_path_factory, monkeypatch):
     """Every test sees an empty zoo (AMD_ZOO_DIR) unless it sets its own, so the models the package ships
     never change which model a test's `amd predict` picks; tests/test_zoo_shipped.py reads the real one."""
     monkeypatch.setenv("AMD_ZOO_DIR", str(tmp_path_factory.getbasetemp() / "empty-zoo"))
+
+
+# The fast lane (`pytest -m "not slow"`) leaves out whole modules that train models, run the shipped models on
+# real data or run every stage; tests marked `slow` or `real_data` elsewhere are left out too.
+SLOW_MODULES = {"test_end_to_end", "test_demo", "test_reproduce_smoke", "test_shipped_targets",
+                "test_shipped_targets_eth_ucy", "test_zoo_shipped", "test_window_independence", "test_train_ddp",
+                "test_train_resume", "test_train_ablations", "test_tails_real_data", "test_preprocess_eth_ucy_real",
+                "test_results_table6"}
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.module.__name__ in SLOW_MODULES or item.get_closest_marker("real_data"):
+            item.add_marker(pytest.mark.slow)

@@ -122,7 +122,13 @@ def _floats(table: pa.Table, name: str, path: Path) -> np.ndarray:
 def read_tracks(path: Path, fps: float | None = None) -> RawTracks:
     """Read and check a track file (see module docstring); rows come back sorted by (agent, time)."""
     path = Path(path)
-    table = _read_table(path)
+    return tracks_from_table(_read_table(path), path, fps)
+
+
+def tracks_from_table(table: pa.Table, path: Path, fps: float | None = None) -> RawTracks:
+    """Check a table of raw tracks (see module docstring; `path` names it in messages); rows sorted by
+    (agent, time)."""
+    path = Path(path)
     names = set(table.column_names)
     missing = [c for c in ("agent_id", "x", "y") if c not in names]
     if "timestamp" not in names and "frame" not in names:

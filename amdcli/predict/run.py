@@ -7,6 +7,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 import torch
 
@@ -15,7 +16,7 @@ from amdcli.config import save_config
 from amdcli.console import phase, print_summary
 from amdcli.data.frames import to_global
 from amdcli.data.samples import SampleSet
-from amdcli.data.schema import table_metadata
+from amdcli.data.schema import AGENT_TYPES, table_metadata
 from amdcli.device import resolve_device
 from amdcli.errors import AmdInputError
 from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
@@ -203,6 +204,31 @@ def check_out(out: Path, overwrite: bool) -> None:
                                  "choose another --out")
 
 
+def predictions_for(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | None,
+                    show_progress: bool = False) -> tuple[pa.Table, ModeForecast, np.ndarray, str]:
+    """The predictions table of `samples` (the documented format, with each target's agent_id and agent_type),
+    and the forecast, its global positions [S, K, T_f, 2] and the model's name: what both `amd predict` paths and
+    the Python API (amdcli.api) write or return."""
+    fc, name, extra = forecast(samples, cfg, predictor, show_progress=show_progress)
+    origin = samples.arrays["origin"][:, None, None]                         # [S, 1, 1, 2]
+    rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
+    xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
+    table = predictions_table(samples.sample_id, fc.prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
+                              model_prob=fc.model_prob, source=str(samples.source),
+                              history_steps=samples.history_steps, **extra)
+    k = fc.prob.shape[1]
+    types = np.asarray(AGENT_TYPES, object)[samples.arrays["target_type"]]
+    table = (table.append_column("agent_id", pa.array(np.repeat(samples.target_agent_id.astype(str), k)))
+                  .append_column("agent_type", pa.array(np.repeat(types.astype(str), k))))
+    return table, fc, xy, name
+
+
+def write_predictions(table: pa.Table, out: Path, cfg: PredictConfig) -> None:
+    """The predictions file and its resolved config beside it (predictions.config.toml)."""
+    write_parquet(table, Path(out))
+    save_config(cfg, config_path_for(out))
+
+
 def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Path | list[Path] | None = None,
                 quiet: bool = False, overwrite: bool = False) -> dict:
     """Predict every sample of `input_path` (a part folder or any agents.parquet) and write `out`."""
@@ -214,14 +240,8 @@ def run_predict(input_path: Path, out: Path, cfg: PredictConfig, checkpoint: Pat
     with phase(f"loading {what} and {input_path}", not quiet):
         predictor = make_predictor(cfg, checkpoint)
         samples = load_samples(input_path, predictor)
-    fc, name, extra = forecast(samples, cfg, predictor, show_progress=not quiet)
-    origin = samples.arrays["origin"][:, None, None]                         # [S, 1, 1, 2]
-    rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
-    xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
-    table = predictions_table(samples.sample_id, fc.prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
-                              model_prob=fc.model_prob, source=str(samples.source), history_steps=samples.history_steps, **extra)
-    write_parquet(table, Path(out))
-    save_config(cfg, config_path_for(out))
+    table, fc, _, name = predictions_for(samples, cfg, predictor, show_progress=not quiet)
+    write_predictions(table, out, cfg)
     summary = {"model": name, "samples": len(samples), "modes": int(fc.prob.shape[1]),
                "future_steps": samples.future_steps, "seconds": time.perf_counter() - started, "out": str(out)}
     if not quiet:

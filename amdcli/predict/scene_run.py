@@ -13,13 +13,10 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 
-from amdcli.atomic import write_parquet
 from amdcli.console import err_console, print_summary
-from amdcli.data.frames import to_global
 from amdcli.data.samples import SampleSet
-from amdcli.data.schema import agents_table
+from amdcli.data.schema import agents_table, table_metadata
 from amdcli.errors import AmdInputError
-from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.raw_tracks import DATASET_WINDOWS, VEHICLE_TYPES, RawTracks, SceneWindow, read_tracks, scene_rows
 
 
@@ -67,44 +64,47 @@ def scene_samples(tracks: RawTracks, window: SceneWindow, scene: str) -> tuple[S
     return samples, now
 
 
+def predict_tracks(tracks: RawTracks, cfg, predictor, quiet: bool = True) -> tuple[pa.Table, np.ndarray, object, SampleSet]:
+    """Predict every agent of `tracks` that is present at the last time stamp: (the predictions table, with the
+    time predicted from and each step's time; global positions [S, K, T_f, 2]; the forecast; the samples)."""
+    from amdcli.predict.run import predictions_for
+
+    window = model_window(tracks, predictor.meta if predictor is not None else None)
+    samples, now = scene_samples(tracks, window, tracks.source.stem)
+    if not quiet:
+        for note in tracks.notes:
+            err_console.print(f"note: {tracks.source}: {note}", highlight=False, soft_wrap=True)
+        if {str(t) for t in tracks.agent_type} & VEHICLE_TYPES:
+            err_console.print("note: no map for a raw scene: vehicles are predicted with no lanes", highlight=False)
+    table, fc, xy, _ = predictions_for(samples, cfg, predictor, show_progress=not quiet)
+    k, t_f = fc.prob.shape[1], samples.future_steps
+    future_t = now + window.dt_s * np.arange(1, t_f + 1)                     # [T_f]
+    table = (table.append_column("timestamp", pa.array(np.full(len(samples) * k, now)))
+                  .append_column("pred_timestamp", pa.FixedSizeListArray.from_arrays(
+                      pa.array(np.tile(future_t, len(samples) * k)), t_f)))
+    return table, xy, fc, samples
+
+
 def run_predict_scene(scene: Path, out: Path | None, cfg, choose, fps: float | None = None, plot: bool = False,
                       quiet: bool = False) -> dict:
     """Predict every agent of a raw track file; `choose(dataset, scene)` gives the AMD predictor (None: baseline)."""
-    from amdcli.predict.run import config_path_for, forecast, save_config
+    from amdcli.predict.run import write_predictions
 
     started = time.perf_counter()
     scene = Path(scene)
     tracks = read_tracks(scene, fps)
     predictor = choose(tracks.dataset, None)
-    window = model_window(tracks, predictor.meta if predictor is not None else None)
-    samples, now = scene_samples(tracks, window, scene.stem)
-    if not quiet:
-        for note in tracks.notes:
-            err_console.print(f"note: {scene}: {note}", highlight=False, soft_wrap=True)
-    target_types = {str(t) for t in tracks.agent_type} & VEHICLE_TYPES
-    if target_types and not quiet:
-        err_console.print("note: no map for a raw scene: vehicles are predicted with no lanes", highlight=False)
-    fc, name, extra = forecast(samples, cfg, predictor, show_progress=not quiet)
-    origin = samples.arrays["origin"][:, None, None]                         # [S, 1, 1, 2]
-    rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
-    xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
-    table = predictions_table(samples.sample_id, fc.prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
-                              model_prob=fc.model_prob, source=str(scene), history_steps=samples.history_steps, **extra)
-    k, t_f = fc.prob.shape[1], samples.future_steps
-    future_t = now + window.dt_s * np.arange(1, t_f + 1)                     # [T_f]
-    table = (table.append_column("agent_id", pa.array(np.repeat(samples.target_agent_id.astype(str), k)))
-                  .append_column("timestamp", pa.array(np.full(len(samples) * k, now)))
-                  .append_column("pred_timestamp", pa.FixedSizeListArray.from_arrays(
-                      pa.array(np.tile(future_t, len(samples) * k)), t_f)))
+    table, xy, fc, samples = predict_tracks(tracks, cfg, predictor, quiet)
+    name, now = table_metadata(table)["model"], float(table.column("timestamp")[0].as_py())
     out = Path(out) if out is not None else scene_out_path(scene)
-    write_parquet(table, out)
-    save_config(cfg, config_path_for(out))
+    write_predictions(table, out, cfg)
     if plot:
         from amdcli.predict.scene_plot import plot_scene
 
         plot_scene(tracks, xy, fc.mode_prob, samples.target_agent_id, plot_path(out), name)
-    summary = {"model": name, "agents": len(samples), "modes": k, "future_steps": t_f, "timestamp": now,
-               "seconds": time.perf_counter() - started, "out": str(out)}
+    k = fc.prob.shape[1]
+    summary = {"model": name, "agents": len(samples), "modes": k, "future_steps": samples.future_steps,
+               "timestamp": now, "seconds": time.perf_counter() - started, "out": str(out)}
     if not quiet:
         print_summary(f"amd predict -> {out}", ["model", "agents", "modes", "at (s)", "seconds"],
                       [(name, len(samples), k, f"{now:g}", summary["seconds"])])
