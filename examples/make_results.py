@@ -72,8 +72,8 @@ class Builder(PaperTables, Narrative, ZooSections):
         return relative_paths(self.build_zoo() if self.zoo_out else self.build_runs(), self._result_dirs())
 
     def build_zoo(self) -> str:
-        sections = [self.zoo_head(), self.summary(), self.shipped_models(), self.table5(), self.table1(),
-                    self.table2(), self.table3(), self.table4()]
+        sections = [self.zoo_head(), self.summary(), self.protocol(), self.shipped_models(), self.table5(),
+                    self.table1(), self.table2(), self.table3(), self.table4()]
         if self.abl_dir:
             sections.append(self.table6())
         return "\n".join(sections)

@@ -94,6 +94,36 @@ class ZooSections:
                            f"{self.abl_dir.name}[-seedS]")
         return cmds
 
+    def protocol(self) -> str:
+        """How the recipes of the shipped models were chosen (docs/results.md), and what is still open."""
+        return """## How these figures were chosen
+
+Every choice of a recipe (schedule, width, learning rate, mirrored scenes, refinement, prediction settings) is
+made on a validation part or on scenes held out of training (`--val-part holdout:...`; for nuScenes the scene
+hold-out of train), by a rule written before its runs (docs/experiments.md, docs/model.md), and applied alike
+to every split. No check is started because of a test figure; test is read once per shipped model, after its
+recipe is fixed, and a model ships whatever its test shows. Every prediction is a function of its own window
+(tests/test_window_independence.py).
+
+Under this protocol the choices made after test figures were read are dropped:
+
+- `--speed-norm fast` (a scene's factor from every window of the input, chosen after test figures): the ETH/UCY
+  models predict without speed normalisation; it stays an option, computed window by window.
+- zara2's own learning-rate and mirror re-checks: zara2 ships its model from before them (peak lr 2e-3, 128 wide,
+  refinement, no mirror).
+- univ's width and learning-rate re-checks: univ ships its model from before them (64 wide, peak lr 2e-3,
+  refinement, the mirror).
+- The refinement check at 128 wide was started after test figures too; its outcome is what the 64-wide
+  held-out rule before it gives every split (all five refine), so no model changes.
+
+Which data chose what: the ETH/UCY leave-one-out models train on the other scenes' train and val files for a
+fixed schedule (no checkpoint is chosen); their recipes were chosen on val parts and on scenes held out of the
+eth split. The nuScenes members chose best.pt on the scene hold-out of train; the ensemble, the aggregation and
+the ranking were chosen on that hold-out; val was read after. Still open: the miss ranking's cost of a miss
+(20 m) came from a rule that bounded the hold-out minADE_5 by a figure an earlier issue named, and every
+headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 on hotel).
+"""
+
     def shipped_models(self) -> str:
         rows = []
         for m in self.zoo_models():

@@ -14,9 +14,9 @@
 # of ETH_LONG ("univ=48 eth=36 hotel=36 zara2=36") for those held-out scenes, ALL_EPOCHS (24, the all-scenes model) and
 # NUS_EPOCHS (60, nuScenes); extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
 # NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
-# ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ zara2", the splits
-# where that gave the better val minADE_20, at 12 epochs and zara2's at its later settings; docs/model.md "Random
-# mirror", "Peak learning rate").
+# ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
+# where that gave the better val minADE_20 at 12 epochs; zara2's later re-check, triggered by a test figure, is
+# dropped under docs/results.md's protocol; docs/model.md "Random mirror").
 # ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "eth hotel zara1 zara2",
 # where that gave the better val minADE_20; docs/model.md "Schedules: ETH/UCY"), and "all" for the
 # all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose
@@ -27,15 +27,14 @@
 # models did (default all five leave-one-out scenes, retrained since; "all" may be named too).
 # ETH_LR1: the held-out scenes whose models train at a peak lr of 1e-3 (optim.lr=0.001), as their shipped models
 # did, instead of the ETH/UCY default 2e-3 of `amd train` (chosen on two scenes held out of the eth split;
-# docs/model.md "Schedules: ETH/UCY"); default "univ all": univ, where 1e-3 gave the lower univ/val minADE_20
-# (docs/model.md "Peak learning rate"), and the all-scenes model, not retrained since.
+# docs/model.md "Schedules: ETH/UCY"); default "all": the all-scenes model, not retrained since (univ's own lr and
+# width checks, triggered by a test figure, are dropped under docs/results.md's protocol).
 # ETH_TRAINVAL: the held-out scenes whose models train on the train and val files of the other scenes together
 # (a root of symbolic links, raw-tv/, preprocessed into data/eth-ucy-tv) for their fixed schedule with no
 # validation part (default all five; docs/model.md "Training on the val files too"); the others keep
 # <scene>/val to choose best.pt on.
-# ETH_PREDICT: `amd predict` options of the ETH/UCY models' test predictions, recorded with them (default
-# "--speed-norm fast", which helped every faster-than-training scene held out of training; docs/model.md "Scene
-# speed normalisation").
+# ETH_PREDICT: `amd predict` options of the ETH/UCY models' test predictions, recorded with them (default none:
+# `--speed-norm fast` was chosen after test figures were read and is dropped under docs/results.md's protocol).
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
 # "--aggregate on --ranking miss", which gave the better hold-out figures; docs/model.md "Mode aggregation",
 # docs/evaluate.md "Ranking for misses").
@@ -49,8 +48,8 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
-ETH_MIRROR="${ETH_MIRROR-eth hotel univ zara2}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
-ETH_REFINE="${ETH_REFINE-eth hotel univ zara1 zara2}" ETH_LR1="${ETH_LR1-univ all}" ETH_TRAINVAL="${ETH_TRAINVAL-eth hotel univ zara1 zara2}" ETH_PREDICT="${ETH_PREDICT---speed-norm fast}"
+ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
+ETH_REFINE="${ETH_REFINE-eth hotel univ zara1 zara2}" ETH_LR1="${ETH_LR1-all}" ETH_TRAINVAL="${ETH_TRAINVAL-eth hotel univ zara1 zara2}" ETH_PREDICT="${ETH_PREDICT-}"
 NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}"
 NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
 mkdir -p "$OUT"

@@ -477,7 +477,8 @@ def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
     names = [f"eth-ucy-{scene}" for scene in ("eth", "hotel", "univ", "zara1", "zara2")]
     calls = _train_zoo_calls(tmp_path, [str(tmp_path), "-", str(out), *names],
                              {"ETH_LONG": "univ=48 eth=36", "ETH_MIRROR": "eth", "ETH_WIDE": "zara2",
-                              "ETH_REFINE": "hotel univ", "ETH_LR1": "zara1", "ETH_TRAINVAL": ""})
+                              "ETH_REFINE": "hotel univ", "ETH_LR1": "zara1", "ETH_TRAINVAL": "",
+                              "ETH_PREDICT": "--speed-norm fast"})
     trains = {line.split("--train-part ")[1].split("/")[0]: line for line in calls if line.startswith("amd train")}
     epochs = {scene: line.split("--epochs ")[1].split()[0] for scene, line in trains.items()}
     assert epochs == {"eth": "36", "hotel": "24", "univ": "48", "zara1": "24", "zara2": "24"}

@@ -97,6 +97,9 @@ def uses_speed_norm(cfg: PredictConfig, predictor: AMDPredictor) -> str:
     return mode
 
 
+SPEED_HINT_SHARE = 0.9     # the share of windows outside the training speeds that suggests another time step or unit
+
+
 def speed_factors(samples: SampleSet, predictor: AMDPredictor, mode: str, quiet: bool) -> np.ndarray | None:
     """[S] the factor speed normalisation `mode` scales each window by (None for off); how many windows were
     scaled, and how many lie outside the training scenes' range but were left, is said on the console."""
@@ -106,12 +109,16 @@ def speed_factors(samples: SampleSet, predictor: AMDPredictor, mode: str, quiet:
         return None
     outside = window_factors(samples, SpeedReference.from_dict(predictor.meta["speed_reference"]))
     applied = None if mode == "off" else faster_only(outside) if mode == "fast" else outside
-    n_out, n_scaled = int((outside != 1.0).sum()), 0 if applied is None else int((applied != 1.0).sum())
-    if n_out and not quiet:
+    n_scaled = 0 if applied is None else int((applied != 1.0).sum())
+    # a window's own speed is noisy (a handful of agents): only a share like a wrong rate or unit is worth a hint
+    slower, faster = int((outside > 1.0).sum()), int((outside < 1.0).sum())
+    odd = max(slower, faster) >= SPEED_HINT_SHARE * len(outside)
+    if not quiet and (n_scaled or odd):
         then = (f"{n_scaled} scaled to the training speed" if n_scaled
                 else "check their time step and units (--speed-norm on scales them)")
-        console.print(f"speed: {n_out} of {len(outside)} windows move outside the training scenes' speed range; "
-                      f"{then}", highlight=False)
+        console.print(f"speed: {max(slower, faster) if odd else slower + faster} of {len(outside)} windows move "
+                      f"{'slower' if slower > faster else 'faster'} than the training scenes' range; {then}",
+                      highlight=False)
     return applied
 
 
