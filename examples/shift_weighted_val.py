@@ -2,7 +2,7 @@
 
 The ETH/UCY val parts are later frames of the training scenes, so their minADE judges the fit to those scenes,
 not the transfer to a held-out scene that moves differently (the eth scene's pedestrians walk about twice as
-fast as the training scenes'; docs/model.md "Random scale"). This script weights every val sample by the ratio
+fast as the training scenes'; docs/experiments.md "Random scale"). This script weights every val sample by the ratio
 of two speed densities, p_shift(speed) / p_val(speed), where `speed` is the target's mean observed speed over its
 history and p_shift is read from the histories of SHIFT_PART alone (importance-weighted validation under
 covariate shift: no future of SHIFT_PART is read). Densities are histograms over quantile bins of log-speed; a

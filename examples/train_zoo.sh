@@ -10,36 +10,36 @@
 #   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
 # NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules, each defaulting to what the shipped model
-# trained: ETH_EPOCHS (24, the leave-one-out models; docs/model.md "Schedules: ETH/UCY") but the SCENE=EPOCHS words
+# trained: ETH_EPOCHS (24, the leave-one-out models; docs/experiments.md "Schedules: ETH/UCY") but the SCENE=EPOCHS words
 # of ETH_LONG ("univ=48 eth=36 hotel=36 zara2=36") for those held-out scenes, ALL_EPOCHS (24, the all-scenes model) and
 # NUS_EPOCHS (60, nuScenes); extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
 # NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
 # ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
 # where that gave the better val minADE_20 at 12 epochs; zara2's later re-check, triggered by a test figure, is
-# dropped under docs/results.md's protocol; docs/model.md "Random mirror").
+# dropped under docs/results.md's protocol; docs/experiments.md "Random mirror").
 # ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "eth hotel zara1 zara2",
-# where that gave the better val minADE_20; docs/model.md "Schedules: ETH/UCY"), and "all" for the
+# where that gave the better val minADE_20; docs/experiments.md "Schedules: ETH/UCY"), and "all" for the
 # all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose
 # (ETH_MIRROR may name "all" too; by default it does not).
 # ETH_REFINE: the held-out scenes whose models refine their paths (model.refine, propose-then-refine, the ETH/UCY
 # default of `amd train` since it gave the better figures on univ/val and on two scenes held out of the eth split,
-# 64 and 128 wide; docs/model.md "Propose-then-refine"); the others train with model.refine=false, as their shipped
+# 64 and 128 wide; docs/experiments.md "Propose-then-refine"); the others train with model.refine=false, as their shipped
 # models did (default all five leave-one-out scenes, retrained since; "all" may be named too).
 # ETH_LR1: the held-out scenes whose models train at a peak lr of 1e-3 (optim.lr=0.001), as their shipped models
 # did, instead of the ETH/UCY default 2e-3 of `amd train` (chosen on two scenes held out of the eth split;
-# docs/model.md "Schedules: ETH/UCY"); default "all": the all-scenes model, not retrained since (univ's own lr and
+# docs/experiments.md "Schedules: ETH/UCY"); default "all": the all-scenes model, not retrained since (univ's own lr and
 # width checks, triggered by a test figure, are dropped under docs/results.md's protocol).
 # ETH_TRAINVAL: the held-out scenes whose models train on the train and val files of the other scenes together
 # (a root of symbolic links, raw-tv/, preprocessed into data/eth-ucy-tv) for their fixed schedule with no
-# validation part (default all five; docs/model.md "Training on the val files too"); the others keep
+# validation part (default all five; docs/experiments.md "Training on the val files too"); the others keep
 # <scene>/val to choose best.pt on.
 # ETH_PREDICT: `amd predict` options of the ETH/UCY models' test predictions, recorded with them (default none:
 # `--speed-norm fast` was chosen after test figures were read and is dropped under docs/results.md's protocol).
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
-# "--aggregate on --ranking miss", which gave the better hold-out figures; docs/model.md "Mode aggregation",
+# "--aggregate on --ranking miss", which gave the better hold-out figures; docs/experiments.md "Mode aggregation",
 # docs/evaluate.md "Ranking for misses").
 # NUS_MEMBERS: the other runs of the nuScenes ensemble, words TAG:SEED[:KEY=VALUE+...] (default "nest5:0:loss.nested_modes=[5]
-# nest15:0:loss.nested_modes=[1,5]", the two nested runs the shipped ensemble joins; docs/model.md "Ensembles"; "" for one model).
+# nest15:0:loss.nested_modes=[1,5]", the two nested runs the shipped ensemble joins; docs/experiments.md "Ensembles"; "" for one model).
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"

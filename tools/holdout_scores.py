@@ -1,6 +1,6 @@
 """minADE_K / minFDE_K (all K modes) of runs on the windows of one scene of a part: the scene a run held out of
 training (`amd train ... --val-part holdout:PREFIX`), scored on the same windows for runs whose data roots differ
-(docs/model.md "Training on the val files too"); --ensemble scores the runs as one ensemble too, --mirror predicts
+(docs/experiments.md "Training on the val files too"); --ensemble scores the runs as one ensemble too, --mirror predicts
 the mirrored scene as well (as `amd predict` does for models trained on mirrored scenes; an ensemble then merges
 both views' modes of every run), --aggregate merges them for a single run too (`amd predict --aggregate on`),
 --key-encoder predicts with each run's MoCo-DT key encoder (the EMA of the whole model its checkpoint holds).

@@ -63,7 +63,7 @@ class AugmentConfig:
     rotation_max_deg: float = 180.0  # the angle is uniform in [-max, max]
     random_mirror: bool = False     # reflect each training sample's whole scene, y -> -y, with probability 1/2
     random_scale: bool = False      # scale each training sample's whole scene by a log-uniform factor in
-    scale_min: float = 0.5          # [scale_min, scale_max] (faster / slower walkers; docs/model.md)
+    scale_min: float = 0.5          # [scale_min, scale_max] (faster / slower walkers; docs/experiments.md)
     scale_max: float = 2.0
 
 

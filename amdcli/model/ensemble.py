@@ -3,7 +3,7 @@
 Each member predicts its K modes; the ensemble returns all M x K of them, each member's probabilities
 scaled by 1/M (logits log p - log M, so one softmax over the M x K gives the pooled mixture). The predictor
 merges them back into K modes by weighted k-means (amdcli/predict/mode_aggregation.py), started from the
-first member's modes, as Wayformer merges an ensemble's modes; docs/model.md "Ensembles" gives its figures.
+first member's modes, as Wayformer merges an ensemble's modes; docs/experiments.md "Ensembles" gives its figures.
 """
 
 from __future__ import annotations

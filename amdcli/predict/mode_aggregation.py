@@ -6,7 +6,7 @@ trajectory space, started from the model's own K modes, merges them into K: each
 nearest centre (ADE), each centre moves to the probability-weighted mean of its members. The centres are
 the modes predicted; a centre's probability is its members' mass and its Laplace scale their weighted mean
 scale. A centre no mode joins keeps its place and scale at probability 0. This is how Wayformer merges an
-ensemble's modes; for the nuScenes model it lowers minADE_10 on its hold-out (docs/model.md).
+ensemble's modes; for the nuScenes model it lowers minADE_10 on its hold-out (docs/experiments.md "Mode aggregation").
 """
 
 from __future__ import annotations

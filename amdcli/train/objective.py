@@ -94,7 +94,7 @@ def compute_losses(model: nn.Module, moco: MoCoDT | None, batch: AgentBatch, pse
     if training and aug.random_scale:
         batch = random_scale(batch, generator, aug.scale_min, aug.scale_max)
     raw_hist, raw_mask = batch.target_hist, batch.target_hist_mask            # [B, T_h, 2], [B, T_h]
-    if training and flags.ta and aug.query_p > 0:   # TA on what the predictor learns from too (docs/model.md)
+    if training and flags.ta and aug.query_p > 0:   # TA on what the predictor learns from too (docs/model.md "Two views")
         batch = _augment_query(batch, aug, generator)
     gt, gt_mask = batch.target_fut, batch.target_fut_mask                    # [B, T_f, 2], [B, T_f]
     # query view; only the winning mode's path is decoded with autograd (the WTA terms train no other)
