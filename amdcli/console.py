@@ -7,6 +7,8 @@ table by columns, repeating its key columns, and numeric cells never wrap, so no
 from __future__ import annotations
 
 import re
+import threading
+import time
 from contextlib import contextmanager
 from typing import Iterable, Iterator, Sequence
 
@@ -24,13 +26,72 @@ NUMERIC = re.compile(r"^[-+]?(\d[\d,]*(\.\d*)?|\.\d+|nan|inf)([eE][-+]?\d+)?%?"
                      r"(\s*[/(]\s*[-+]?(\d[\d,.]*|nan|inf)%?\)?)*$|^-$")
 
 
+LOG_EVERY_S = 10.0      # where stderr is no terminal: one progress line per task at most this often
+
+
+class LoggedProgress(Progress):
+    """rich's Progress, which on a terminal draws bars; elsewhere (nohup, a log file, CI), where rich draws
+    nothing until the end, it prints one line per visible task every LOG_EVERY_S instead: what, how far, the rate
+    and the time left (or the time so far, for a step of unknown length)."""
+
+    def __init__(self, *args, log_every_s: float = LOG_EVERY_S, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.log_every_s = log_every_s
+        self._logged: dict = {}
+        self._stop = threading.Event()
+        self._beat: threading.Thread | None = None
+
+    def start(self) -> None:
+        if self.console.is_terminal:
+            super().start()
+        elif not self.disable and self._beat is None:   # no live display: rich would only print at the end
+            self._stop.clear()
+            self._beat = threading.Thread(target=self._heartbeat, daemon=True)
+            self._beat.start()
+
+    def stop(self) -> None:
+        if self._beat is not None:
+            self._stop.set()
+            self._beat.join()
+            self._beat = None
+        if self.console.is_terminal:
+            super().stop()
+
+    def _heartbeat(self) -> None:
+        started = time.monotonic()
+        while not self._stop.wait(min(1.0, self.log_every_s)):
+            now = time.monotonic()
+            with self._lock:
+                tasks = [t for t in self._tasks.values() if t.visible and not t.finished]
+            for task in tasks:
+                if now - self._logged.get(task.id, started) >= self.log_every_s:
+                    self._logged[task.id] = now
+                    self.console.print(progress_line(task), highlight=False, soft_wrap=True)
+
+
+def progress_line(task) -> str:
+    """'what: done/total (p %), rate/s, ETA left' of a rich Task (elapsed time where the total is unknown)."""
+    elapsed = task.elapsed or 0.0
+    info = str(task.fields.get("info", "") or "")
+    tail = f"  {info}" if info else ""
+    if task.total is None:
+        return f"{task.description}: {elapsed:.0f} s so far{tail}"
+    rate = task.completed / elapsed if elapsed > 0 else 0.0
+    left = (task.total - task.completed) / rate if rate > 0 else float("nan")
+    pct = 100.0 * task.completed / task.total if task.total else 100.0
+    eta = f"{left:.0f} s left" if left == left else "time left unknown"
+    return (f"{task.description}: {task.completed:,.0f}/{task.total:,.0f} ({pct:.0f} %), {rate:,.1f}/s, "
+            f"{eta}{tail}")
+
+
 def progress(transient: bool = False) -> Progress:
     """A progress bar with count, elapsed time and ETA; use as a context manager.
 
     The bar shrinks first on a narrow terminal; the count, elapsed time and ETA keep their width,
-    and the free-text `info` field is cut (never wrapped) to what is left.
+    and the free-text `info` field is cut (never wrapped) to what is left. Without a terminal it prints a
+    line every LOG_EVERY_S instead (LoggedProgress).
     """
-    return Progress(TextColumn("[bold]{task.description}", table_column=_fixed()),
+    return LoggedProgress(TextColumn("[bold]{task.description}", table_column=_fixed()),
                     BarColumn(bar_width=None, table_column=_fixed(ratio=1, min_width=4)),
                     MofNCompleteColumn(table_column=_fixed()), TimeElapsedColumn(table_column=_fixed()),
                     TimeRemainingColumn(table_column=_fixed()),
@@ -51,8 +112,8 @@ def phase(description: str, enabled: bool = True) -> Iterator[None]:
     if not enabled:
         yield
         return
-    with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
-                  console=err_console, transient=True) as bar:
+    with LoggedProgress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                        console=err_console, transient=True) as bar:
         bar.add_task(description, total=None)
         yield
 

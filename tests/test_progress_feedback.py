@@ -125,3 +125,29 @@ def test_train_bar_keeps_count_and_eta_at_80_columns(monkeypatch):
     assert len(lines) == 2 and all(len(line) <= 80 for line in lines)
     assert "3457/12000" in lines[0] and "123/400" in lines[1] and "epoch 12/30" in lines[1]
     assert all(re.search(r"\d:\d\d:\d\d \S:\S\S:\S\S", line) for line in lines)    # elapsed and ETA whole
+
+
+def test_without_a_terminal_progress_is_a_line_every_few_seconds():
+    """stderr that is no terminal (nohup, a log file, CI): each visible task prints what, how far, the rate and
+    the time left at most every log_every_s; a step of unknown length its time so far; nothing once stopped."""
+    out = io.StringIO()
+    quiet_console = Console(file=out, force_terminal=False, width=120)
+    bar = amd_console.LoggedProgress(console=quiet_console, log_every_s=0.1)
+    with bar:
+        task = bar.add_task("predict", total=200, info="")
+        bar.add_task("k-means", total=None, info="")
+        bar.add_task("hidden", total=10, visible=False, info="")
+        bar.advance(task, 100)
+        time.sleep(0.45)
+    lines = [ln for ln in out.getvalue().splitlines() if ln.strip() and ":" in ln]
+    work = [ln for ln in lines if ln.startswith("predict: 100/200 (50 %)")]
+    assert 2 <= len(work) <= 6 and re.search(r"/s, \d+ s left$", work[0]), lines
+    assert any(re.fullmatch(r"k-means: \d+ s so far", ln) for ln in lines) and not any("hidden" in ln for ln in lines)
+    n = len(out.getvalue())
+    time.sleep(0.3)
+    assert len(out.getvalue()) == n                                         # the heartbeat ended with the bar
+    on_terminal = io.StringIO()
+    with amd_console.LoggedProgress(console=Console(file=on_terminal, force_terminal=True), log_every_s=0.05) as b:
+        b.add_task("predict", total=2, info="")
+        time.sleep(0.2)
+    assert "s left" not in on_terminal.getvalue()                          # a terminal gets the bar instead

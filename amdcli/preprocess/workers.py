@@ -10,9 +10,9 @@ from amdcli.errors import AmdInputError
 
 
 def transient_progress(quiet: bool = False):
-    """A transient progress bar, shown only on a terminal (so logs and captured stderr stay clean)."""
+    """A transient progress bar (a line every 10 s where stderr is no terminal); nothing with `quiet`."""
     bar = progress(transient=True)
-    bar.disable = quiet or not err_console.is_terminal   # rich's own switch: start/stop do nothing
+    bar.disable = quiet                                  # rich's own switch: start/stop do nothing
     return bar
 
 
