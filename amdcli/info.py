@@ -13,6 +13,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import pyarrow.parquet as pq
 
 from amdcli.data.manifest import AGENTS, LANES, MANIFEST, TAILS, find_root, read_manifest
@@ -59,13 +60,53 @@ def describe(path: Path) -> Info:
                                   "clusters.parquet or report.json)")
     if path.name == MANIFEST:
         return _dataset(path.parent)
+    if path.name == "report.json":
+        return _report(path.parent)
+    from amdcli.predict.raw_tracks import is_raw_tracks
+
+    if path.suffix.lower() in (".csv", ".parquet", ".pq") and is_raw_tracks(path):
+        return _tracks(path)
     if path.suffix == ".parquet":
         return _parquet(path)
     if path.suffix == ".pt":
         return _checkpoint(path)
+    if path.suffix == ".amdw":
+        return _shipped(path)
     if path.name == METRICS:
         return Info(path, "training metrics (metrics.csv)", tables=[_metrics_table(path)])
-    raise AmdInputError(path, "not a file amdcli reads (.parquet, .pt, manifest.json, metrics.csv)")
+    raise AmdInputError(path, "not a file amdcli reads (a track file, .parquet, .pt, .amdw, manifest.json, "
+                              "report.json, metrics.csv)")
+
+
+def _tracks(path: Path) -> Info:
+    """A raw track file `amd predict` reads: agents, time span and step, types, and what it would predict."""
+    from amdcli.predict.raw_tracks import read_tracks
+
+    tracks = read_tracks(path)
+    kinds, counts = np.unique(tracks.agent_type.astype(str), return_counts=True)
+    t0, t1 = float(tracks.time_s.min()), float(tracks.time_s.max())
+    rows = [("rows", str(len(tracks.time_s))), ("agents", str(len(tracks.agent_names))),
+            ("time", f"{t0:g} .. {t1:g} s"), ("step", f"{tracks.step_s:g} s"),
+            ("agent types", ", ".join(f"{k} {c}" for k, c in zip(kinds, counts))),
+            ("headings", "given" if tracks.heading is not None else "from motion"),
+            ("models for it", f"{tracks.dataset} (amd predict {path.name})")]
+    rows += [("note", n) for n in tracks.notes]
+    return Info(path, "raw track file (amd predict INPUT)", rows)
+
+
+def _shipped(path: Path) -> Info:
+    """A shipped model file: its name, data, window, contract, provenance and recorded test figures."""
+    from amdcli.zoo.shipped_file import read_shipped
+
+    state = read_shipped(path)
+    contract, prov = state.get("contract") or {}, state.get("provenance") or {}
+    rows = [("name", str(state.get("name"))), ("dataset", _fmt(contract.get("dataset"))),
+            ("held-out scene", _fmt(contract.get("scene"))),
+            ("window", f"{state.get('history_steps')} + {state.get('future_steps')} steps of {state.get('dt_s')} s"),
+            ("modes", _fmt(contract.get("num_modes"))), ("ensemble runs", str(1 + len(state.get("members") or []))),
+            ("trained on", _fmt(prov.get("train_part"))), ("commit", _fmt(prov.get("commit"))),
+            ("predict settings", _fmt(state.get("predict") or {})), ("test parts", _fmt(state["metrics"].get("parts")))]
+    return Info(path, "shipped model (amdcli/zoo, amd models)", rows)
 
 
 def _fmt(v) -> str:

@@ -95,3 +95,28 @@ def test_challenge_format_refuses_data_without_tokens(tmp_path):
     assert res.exit_code == 2 and "official" in res.output and not (tmp_path / "p.parquet").exists()
     res = runner.invoke(app, ["predict", str(root / "test"), "--model", "cv", "--format", "xml"])
     assert res.exit_code == 2
+
+
+def test_info_knows_every_file_kind_amdcli_reads_or_writes(tmp_path):
+    """A raw track file, a shipped .amdw and a report.json, besides the stages' own files."""
+    from pathlib import Path
+
+    from typer.testing import CliRunner
+
+    from amdcli.cli import app
+
+    run = CliRunner()
+    tracks = tmp_path / "walk.csv"
+    tracks.write_text("timestamp,agent_id,x,y\n" + "".join(f"{0.4 * i:.1f},a,{0.5 * i},0\n" for i in range(9)))
+    res = run.invoke(app, ["info", str(tracks)])
+    assert res.exit_code == 0 and "raw track file" in res.output and "0.4 s" in res.output, res.output
+    amdw = Path(__file__).resolve().parents[1] / "amdcli" / "zoo" / "models" / "eth-ucy-zara1.amdw"
+    res = run.invoke(app, ["info", str(amdw)])
+    assert res.exit_code == 0 and "shipped model" in res.output and "8 + 12 steps of 0.4 s" in res.output
+    (tmp_path / "rep").mkdir()
+    (tmp_path / "rep" / "report.json").write_text('{"tables": [{"key": "table4"}], "figures": [], "inputs": []}')
+    res = run.invoke(app, ["info", str(tmp_path / "rep" / "report.json")])
+    assert res.exit_code == 0 and "evaluation report" in res.output and "table4" in res.output
+    (tmp_path / "x.txt").write_text("?")
+    res = run.invoke(app, ["info", str(tmp_path / "x.txt")])
+    assert res.exit_code == 2 and "a track file, .parquet, .pt, .amdw" in res.output
