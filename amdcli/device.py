@@ -7,7 +7,15 @@ import torch
 from amdcli.errors import AmdInputError
 
 
+def auto_device(name: str) -> str:
+    """"auto" -> "cuda" where a CUDA device is there, else "cpu"; any other name as it is."""
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    return name
+
+
 def resolve_device(name: str) -> torch.device:
+    name = auto_device(name)
     try:
         device = torch.device(name)
     except RuntimeError as exc:

@@ -120,3 +120,14 @@ def test_info_knows_every_file_kind_amdcli_reads_or_writes(tmp_path):
     (tmp_path / "x.txt").write_text("?")
     res = run.invoke(app, ["info", str(tmp_path / "x.txt")])
     assert res.exit_code == 2 and "a track file, .parquet, .pt, .amdw" in res.output
+
+
+def test_device_auto_is_cuda_where_present(monkeypatch):
+    import torch
+
+    from amdcli.device import auto_device, resolve_device
+
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    assert auto_device("auto") == "cpu" and resolve_device("auto") == torch.device("cpu")
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: True)
+    assert auto_device("auto") == "cuda" and auto_device("cpu") == "cpu"

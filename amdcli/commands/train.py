@@ -53,7 +53,8 @@ def train(
     m_early: Annotated[Optional[float], typer.Option(help="MoCo-DT momentum, early stage (contrastive.m_early; 0.95).")] = None,
     m_mid: Annotated[Optional[float], typer.Option(help="MoCo-DT momentum, middle stage (contrastive.m_mid; 0.99).")] = None,
     m_late: Annotated[Optional[float], typer.Option(help="MoCo-DT momentum, late stage (contrastive.m_late; 0.999).")] = None,
-    device: Annotated[str, typer.Option(help="torch device, e.g. cpu or cuda:0.")] = "cpu",
+    device: Annotated[str, typer.Option(help="torch device: auto (CUDA where present, else the CPU), cpu, "
+                                        "cuda:0, ...")] = "auto",
     quiet: Annotated[bool, typer.Option(help="No progress bars or summary.")] = False,
 ) -> None:
     """Train AMD (or one of its ablations) and write the run folder; under torchrun every rank trains.
@@ -79,8 +80,10 @@ def train(
     for key, value in direct.items():
         if value is not None:
             overrides.append(f"{key}={toml_string(value)}" if isinstance(value, str) else f"{key}={value!r}")
+    from amdcli.device import auto_device
+
     try:
         run_training(data_dir, out, config, overrides, resume=resume, overwrite=overwrite,
-                     init_labels=init_labels, device=device, quiet=quiet)
+                     init_labels=init_labels, device=auto_device(device), quiet=quiet)
     except KeyboardInterrupt:                      # run_training has said how to continue
         raise typer.Exit(130) from None
