@@ -33,20 +33,20 @@ def predict(
                                                    "plus a cost per miss: a lower MR_k; --set miss_cost_m=, "
                                                    "miss_radius_m=) or probability (the model's own order). "
                                                    "The model's probabilities stay in `model_prob`.")] = None,
-    mirror: Annotated[Optional[str], typer.Option(help="auto (default), on or off: also predict each scene "
+    mirror: Annotated[Optional[str], typer.Option(rich_help_panel="Research", help="auto (default), on or off: also predict each scene "
                                                   "mirrored (y -> -y) and rank the modes by coverage of both "
                                                   "predictions; auto = on for a model trained on mirrored scenes, "
                                                   "with the coverage ranking or the aggregation.")] = None,
-    aggregate: Annotated[Optional[str], typer.Option(help="auto (default), on or off: the K modes predicted are "
+    aggregate: Annotated[Optional[str], typer.Option(rich_help_panel="Research", help="auto (default), on or off: the K modes predicted are "
                                                      "the 2K of the scene and its mirror image merged by "
                                                      "k-means (needs the mirror); auto = what the shipped "
                                                      "model records (`amd models --json`).")] = None,
-    speed_norm: Annotated[Optional[str], typer.Option(help="auto (default), on, fast or off: a scene whose "
-                                                      "walkers move faster or slower than any training scene "
-                                                      "(fast: faster only) is scaled to the training speed, "
-                                                      "predicted and scaled back (for data at another frame "
-                                                      "rate or scale); auto = what the shipped model records "
-                                                      "(`amd models --json`).")] = None,
+    speed_norm: Annotated[Optional[str], typer.Option(rich_help_panel="Research", help="auto (default), on, "
+                                                      "fast or off: a window whose agents move faster or slower "
+                                                      "than any training scene (fast: faster only) is scaled to "
+                                                      "the training speed, predicted and scaled back (data at "
+                                                      "another frame rate or scale); each window's factor from its "
+                                                      "own agents; auto = what the model records.")] = None,
     fps: Annotated[Optional[float], typer.Option(help="Frames per second of a track file that has `frame` "
                                                  "instead of `timestamp`.")] = None,
     plot: Annotated[bool, typer.Option("--plot", help="Also write <out>.png: the scene's tracks and every "

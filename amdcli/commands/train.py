@@ -38,7 +38,7 @@ def train(
     resume: Annotated[bool, typer.Option(help="Continue the interrupted run in --out (default: the newest "
                                               "runs/<dataset>-<ablation>[-N]) exactly where last.pt left it.")] = False,
     overwrite: Annotated[bool, typer.Option(help="Start over in an --out that already holds a run.")] = False,
-    init_labels: Annotated[Optional[Path], typer.Option(help="clusters.parquet from `amd cluster`: the initial "
+    init_labels: Annotated[Optional[Path], typer.Option(rich_help_panel="Research", help="clusters.parquet from `amd cluster`: the initial "
                                                         "pseudo-labels (fixed for the run under noIC; unused by base).")] = None,
     train_part: Annotated[Optional[str], typer.Option(help="Part to train on, e.g. eth/train (default: the part "
                                                       "DATA_DIR is, else 'train', else the one '<split>/train').")] = None,
@@ -48,11 +48,11 @@ def train(
     epochs: Annotated[Optional[int], typer.Option(help="Epochs (config key epochs).")] = None,
     batch_size: Annotated[Optional[int], typer.Option(help="Samples per step and process (batch_size).")] = None,
     seed: Annotated[Optional[int], typer.Option(help="Random seed (seed).")] = None,
-    lambda1: Annotated[Optional[float], typer.Option(help="Weight of L_moco (loss.lambda1; paper 1).")] = None,
-    lambda2: Annotated[Optional[float], typer.Option(help="Weight of L_dcl (loss.lambda2; paper 0.1).")] = None,
-    m_early: Annotated[Optional[float], typer.Option(help="MoCo-DT momentum, early stage (contrastive.m_early; 0.95).")] = None,
-    m_mid: Annotated[Optional[float], typer.Option(help="MoCo-DT momentum, middle stage (contrastive.m_mid; 0.99).")] = None,
-    m_late: Annotated[Optional[float], typer.Option(help="MoCo-DT momentum, late stage (contrastive.m_late; 0.999).")] = None,
+    lambda1: Annotated[Optional[float], typer.Option(rich_help_panel="Research", help="Weight of L_moco (loss.lambda1; paper 1).")] = None,
+    lambda2: Annotated[Optional[float], typer.Option(rich_help_panel="Research", help="Weight of L_dcl (loss.lambda2; paper 0.1).")] = None,
+    m_early: Annotated[Optional[float], typer.Option(rich_help_panel="Research", help="MoCo-DT momentum, early stage (contrastive.m_early; 0.95).")] = None,
+    m_mid: Annotated[Optional[float], typer.Option(rich_help_panel="Research", help="MoCo-DT momentum, middle stage (contrastive.m_mid; 0.99).")] = None,
+    m_late: Annotated[Optional[float], typer.Option(rich_help_panel="Research", help="MoCo-DT momentum, late stage (contrastive.m_late; 0.999).")] = None,
     device: Annotated[str, typer.Option(help="torch device: auto (CUDA where present, else the CPU), cpu, "
                                         "cuda:0, ...")] = "auto",
     quiet: Annotated[bool, typer.Option(help="No progress bars or summary.")] = False,
