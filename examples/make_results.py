@@ -169,7 +169,10 @@ def readme_block(b: Builder) -> str:
                  "`amd predict INPUT --checkpoint NAME` uses one); all tables, the models' schedules and the "
                  "commands that retrain them are in [docs/results.md](docs/results.md). Regenerate with "
                  "`examples/results_from_zoo.sh RAW_ETH_UCY RAW_NUSCENES OUT` and "
-                 "`python examples/make_results.py --zoo OUT --readme README.md`.")
+                 "`python examples/make_results.py --zoo OUT --readme README.md`. Which data chose what: each "
+                 "recipe on validation parts or scenes held out of training by a rule written first, test read "
+                 "once per model (ETH/UCY: the five test scenes; nuScenes: val); one seed each ([docs/results.md]"
+                 "(docs/results.md#how-these-figures-were-chosen)).")
     else:
         intro = ("Measured on a shared 2-core CPU with a short schedule (far shorter than the paper's GPU "
              "training); all tables, the schedule, the learning curve and what limits the figures are in "

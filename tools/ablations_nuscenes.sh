@@ -1,0 +1,66 @@
+#!/usr/bin/env bash
+# Table 6 on nuScenes (issue: AMD's components made to act): each variant trained from scratch on nuScenes train
+# less its scene hold-out (best.pt on the hold-out), predicted on val and scored once there with `amd evaluate`
+# at 2 s and 6 s, with the Top 1-5 % by the Kalman FDE at 2 s (the paper's Table 1 horizon on nuScenes).
+#
+#   tools/ablations_nuscenes.sh ../shared/data/nuscenes_pred_agentformer OUT --seed S [--epochs 12]
+#       [--variants "base full"] [--set KEY=VALUE ...] [--record docs/ablations] [--train-only]
+#
+# Runs go to OUT/seedS/<variant> (one process of one thread each, so two can share 2 cores; an unfinished run is
+# resumed, a finished one kept), the report to OUT/seedS/report; --record copies schedule.json and
+# report/report.json (paths relative to OUT) to RECORD/nuscenes-seedS/. --train-only stops after training.
+source "$(dirname "${BASH_SOURCE[0]}")/../examples/lib.sh"
+
+[[ $# -ge 2 ]] || { sed -n '2,11p' "$0" >&2; exit 2; }
+RAW="$1" OUT="$2"; shift 2
+SEED=0 EPOCHS=12 VARIANTS="base noTA noMoCo noIC noDCL full" RECORD="" TRAIN_ONLY=0 SETTINGS=()
+while [[ $# -gt 0 ]]; do
+    case "$1" in
+        --seed) SEED="$2"; shift 2 ;;
+        --epochs) EPOCHS="$2"; shift 2 ;;
+        --variants) VARIANTS="$2"; shift 2 ;;
+        --set) SETTINGS+=(--set "$2"); shift 2 ;;
+        --record) RECORD="$2"; shift 2 ;;
+        --train-only) TRAIN_ONLY=1; shift ;;
+        *) echo "unknown option $1" >&2; exit 2 ;;
+    esac
+done
+mkdir -p "$OUT"
+ROOT="$(cd "$OUT" && pwd)"
+DATA="$ROOT/data"
+[[ -f "$DATA/manifest.json" ]] || timed "preprocess" "$AMD" preprocess nuscenes "$RAW" --out "$DATA"
+[[ -f "$DATA/label-tail.done" ]] || { timed "label-tail" "$AMD" label-tail "$DATA" --set prediction_error.horizon_steps=4 \
+    > /dev/null; touch "$DATA/label-tail.done"; }
+RUNS="$ROOT/seed$SEED"
+mkdir -p "$RUNS"
+for v in $VARIANTS; do
+    run="$RUNS/$v"
+    [[ -f "$run/run.json" ]] && continue
+    resume=(); [[ -f "$run/last.pt" ]] && resume=(--resume)
+    timed "train $v seed $SEED" "$AMD" train "$DATA" --ablation "$v" --out "$run" --epochs "$EPOCHS" --seed "$SEED" \
+        --set processes=1 --set threads=1 "${SETTINGS[@]}" "${resume[@]}" > "$run.log" 2>&1
+done
+[[ "$TRAIN_ONLY" == 1 ]] && exit 0
+preds=()
+for v in $VARIANTS; do
+    [[ -f "$RUNS/predictions/$v.parquet" ]] || timed "predict $v" "$AMD" predict "$DATA/val" \
+        --checkpoint "$RUNS/$v/best.pt" --out "$RUNS/predictions/$v.parquet" > /dev/null
+    preds+=("$RUNS/predictions/$v.parquet")
+done
+timed "evaluate" "$AMD" evaluate "${preds[@]}" --data "$DATA" --out "$RUNS/report" --overwrite \
+    --set 'horizons_s=[2.0, 6.0]' --set table1_horizon_s=2.0 > "$RUNS/evaluate.log"
+if [[ -n "$RECORD" ]]; then
+    dest="$RECORD/nuscenes-seed$SEED"
+    mkdir -p "$dest/report"
+    "$PYTHON" - "$ROOT" "$RUNS/report/report.json" "$dest" "$SEED" "$EPOCHS" "$VARIANTS" "${SETTINGS[*]:-}" <<'PY'
+import json, subprocess, sys
+root, report, dest, seed, epochs, variants, settings = sys.argv[1:]
+text = open(report).read().replace(root + "/", "OUT/")
+open(f"{dest}/report/report.json", "w").write(text)
+commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+json.dump({"dataset": "nuscenes", "seed": int(seed), "epochs": int(epochs), "variants": variants,
+           "settings": settings, "val_part": "train:holdout", "scored_on": "val", "commit": commit},
+          open(f"{dest}/schedule.json", "w"))
+PY
+    log "recorded $dest"
+fi
