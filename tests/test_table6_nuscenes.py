@@ -1,0 +1,28 @@
+"""tools/table6_nuscenes.py: Table 6 on nuScenes from recorded seeds, means and Welch effects by hand."""
+
+import json
+
+from example_scripts import load_example
+
+
+def _record(tmp_path, seed, values):
+    d = tmp_path / f"nuscenes-seed{seed}"
+    (d / "report").mkdir(parents=True)
+    inputs = [{"model": name, "meta": {"ablation": name}} for name in values]
+    records = [{"model": name, "part": "val", "horizon_s": h, "k": 10, "subset": sub, "n": 9, "minADE": v,
+                "minFDE": 2 * v, "MR": 0.5}
+               for name, v in values.items() for h in (2.0, 6.0)
+               for sub in ("top_1pct", "top_2pct", "top_3pct", "top_5pct", "all")]
+    (d / "report" / "report.json").write_text(json.dumps({"inputs": inputs, "records": records}))
+    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed}))
+
+
+def test_means_and_effects_by_hand(tmp_path):
+    tool = load_example("table6_nuscenes")
+    _record(tmp_path, 0, {"base": 1.0, "full": 0.5})
+    _record(tmp_path, 1, {"base": 1.2, "full": 0.7})
+    text = tool.table(tool.seed_records(tmp_path))
+    assert "| A base | 2 | 1.100±0.141 / 2.200±0.283 |" in text
+    assert "| F full | 2 | 0.600±0.141 / 1.200±0.283 |" in text
+    # difference 0.5, two standard errors 2 * sqrt(0.02 / 2 + 0.02 / 2) = 0.283: larger, so "yes"
+    assert "| A base | +0.500 ± 0.283 **yes** / +1.000 ± 0.566 **yes** |" in text

@@ -1,0 +1,87 @@
+"""Paper Table 6 on nuScenes from the recorded seeds (docs/ablations/nuscenes-seedS/report/report.json, written by
+tools/ablations_nuscenes.sh --record): minADE/minFDE over all K modes on val at 2 s (Top 1-5 %, All) and 6 s (All),
+mean ± std over the seeds, and each variant's difference from the full model with two standard errors (Welch).
+
+    .venv/bin/python tools/table6_nuscenes.py docs/ablations [--out docs/ablations/nuscenes-table6.md]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+from results_inputs import seed_effect  # noqa: E402
+
+ORDER = (("A", "base"), ("B", "noTA"), ("C", "noMoCo"), ("D", "noIC"), ("E", "noDCL"), ("F", "full"))
+CELLS = ((2.0, "top_1pct"), (2.0, "top_2pct"), (2.0, "top_3pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
+LABELS = ("Top 1 % @ 2 s", "Top 2 % @ 2 s", "Top 3 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
+
+
+def seed_records(root: Path) -> dict[int, dict[str, dict]]:
+    """{seed: {ablation: {(horizon, subset): record}}} of every nuscenes-seedS record under `root`."""
+    out = {}
+    for d in sorted(Path(root).glob("nuscenes-seed*")):
+        report = json.loads((d / "report" / "report.json").read_text())
+        seed = json.loads((d / "schedule.json").read_text())["seed"]
+        names = {i["model"]: (i.get("meta") or {}).get("ablation") or "full" for i in report["inputs"]}
+        k = max(r["k"] for r in report["records"])
+        by = {}
+        for r in report["records"]:
+            if r["k"] == k and r["part"] == "val" and r["model"] in names:
+                by.setdefault(names[r["model"]], {})[(float(r["horizon_s"]), r["subset"])] = r
+        out[seed] = by
+    return out
+
+
+def _mean_std(xs: list[float]) -> str:
+    m = sum(xs) / len(xs)
+    s = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)) if len(xs) > 1 else 0.0
+    return f"{m:.3f}±{s:.3f}" if len(xs) > 1 else f"{m:.3f}"
+
+
+def table(seeds: dict[int, dict[str, dict]]) -> str:
+    lines = ["| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
+    for letter, ab in ORDER:
+        runs = [s[ab] for s in seeds.values() if ab in s]
+        if not runs:
+            continue
+        cells = [f"{_mean_std([r[c]['minADE'] for r in runs])} / {_mean_std([r[c]['minFDE'] for r in runs])}"
+                 for c in CELLS]
+        lines.append(f"| {letter} {ab} | {len(runs)} | " + " | ".join(cells) + " |")
+    lines += ["", "Difference from the full model (variant minus full, m; positive: the removed part helps), ± two "
+              "standard errors (Welch); **yes** where it exceeds them:", "",
+              "| variant | Δ Top 1 % minADE / minFDE @ 2 s | Δ Top 5 % @ 2 s | Δ All @ 2 s | Δ All @ 6 s |",
+              "|---|---|---|---|---|"]
+    full = [s["full"] for s in seeds.values() if "full" in s]
+    for letter, ab in ORDER[:-1]:
+        runs = [s[ab] for s in seeds.values() if ab in s]
+        if len(runs) < 2 or len(full) < 2:
+            continue
+        cells = []
+        for c in ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all")):
+            pair = []
+            for metric in ("minADE", "minFDE"):
+                d, se2 = seed_effect([r[c][metric] for r in runs], [r[c][metric] for r in full])
+                pair.append(f"{d:+.3f} ± {se2:.3f}{' **yes**' if abs(d) > se2 else ''}")
+            cells.append(" / ".join(pair))
+        lines.append(f"| {letter} {ab} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("root", type=Path, help="the folder holding nuscenes-seedS/ records (docs/ablations)")
+    ap.add_argument("--out", type=Path, default=None, help="also write the table here (Markdown)")
+    args = ap.parse_args(argv)
+    text = table(seed_records(args.root))
+    print(text)
+    if args.out:
+        args.out.write_text(text)
+
+
+if __name__ == "__main__":
+    main()
