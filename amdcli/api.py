@@ -59,7 +59,7 @@ def load(model: str | Path | list = "cv", **options: Any) -> Predictor:
 
 
 def _checkpoint(model) -> Path | list[Path]:
-    from amdcli.zoo import resolve_checkpoint
+    from amdcli.artifact.index import resolve_checkpoint
 
     if isinstance(model, (list, tuple)):
         return [_checkpoint(m) for m in model]

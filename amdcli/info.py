@@ -96,7 +96,7 @@ def _tracks(path: Path) -> Info:
 
 def _shipped(path: Path) -> Info:
     """A shipped model file: its name, data, window, contract, provenance and recorded test figures."""
-    from amdcli.zoo.shipped_file import read_shipped
+    from amdcli.artifact.shipped_file import read_shipped
 
     state = read_shipped(path)
     contract, prov = state.get("contract") or {}, state.get("provenance") or {}
@@ -197,7 +197,7 @@ def _run(run: Path) -> Info:
 
 
 def _checkpoint(path: Path) -> Info:
-    from amdcli.train.checkpoint import read_checkpoint
+    from amdcli.artifact.checkpoint import read_checkpoint
 
     ckpt = read_checkpoint(path)
     rows = [(k, _fmt(ckpt.get(k))) for k in ("ablation", "train_part", "val_part", "epoch", "step", "best_score",

@@ -7,7 +7,9 @@
 # Without a file, writes a small example CSV first. Writes OUT_DIR/<name>.predictions.parquet (+ .png, the
 # config beside it) and shows what the file is with `amd info`.
 set -euo pipefail
-source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
+REPO="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+if command -v amd >/dev/null 2>&1; then AMD=amd; else AMD="$REPO/.venv/bin/amd"; fi
+if [[ -x "$REPO/.venv/bin/python" ]]; then PYTHON="$REPO/.venv/bin/python"; else PYTHON=python3; fi
 OUT="${2:-predict-your-csv}"
 mkdir -p "$OUT"
 CSV="${1:-}"

@@ -10,12 +10,13 @@ import pytest
 from typer.testing import CliRunner
 
 from amdcli.cli import app
-from amdcli.cluster.encode import encode_all
+from amdcli.contrastive.encode import encode_all
 from amdcli.cluster.report import cluster_rows, tag_spread
 from amdcli.contrastive.iterative_clustering import kmeans_labels
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import read_checked, string_column, with_metadata
-from amdcli.train.checkpoint import load_model, read_checkpoint
+from amdcli.artifact.checkpoint import read_checkpoint
+from amdcli.artifact.load import load_model
 from amdcli.train.config import resolve_train_config
 from amdcli.train.loop import fit
 from test_train_fixtures import TINY, make_eth_slice

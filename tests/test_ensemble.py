@@ -26,12 +26,15 @@ from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import PredictConfig, forecast, load_samples, run_predict
 from amdcli.preprocess.eth_ucy import EthUcyConfig, preprocess_eth_ucy
 from amdcli.preprocess.example import write_example
-from amdcli.train.checkpoint import load_model
+from amdcli.artifact.load import load_model
 from amdcli.train.run import run_training
 from amdcli.zoo import get
-from amdcli.zoo.index import ZOO_ENV
-from amdcli.zoo.pack import rescore_shipped, ship_run
-from amdcli.zoo.shipped_file import stored_weights
+from amdcli.artifact.index import ZOO_ENV
+from example_scripts import load_example as _load
+
+_pack = _load("zoo_pack")
+rescore_shipped, ship_run = _pack.rescore_shipped, _pack.ship_run
+from amdcli.artifact.shipped_file import stored_weights
 from example_scripts import load_example
 from test_train_fixtures import TINY
 

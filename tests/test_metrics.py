@@ -10,7 +10,7 @@ import torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from amdcli.evaluate.metrics import ade, displacement, fde, min_ade, min_fde, miss_rate
+from amdcli.metrics import ade, displacement, fde, min_ade, min_fde, miss_rate
 
 
 def _case():
@@ -157,7 +157,7 @@ def test_properties_monotone_in_k_and_invariant_to_rigid_motion(seed):
 @given(seed=st.integers(0, 2**31 - 1))
 def test_mode_errors_one_pass_equals_the_definitions(seed):
     """The one-pass helper used by `amd evaluate` gives exactly min_ade / min_fde / miss_rate for every k."""
-    from amdcli.evaluate.metrics import mode_errors
+    from amdcli.metrics import mode_errors
 
     rng = np.random.default_rng(seed)
     k_modes = 5

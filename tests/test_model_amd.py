@@ -101,7 +101,7 @@ def test_real_nuscenes_mini_with_lanes(nuscenes_pred_raw, tmp_path):
     from amdcli.cli import app
     from amdcli.contrastive.moco_dt import MoCoDT
     from amdcli.model.config import ContrastiveConfig, LossConfig
-    from amdcli.train.ablations import ABLATIONS
+    from amdcli.ablations import ABLATIONS
     from amdcli.train.objective import compute_losses
 
     res = CliRunner().invoke(app, ["preprocess", "nuscenes", str(nuscenes_pred_raw / "mini"), "--out", str(tmp_path / "out")])

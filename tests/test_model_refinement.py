@@ -17,7 +17,7 @@ from amdcli.losses.target_loss import target_loss
 from amdcli.losses.winner import mode_errors
 from amdcli.model.amd import AMDModel
 from amdcli.model.config import ContrastiveConfig, LossConfig, ModelConfig
-from amdcli.train.ablations import ABLATIONS
+from amdcli.ablations import ABLATIONS
 from amdcli.train.objective import compute_losses
 from test_model_amd import check_winner_paths
 

@@ -14,7 +14,7 @@ from amdcli.data.samples import SampleSet
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.model.amd import AMDModel
 from amdcli.model.config import AugmentConfig, ContrastiveConfig, LossConfig, ModelConfig
-from amdcli.train.ablations import ABLATIONS, TABLE6_MODEL, ablation_flags
+from amdcli.ablations import ABLATIONS, TABLE6_MODEL, ablation_flags
 from amdcli.train.objective import compute_losses, pick_winners
 from amdcli.errors import AmdInputError
 

@@ -16,7 +16,7 @@ from amdcli.data.synthetic import write_synthetic_root
 from amdcli.model.amd import AMDModel
 from amdcli.model.config import ModelConfig
 from amdcli.predict.predictions_io import load_predictions
-from amdcli.train.checkpoint import save_checkpoint
+from amdcli.artifact.checkpoint import save_checkpoint
 
 runner = CliRunner()
 CFG = ModelConfig(hidden_dim=16, num_heads=2, num_modes=4, embedding_dim=8)

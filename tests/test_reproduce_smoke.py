@@ -1,5 +1,5 @@
-"""The smoke version of examples/reproduce.sh and examples/ablations.sh on a slice of the real data (a tiny
-schedule: 1 epoch on 256 samples, a small model), then examples/make_results.py on what they wrote.
+"""The smoke version of tools/reproduce.sh and tools/ablations.sh on a slice of the real data (a tiny
+schedule: 1 epoch on 256 samples, a small model), then tools/make_results.py on what they wrote.
 
 Checks what the scripts promise: every stage ran (timings.tsv), the report is where the script says, it covers
 every test sample of the slice, the constant-velocity figures equal a computation straight from the raw text
@@ -23,7 +23,7 @@ from tests.command_stubs import write_stub
 from tests.conftest import real_data
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "examples"))
+sys.path.insert(0, str(REPO / "tools"))
 import make_results
 import tail_stats
 
@@ -65,7 +65,7 @@ def _cv_from_raw(raw_test: Path, sample_ids: list[str]) -> tuple[float, float]:
 def eth_smoke(tmp_path_factory) -> tuple[Path, subprocess.CompletedProcess]:
     raw = real_data("eth_ucy")
     out = tmp_path_factory.mktemp("smoke") / "eth-ucy"
-    return out, _run("bash", "examples/reproduce.sh", "eth-ucy", raw, out, "--smoke")
+    return out, _run("bash", "tools/reproduce.sh", "eth-ucy", raw, out, "--smoke")
 
 
 def test_eth_ucy_smoke_runs_every_stage_and_reports(eth_smoke):
@@ -108,7 +108,7 @@ def test_tail_stats_of_the_smoke_tails(eth_smoke):
 def test_ablations_smoke_reuses_the_full_run_and_builds_table6(eth_smoke, tmp_path):
     out, _ = eth_smoke
     rec = tmp_path / "recorded"
-    res = _run("bash", "examples/ablations.sh", real_data("eth_ucy"), out, "--smoke", "--variants", "base full",
+    res = _run("bash", "tools/ablations.sh", real_data("eth_ucy"), out, "--smoke", "--variants", "base full",
                "--record", str(rec))
     for name in ("schedule.json", "report/report.json"):          # what Table 6 is built from, kept small
         assert (rec / "zara1" / name).read_bytes() == (out / "ablations" / "zara1" / name).read_bytes()
@@ -135,7 +135,7 @@ def test_ablations_smoke_reuses_the_full_run_and_builds_table6(eth_smoke, tmp_pa
 def test_nuscenes_smoke_on_mini(tmp_path):
     raw = real_data("nuscenes_pred_agentformer", "mini")
     out = tmp_path / "nus"
-    res = _run("bash", "examples/reproduce.sh", "nuscenes", raw, out, "--smoke")
+    res = _run("bash", "tools/reproduce.sh", "nuscenes", raw, out, "--smoke")
     assert res.stdout.strip().splitlines()[-1] == f"report: {out / 'report' / 'report.md'}"
     manifest = json.loads((out / "data" / "manifest.json").read_text())
     rep = make_results.Report.load(out / "report" / "report.json")
@@ -153,11 +153,11 @@ def test_nuscenes_smoke_on_mini(tmp_path):
 
 def test_scripts_are_executable():
     for name in ("reproduce.sh", "ablations.sh"):
-        assert os.access(REPO / "examples" / name, os.X_OK), name
+        assert os.access(REPO / "tools" / name, os.X_OK), name
 
 
 def test_reproduce_refuses_an_unknown_data_set(tmp_path):
-    res = subprocess.run(["bash", "examples/reproduce.sh", "argoverse", str(tmp_path), str(tmp_path / "o")],
+    res = subprocess.run(["bash", "tools/reproduce.sh", "argoverse", str(tmp_path), str(tmp_path / "o")],
                          check=False, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=60)
     assert res.returncode == 2 and "unknown data set 'argoverse'" in res.stderr
 
@@ -168,7 +168,7 @@ def test_reproduce_refuses_an_unknown_data_set(tmp_path):
 ])
 def test_scripts_refuse_an_unknown_option_and_a_missing_raw(tmp_path, args, message):
     for script, head in (("reproduce.sh", ["eth-ucy"]), ("ablations.sh", [])):
-        res = subprocess.run(["bash", f"examples/{script}", *head, str(tmp_path / "absent"), str(tmp_path / "o"),
+        res = subprocess.run(["bash", f"tools/{script}", *head, str(tmp_path / "absent"), str(tmp_path / "o"),
                               *args], check=False, cwd=REPO, env=_env(), capture_output=True, text=True, timeout=60)
         assert res.returncode == 2 and message in res.stderr, (script, res.stderr)
         assert not (tmp_path / "o").exists()
@@ -177,10 +177,10 @@ def test_scripts_refuse_an_unknown_option_and_a_missing_raw(tmp_path, args, mess
 @pytest.mark.parametrize("script", ["reproduce.sh", "ablations.sh", "results_from_zoo.sh", "train_zoo.sh"])
 def test_scripts_without_arguments_print_their_whole_header(script):
     """The usage text is the script's header comment, all of it and nothing after it (exit 2)."""
-    lines = (REPO / "examples" / script).read_text().splitlines()
+    lines = (REPO / "tools" / script).read_text().splitlines()
     header = [line[2:] if line.startswith("# ") else line[1:] for line in
               lines[1:next(i for i, line in enumerate(lines[1:], 1) if not line.startswith("#"))]]
-    res = subprocess.run(["bash", f"examples/{script}"], check=False, cwd=REPO, env=_env(), capture_output=True,
+    res = subprocess.run(["bash", f"tools/{script}"], check=False, cwd=REPO, env=_env(), capture_output=True,
                          text=True, timeout=60)
     assert res.returncode == 2 and res.stderr.splitlines() == header, res.stderr
 
@@ -189,7 +189,7 @@ def test_predict_models_predicts_the_model_anew_and_the_baselines_once(tmp_path)
     """Re-running a script after the checkpoint changed replaces its predictions; the baselines are kept."""
     calls = tmp_path / "calls.txt"
     stub = write_stub(tmp_path / "amd", calls)
-    script = f'source examples/lib.sh; OUT={tmp_path}; for i in 1 2; do predict_models part {tmp_path}/p ckpt; done'
+    script = f'source tools/lib.sh; OUT={tmp_path}; for i in 1 2; do predict_models part {tmp_path}/p ckpt; done'
     res = subprocess.run(["bash", "-c", script], check=False, cwd=REPO, env={**_env(), "AMD": str(stub)},
                          capture_output=True, text=True, timeout=60)
     assert res.returncode == 0, res.stderr

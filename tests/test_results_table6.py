@@ -1,4 +1,4 @@
-"""docs/results.md's Table 6 over several seeds (examples/results_tables.py): mean±std cells and each component's
+"""docs/results.md's Table 6 over several seeds (tools/results_tables.py): mean±std cells and each component's
 effect against the spread between seeds, on report.json files written by hand."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "examples"))
+sys.path.insert(0, str(REPO / "tools"))
 import make_results
 from results_inputs import ablation_settings, mean_std, seed_effect
 
@@ -50,7 +50,7 @@ def builder(tmp_path):
 
 def _builder(ablations: Path, tmp_path: Path) -> make_results.Builder:
     """Table 6 from the ablation folder `ablations` (and its -seed<S> siblings) alone."""
-    args = argparse.Namespace(paper=str(REPO / "examples" / "paper_tables.json"), zoo="",
+    args = argparse.Namespace(paper=str(REPO / "tools" / "paper_tables.json"), zoo="",
                               eth_ucy=str(tmp_path / "absent"), nuscenes=str(tmp_path / "absent"),
                               ablations=str(ablations), ablation_split="univ", out=str(tmp_path / "r.md"))
     return make_results.Builder(args)
@@ -90,7 +90,7 @@ def test_table6_effects_say_which_exceed_the_seed_spread(builder):
 
 def test_zoo_page_lists_the_ablation_command_of_every_seed(builder):
     cmds = builder.ablation_commands()
-    assert cmds[1:] == [f"examples/ablations.sh ../shared/data/eth_ucy ABLATIONS --split univ --epochs 12 "
+    assert cmds[1:] == [f"tools/ablations.sh ../shared/data/eth_ucy ABLATIONS --split univ --epochs 12 "
                         f"--limit-train 0 --limit-val 0 --seed {seed} {MIRROR}" for seed in range(3)]
 
 
@@ -104,7 +104,7 @@ def test_reports_recorded_in_the_repository_are_named_by_their_relative_path(bui
 
 
 def test_docs_table6_is_built_from_the_recorded_reports(tmp_path):
-    """docs/results.md's Table 6 is what examples/make_results.py builds from docs/ablations (kept in git)."""
+    """docs/results.md's Table 6 is what tools/make_results.py builds from docs/ablations (kept in git)."""
     b = _builder(REPO / "docs" / "ablations" / "univ", tmp_path)
     assert len(b.ablation_runs) >= 3                                        # the issue's three seeds at least
     assert b.table6() in (REPO / "docs" / "results.md").read_text()

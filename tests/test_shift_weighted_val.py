@@ -1,4 +1,4 @@
-"""examples/shift_weighted_val.py: the density-ratio weights against a hand-computed case and the observed speed."""
+"""tools/shift_weighted_val.py: the density-ratio weights against a hand-computed case and the observed speed."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO / "examples"))
+sys.path.insert(0, str(REPO / "tools"))
 import shift_weighted_val as swv
 
 

@@ -11,7 +11,7 @@ from typer.testing import CliRunner
 
 from amdcli.cli import app
 from amdcli.zoo.check import CHECK_TOLERANCE_M
-from amdcli.zoo.index import PACKAGE_ZOO, ZOO_ENV, get
+from amdcli.artifact.index import PACKAGE_ZOO, ZOO_ENV, get
 from parquet_scores import parquet_scores
 
 TARGETS = {("minADE", 5): 1.45, ("minADE", 10): 1.05, ("minFDE", 1): 7.5, ("MR", 5): 0.52}   # m, m, m, rate

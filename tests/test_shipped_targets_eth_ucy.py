@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from amdcli.cli import app
 from amdcli.zoo.check import CHECK_TOLERANCE_M
-from amdcli.zoo.index import PACKAGE_ZOO, ZOO_ENV, get
+from amdcli.artifact.index import PACKAGE_ZOO, ZOO_ENV, get
 from parquet_scores import parquet_scores
 
 SCENES = ("eth", "hotel", "univ", "zara1", "zara2")

@@ -21,7 +21,7 @@ from amdcli.predict.speed_norm import (MIN_MOVING, MIN_WINDOW_MOVING, SpeedRefer
                                        moving_speed, scaled_samples, scene_speeds, speed_reference, window_factors,
                                        window_speeds)
 from amdcli.model.amd import AMDModel
-from amdcli.train.checkpoint import save_checkpoint
+from amdcli.artifact.checkpoint import save_checkpoint
 
 from test_predict_amd import CFG, _checkpoint
 

@@ -7,7 +7,7 @@ import math
 import pytest
 import torch
 
-from amdcli.train.checkpoint import read_checkpoint
+from amdcli.artifact.checkpoint import read_checkpoint
 from amdcli.train.config import resolve_train_config
 from amdcli.train.loop import fit
 from amdcli.train.metrics_log import read_metrics

@@ -88,7 +88,7 @@ def test_resume_checks(data, run, tmp_path):
 
 def test_an_interrupted_run_says_the_exact_command_that_continues_it(data, tmp_path):
     from amdcli.train.loop import fit
-    from amdcli.train.run import resume_command
+    from amdcli.train.run_folder import resume_command
 
     def stop(step):
         if step == 3:
@@ -110,7 +110,7 @@ def test_an_interrupted_run_says_the_exact_command_that_continues_it(data, tmp_p
 
 def test_foreign_checkpoint_is_refused_without_unpickling(run, tmp_path):
     from amdcli.errors import AmdInputError
-    from amdcli.train.checkpoint import load_model
+    from amdcli.artifact.load import load_model
 
     class Boom:
         def __reduce__(self):

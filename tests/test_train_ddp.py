@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from amdcli.train.checkpoint import read_checkpoint
+from amdcli.artifact.checkpoint import read_checkpoint
 from amdcli.train.loop import weights_hash
 from test_train_fixtures import TINY, deaf_to_ctrl_c, make_eth_slice
 
@@ -48,7 +48,7 @@ def test_two_processes_agree_on_the_weights(tmp_path):
     hashes = state["rank_weights"]
     assert len(hashes) == 2 and hashes[0] == hashes[1]
     from amdcli.model.amd import AMDModel
-    from amdcli.train.checkpoint import model_config_from
+    from amdcli.artifact.checkpoint import model_config_from
 
     model = AMDModel(model_config_from(state, out / "last.pt"), 8, 12)
     model.load_state_dict(state["model"])

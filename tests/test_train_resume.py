@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from amdcli.train.checkpoint import read_checkpoint
+from amdcli.artifact.checkpoint import read_checkpoint
 from amdcli.train.config import resolve_train_config
 from amdcli.train.loop import fit, weights_hash
 from amdcli.train.metrics_log import read_metrics
@@ -69,7 +69,7 @@ def test_seeded_runs_are_reproducible_and_seeds_differ(eth_root, uninterrupted, 
 
 @pytest.mark.real_data
 def test_best_and_last_checkpoints_hold_the_run(uninterrupted):
-    from amdcli.train.checkpoint import load_model
+    from amdcli.artifact.load import load_model
 
     straight, out = uninterrupted
     model, meta = load_model(out / "last.pt")

@@ -17,7 +17,7 @@ from amdcli.config import to_dict
 from amdcli.data.schema import read_checked
 from amdcli.data.synthetic import write_synthetic_root
 from amdcli.errors import AmdInputError
-from amdcli.train.checkpoint import (architecture_mismatch, capture_rng, read_checkpoint, restore_rng,
+from amdcli.artifact.checkpoint import (architecture_mismatch, capture_rng, read_checkpoint, restore_rng,
                                      save_checkpoint)
 from amdcli.train.config import TABLE8_OPTIONS, TrainConfig, resolve_train_config
 from amdcli.train.distributed import DistInfo, epoch_permutation, shard_indices

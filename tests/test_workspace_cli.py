@@ -39,7 +39,7 @@ def fresh(tmp_path, monkeypatch):
     monkeypatch.setattr("amdcli.workspace.raw_roots.RAW_ROOTS",
                         {"nuscenes": ("NUSCENES_DATAROOT", ("~/nuscenes", "nuscenes")),
                          "eth-ucy": ("ETH_UCY_ROOT", ("datasets", "~/eth_ucy"))})
-    monkeypatch.setattr("amdcli.zoo.for_data", lambda dataset, scene: None)  # no shipped model fits
+    monkeypatch.setattr("amdcli.artifact.index.for_data", lambda dataset, scene: None)  # no shipped model fits
     return work
 
 
@@ -147,7 +147,7 @@ def test_predict_falls_back_to_the_shipped_model(fresh, monkeypatch, tmp_path):
     res = runner.invoke(app, ["train", "--out", str(tmp_path / "elsewhere"), *SHORT])
     assert res.exit_code == 0, res.output
     shipped = types.SimpleNamespace(name="tiny-zoo", path=tmp_path / "elsewhere" / "best.pt")
-    monkeypatch.setattr("amdcli.zoo.for_data", lambda dataset, scene: shipped)
+    monkeypatch.setattr("amdcli.artifact.index.for_data", lambda dataset, scene: shipped)
     res = runner.invoke(app, ["predict", "data/syn/test", "--out", "p.parquet"])
     assert res.exit_code == 0, res.output
     assert "using shipped model tiny-zoo" in res.output

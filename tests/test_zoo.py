@@ -28,9 +28,11 @@ from amdcli.preprocess.example import write_example
 from amdcli.train.run import run_training
 from amdcli.zoo import for_data, get, list_models
 from amdcli.zoo.check import preprocess_slice, rescore
-from amdcli.zoo.index import ZOO_ENV, ZooModel, write_index
-from amdcli.zoo.pack import ship_run
-from amdcli.zoo.shipped_file import file_sha256, read_shipped, write_shipped
+from amdcli.artifact.index import ZOO_ENV, ZooModel, write_index
+from example_scripts import load_example as _load
+
+ship_run = _load("zoo_pack").ship_run
+from amdcli.artifact.shipped_file import file_sha256, read_shipped, write_shipped
 from command_stubs import write_stub
 from example_scripts import load_example
 from test_train_fixtures import TINY
@@ -89,7 +91,7 @@ def test_weights_only_file_holds_no_training_state(packed):
 
 
 def test_float16_weights_move_the_predictions_by_well_under_a_centimetre(packed):
-    from amdcli.evaluate.metrics import min_ade
+    from amdcli.metrics import min_ade
     from amdcli.predict.run import forecast, load_samples
 
     run, shipped = AMDPredictor(packed["run"] / "best.pt"), AMDPredictor(get(NAME, packed["zoo"]).path)
@@ -102,7 +104,7 @@ def test_float16_weights_move_the_predictions_by_well_under_a_centimetre(packed)
 
 def test_shipped_file_predicts_as_its_run(packed, tmp_path, monkeypatch):
     """By name, the shipped file predicts as its run does with the weights rounded to float16."""
-    from amdcli.zoo.shipped_file import stored_weights
+    from amdcli.artifact.shipped_file import stored_weights
 
     monkeypatch.setenv(ZOO_ENV, str(packed["zoo"]))
     out, rounded = tmp_path / "named.parquet", tmp_path / "rounded.pt"
@@ -274,7 +276,7 @@ def test_retrain_command_and_results_page_from_the_zoo(packed, tmp_path, monkeyp
     monkeypatch.setenv(ZOO_ENV, str(packed["zoo"]))
     res = runner.invoke(app, ["models", "--json"])
     (out / "zoo.json").write_text(res.output)
-    sys.path.insert(0, str(REPO / "examples"))
+    sys.path.insert(0, str(REPO / "tools"))
     import make_results
 
     (tmp_path / "README.md").write_text("# readme\n")
@@ -282,11 +284,11 @@ def test_retrain_command_and_results_page_from_the_zoo(packed, tmp_path, monkeyp
                               "--readme", str(tmp_path / "README.md")])
     text = page.read_text()
     assert f"`{NAME}`" in text and "results_from_zoo.sh ../shared/data/eth_ucy" in text
-    assert "amd train RESULTS/data/eth-ucy --train-part plaza/train" in text   # examples/train_zoo.sh's layout
-    assert "examples/train_zoo.sh ../shared/data/eth_ucy" in text
+    assert "amd train RESULTS/data/eth-ucy --train-part plaza/train" in text   # tools/train_zoo.sh's layout
+    assert "tools/train_zoo.sh ../shared/data/eth_ucy" in text
     assert str(tmp_path) not in text and str(REPO) not in text
     assert "mean over the five scenes" in text
-    assert "examples/results_from_zoo.sh" in (tmp_path / "README.md").read_text()
+    assert "tools/results_from_zoo.sh" in (tmp_path / "README.md").read_text()
 
 
 def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_path):
@@ -312,11 +314,11 @@ def test_rescore_rerecords_metrics_and_check_and_keeps_the_weights(packed, tmp_p
 
 
 def test_retrain_commands_name_the_root_each_model_trains_on():
-    """examples/train_zoo.sh's roots: the all-scenes model eth-ucy-all, a leave-one-out model without a
+    """tools/train_zoo.sh's roots: the all-scenes model eth-ucy-all, a leave-one-out model without a
     validation part (trained on the train and val files) eth-ucy-tv, the others eth-ucy / nuscenes."""
     import sys
 
-    sys.path.insert(0, str(REPO / "examples"))
+    sys.path.insert(0, str(REPO / "tools"))
     from results_zoo import training_root
 
     def model(dataset, scene, val_part):
@@ -376,7 +378,7 @@ def test_a_recorded_ranking_is_what_predict_auto_does(packed, tmp_path):
 
 def test_training_speed_is_shipped_and_recorded_for_older_files(packed, tmp_path):
     """Packing records the training speed from the run's train part; a file without one gets it so
-    (examples/ship_model.py --speed-reference), with weights and metrics unchanged."""
+    (tools/ship_model.py --speed-reference), with weights and metrics unchanged."""
     zoo = tmp_path / "zoo"
     shutil.copytree(packed["zoo"], zoo)
     shipped = get(NAME, zoo)
@@ -410,17 +412,17 @@ def test_a_recorded_speed_norm_is_what_predict_auto_does(packed, tmp_path, mode)
 
 
 def _train_zoo_calls(tmp_path, args: list[str], env: dict | None = None) -> list[str]:
-    """Run examples/train_zoo.sh with stub `amd` and python that log their arguments and write their --out."""
+    """Run tools/train_zoo.sh with stub `amd` and python that log their arguments and write their --out."""
     calls = tmp_path / "calls.txt"
     stubs = {var: str(write_stub(tmp_path / name, calls, name)) for var, name in (("AMD", "amd"), ("PYTHON", "python"))}
-    res = subprocess.run(["bash", "examples/train_zoo.sh", *args], cwd=REPO, capture_output=True, text=True,
+    res = subprocess.run(["bash", "tools/train_zoo.sh", *args], cwd=REPO, capture_output=True, text=True,
                          env={**os.environ, **stubs, **(env or {})}, timeout=60, check=False)
     assert res.returncode == 0, res.stderr
     return calls.read_text().splitlines()
 
 
 def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
-    """examples/train_zoo.sh ships from best.pt's predictions, then predicts with the shipped (float16) file, with
+    """tools/train_zoo.sh ships from best.pt's predictions, then predicts with the shipped (float16) file, with
     the same recorded predict options, and re-records the test metrics from those."""
     out = tmp_path / "out"
     run = out / "runs" / "nuscenes"                      # a finished run and its best.pt predictions: skipped
@@ -436,13 +438,13 @@ def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
         f"amd predict {data}/val --checkpoint {run}/best.pt --out {preds}/nuscenes.parquet --aggregate on "
         "--ranking miss",
         f"amd evaluate {preds}/nuscenes.parquet --data {data}/val --out {reports}/nuscenes",
-        f"python {REPO}/examples/ship_model.py {run} nuscenes --test-report {reports}/nuscenes/report.json "
+        f"python {REPO}/tools/ship_model.py {run} nuscenes --test-report {reports}/nuscenes/report.json "
         "--overwrite --aggregate on --ranking miss",
         f"amd predict {data}/val --checkpoint nuscenes --out {preds}/nuscenes.shipped.parquet --overwrite "
         "--aggregate on --ranking miss",
         f"amd evaluate {preds}/nuscenes.shipped.parquet --data {data}/val --out {reports}/nuscenes.shipped "
         "--overwrite",
-        f"python {REPO}/examples/ship_model.py --rescore nuscenes --test-report "
+        f"python {REPO}/tools/ship_model.py --rescore nuscenes --test-report "
         f"{reports}/nuscenes.shipped/report.json",
     ]
 
@@ -565,7 +567,7 @@ def test_train_zoo_all_scenes_model_takes_the_wide_setting(tmp_path):
 
 
 def test_a_file_shipped_before_sealing_is_resealed_with_nothing_else_changed(packed, tmp_path):
-    """examples/ship_model.py --reseal: the file's records get their meta_sha256, so a copy outside the zoo loads;
+    """tools/ship_model.py --reseal: the file's records get their meta_sha256, so a copy outside the zoo loads;
     weights, records and index entry otherwise unchanged."""
     zoo = tmp_path / "zoo"
     shutil.copytree(packed["zoo"], zoo)

@@ -12,10 +12,10 @@ from pathlib import Path
 import pytest
 
 from amdcli.predict.predictors import AMDPredictor
-from amdcli.train.checkpoint import load_model
+from amdcli.artifact.load import load_model
 from amdcli.zoo.check import preprocess_slice, rescore
-from amdcli.zoo.index import INDEX, INDEX_FORMAT, PACKAGE_ZOO, ZOO_ENV, list_models
-from amdcli.zoo.shipped_file import SHIPPED_SUFFIX, file_sha256
+from amdcli.artifact.index import INDEX, INDEX_FORMAT, PACKAGE_ZOO, ZOO_ENV, list_models
+from amdcli.artifact.shipped_file import SHIPPED_SUFFIX, file_sha256
 from conftest import SHARED_DATA, real_data
 
 SHIPPED = list_models(PACKAGE_ZOO)
@@ -48,7 +48,7 @@ def test_shipped_files_are_package_data_and_not_ignored():
 
 
 @pytest.mark.parametrize("model", SHIPPED or [pytest.param(None, marks=pytest.mark.skip(
-    reason="no model shipped yet: amdcli/zoo/models/index.json lists none (examples/ship_model.py adds one)"))],
+    reason="no model shipped yet: amdcli/zoo/models/index.json lists none (tools/ship_model.py adds one)"))],
     ids=[m.name for m in SHIPPED] or ["none"])
 def test_shipped_model_loads_fits_its_contract_and_reproduces_its_check(model, tmp_path, monkeypatch):
     monkeypatch.delenv(ZOO_ENV)                                             # the package's own zoo

@@ -9,7 +9,7 @@
 # Runs go to OUT/seedS/<variant> (one process of one thread each, so two can share 2 cores; an unfinished run is
 # resumed, a finished one kept), the report to OUT/seedS/report; --record copies schedule.json and
 # report/report.json (paths relative to OUT) to RECORD/nuscenes-seedS/. --train-only stops after training.
-source "$(dirname "${BASH_SOURCE[0]}")/../examples/lib.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 [[ $# -ge 2 ]] || { sed -n '2,11p' "$0" >&2; exit 2; }
 RAW="$1" OUT="$2"; shift 2

@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amdcli.evaluate.metrics import min_ade, min_fde
+from amdcli.metrics import min_ade, min_fde
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
 from amdcli.tails.config import KalmanConfig

@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # Re-record the shipped ETH/UCY models' test metrics with `amd predict` at the settings given (default
 # --speed-norm off, the protocol of docs/results.md "How these figures were chosen"): predict each model's test
-# part, evaluate it, and rescore the shipped file (weights unchanged; examples/ship_model.py --rescore).
+# part, evaluate it, and rescore the shipped file (weights unchanged; tools/ship_model.py --rescore).
 #
 #   tools/rescore_eth_ucy.sh ../shared/data/eth_ucy OUT [eth hotel univ zara1 zara2 all]
-source "$(dirname "${BASH_SOURCE[0]}")/../examples/lib.sh"
+source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 [[ $# -ge 2 ]] || { sed -n '2,6p' "$0" >&2; exit 2; }
 RAW="$1" OUT="$2"; shift 2
@@ -13,7 +13,7 @@ mkdir -p "$OUT"
 ROOT="$(cd "$OUT" && pwd)"
 [[ -f "$ROOT/data/manifest.json" ]] || timed "preprocess" "$AMD" preprocess eth-ucy "$RAW" --out "$ROOT/data"
 [[ -f "$ROOT/data/label-tail.done" ]] || { timed "label-tail" "$AMD" label-tail "$ROOT/data"; touch "$ROOT/data/label-tail.done"; }
-if [[ " $SCENES " == *" all "* && ! -f "$ROOT/data-all/manifest.json" ]]; then   # as examples/train_zoo.sh makes it
+if [[ " $SCENES " == *" all "* && ! -f "$ROOT/data-all/manifest.json" ]]; then   # as tools/train_zoo.sh makes it
     mkdir -p "$ROOT/raw-all/all"
     ln -sfn "$(cd "$RAW/raw/train" && pwd)" "$ROOT/raw-all/all/train"
     ln -sfn "$(cd "$RAW/raw/val" && pwd)" "$ROOT/raw-all/all/val"
@@ -27,6 +27,6 @@ for scene in $SCENES; do
         --out "$ROOT/$scene.parquet" --overwrite
     timed "evaluate $scene" "$AMD" evaluate "$ROOT/$scene.parquet" --data "$data" --out "$ROOT/$scene-report" \
         --overwrite > "$ROOT/$scene-evaluate.log"
-    "$PYTHON" "$REPO/examples/ship_model.py" --rescore "eth-ucy-$scene" --test-report "$ROOT/$scene-report/report.json" \
+    "$PYTHON" "$REPO/tools/ship_model.py" --rescore "eth-ucy-$scene" --test-report "$ROOT/$scene-report/report.json" \
         --speed-norm off
 done

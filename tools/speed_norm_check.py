@@ -21,7 +21,7 @@ import numpy as np
 import torch
 
 from amdcli.data.samples import SampleSet
-from amdcli.evaluate.metrics import min_ade, min_fde
+from amdcli.metrics import min_ade, min_fde
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
 from amdcli.predict.speed_norm import faster_only, speed_reference, window_factors

@@ -13,7 +13,7 @@ import math
 import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "examples"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 from results_inputs import seed_effect  # noqa: E402
 
 ORDER = (("A", "base"), ("B", "noTA"), ("C", "noMoCo"), ("D", "noIC"), ("E", "noDCL"), ("F", "full"))

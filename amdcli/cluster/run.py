@@ -17,7 +17,7 @@ import torch
 
 from amdcli.atomic import atomic_output_dir, write_parquet
 from amdcli.cluster.config import ClusterConfig
-from amdcli.cluster.encode import encode_all
+from amdcli.contrastive.encode import encode_all
 from amdcli.cluster.report import SHOWN_TAGS, cluster_rows, tag_matrix, tag_spread, write_report
 from amdcli.cluster.tsne import embed_2d, subsample, tsne_figure
 from amdcli.config import save_config
@@ -29,8 +29,9 @@ from amdcli.data.schema import read_checked, string_column, with_metadata
 from amdcli.device import resolve_device
 from amdcli.errors import AmdInputError
 from amdcli.outputs import check_output_dir
-from amdcli.train.checkpoint import BEST, LAST, load_model
-from amdcli.train.config import sample_limits
+from amdcli.artifact.checkpoint import BEST, LAST
+from amdcli.artifact.load import load_model
+from amdcli.data.samples import sample_limits
 from amdcli.data.ids import positions
 
 CLUSTERS = "clusters.parquet"

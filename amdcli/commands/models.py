@@ -26,9 +26,9 @@ def models(
     from rich import box
 
     from amdcli.console import console, summary_table
-    from amdcli.zoo import list_models, zoo_dir
+    from amdcli.artifact.index import list_models, zoo_dir
     from amdcli.zoo.headline import headline
-    from amdcli.zoo.index import read_index
+    from amdcli.artifact.index import read_index
 
     shipped = list_models()
     if as_json:

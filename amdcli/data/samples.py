@@ -239,3 +239,9 @@ def refuse_non_finite(path: Path, row_ids: np.ndarray, *columns: tuple[str, np.n
         if rows.any():
             raise AmdInputError(path, f"{name} holds NaN or inf in {int(rows.sum())} rows (first: sample "
                                       f"{row_ids[np.argmax(rows)]!r}); re-run the stage that wrote it")
+
+
+def sample_limits(max_neighbors: int, max_lanes: int) -> dict[str, int | None]:
+    """SampleSet.from_part's max_neighbors / max_lanes from a run's data config (-1 = as many as the data has)."""
+    return {"max_neighbors": None if max_neighbors < 0 else max_neighbors,
+            "max_lanes": None if max_lanes < 0 else max_lanes}

@@ -134,7 +134,7 @@ def _models(scored: list[Scored]) -> list[ModelInfo]:
 
 def _ablation_flags() -> dict[str, tuple[bool, ...]]:
     try:
-        from amdcli.train.ablations import ABLATIONS
+        from amdcli.ablations import ABLATIONS
     except ImportError:
         return {}
     return {name: (f.ta, f.moco, f.ic, f.dcl) for name, f in ABLATIONS.items()}

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from amdcli.evaluate.metrics import mode_errors
+from amdcli.metrics import mode_errors
 
 METRICS = ("minADE", "minFDE", "MR")
 

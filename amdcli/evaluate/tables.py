@@ -13,7 +13,7 @@ from amdcli.evaluate.scores import ks_for
 from amdcli.evaluate.subsets import ALL, ERROR_SUBSETS, RISK_SUBSETS, STATE_SUBSETS
 
 ETH_UCY_SCENES = ("eth", "hotel", "univ", "zara1", "zara2")
-# Table 6's model letters for the ablation names of amdcli.train.ablations.
+# Table 6's model letters for the ablation names of amdcli.ablations.
 ABLATION_LETTERS = {"base": "A", "noTA": "B", "noMoCo": "C", "noIC": "D", "noDCL": "E", "full": "F"}
 ABLATION_COMPONENTS = ("TA", "MoCo-DT", "IC", "DCL")
 POOLED = "all parts"                  # the part name of a model's records pooled over its parts

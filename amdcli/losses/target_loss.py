@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import torch
 
-from amdcli.evaluate.metrics import at_last_valid
+from amdcli.metrics import at_last_valid
 from amdcli.losses.masked_mean import step_then_sample_mean, valid_sample_mean
 
 

@@ -5,14 +5,14 @@ from __future__ import annotations
 
 import torch
 
-from amdcli.evaluate.metrics import ade, fde
+from amdcli.metrics import ade, fde
 
 
 def mode_errors(loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, metric: str = "ade") -> torch.Tensor:
     """loc [B, K, T_f, 2], gt [B, T_f, 2], mask [B, T_f] bool -> [B, K] error of every mode, metres.
 
     metric "ade": mean L2 error over the valid steps; "fde": L2 error at the last valid step (the
-    evaluation's own `ade` / `fde`, amdcli/evaluate/metrics.py).
+    evaluation's own `ade` / `fde`, amdcli/metrics.py).
     A sample without any valid future step gets 0 for every mode (the losses give it zero weight).
     """
     if metric not in ("ade", "fde"):

@@ -30,7 +30,7 @@ def resolve_checkpoint(cfg: PredictConfig, checkpoint: Path | list[Path] | None,
     """The typed --checkpoint (a shipped model's name -> its file; a list: an ensemble), else (for --model amd)
     the newest fitting run or the shipped model, said on stderr."""
     if checkpoint is not None:
-        from amdcli.zoo import resolve_checkpoint as shipped_or_path
+        from amdcli.artifact.index import resolve_checkpoint as shipped_or_path
 
         if cfg.model != "amd":
             return checkpoint
@@ -70,7 +70,7 @@ def part_context(input_path: Path) -> tuple[str | None, str | None, tuple[int, i
 
 def model_tag(checkpoint: Path | list[Path]) -> str:
     """A run's folder name, or a shipped model's name (its .amdw file's stem); an ensemble's joined by '+'."""
-    from amdcli.zoo.shipped_file import SHIPPED_SUFFIX
+    from amdcli.artifact.shipped_file import SHIPPED_SUFFIX
 
     if isinstance(checkpoint, (list, tuple)):
         return "+".join(model_tag(c) for c in checkpoint)

@@ -93,7 +93,7 @@ class AMDPredictor:
 
     def __init__(self, checkpoint: Path | list[Path], device: torch.device | str = "cpu"):
         """`checkpoint`: a run's checkpoint, a shipped model, or a list of several (an ensemble)."""
-        from amdcli.train.checkpoint import load_model
+        from amdcli.artifact.load import load_model
 
         self.device = torch.device(device)
         many = isinstance(checkpoint, (list, tuple))

@@ -164,7 +164,7 @@ def load_samples(input_path: Path, predictor: AMDPredictor | None) -> SampleSet:
     only the targets' histories, so they skip the lanes (most of the load time on nuScenes)."""
     if predictor is None:
         return SampleSet.from_part(Path(input_path), lanes=False)
-    from amdcli.train.config import sample_limits
+    from amdcli.data.samples import sample_limits
 
     data = (predictor.meta.get("config") or {}).get("data", {})
     limits = sample_limits(int(data.get("max_neighbors", -1)), int(data.get("max_lanes", -1)))

@@ -12,7 +12,7 @@ import torch
 
 from amdcli.baselines import kalman_cv
 from amdcli.baselines.constant_velocity import last_valid_index
-from amdcli.evaluate.metrics import min_fde
+from amdcli.metrics import min_fde
 from amdcli.tails.config import KalmanConfig
 
 
@@ -29,7 +29,7 @@ def kalman_errors(hist: np.ndarray, hist_mask: np.ndarray, fut: np.ndarray, fut_
 def displacement_errors(pred: np.ndarray, fut: np.ndarray, fut_mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """One trajectory per sample: pred, fut [S, T_f, 2], fut_mask [S, T_f] -> (ADE [S], FDE [S]).
 
-    The definitions of `amdcli.evaluate.metrics` (ADE over valid steps, FDE at the last valid step, NaN
+    The definitions of `amdcli.metrics` (ADE over valid steps, FDE at the last valid step, NaN
     without one) in numpy: for one mode this is several times faster than the torch round trip.
     """
     mask = np.asarray(fut_mask, bool)

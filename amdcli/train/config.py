@@ -15,7 +15,7 @@ from amdcli.config import load_config
 from amdcli.contrastive.motion_labels import LABEL_SOURCES
 from amdcli.errors import AmdInputError
 from amdcli.model.config import ContrastiveConfig, LossConfig, ModelConfig
-from amdcli.train.ablations import ABLATIONS
+from amdcli.ablations import ABLATIONS
 
 
 @dataclass
@@ -59,12 +59,6 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     loss: LossConfig = field(default_factory=LossConfig)
     contrastive: ContrastiveConfig = field(default_factory=ContrastiveConfig)
-
-
-def sample_limits(max_neighbors: int, max_lanes: int) -> dict[str, int | None]:
-    """SampleSet.from_part's max_neighbors / max_lanes from a run's data config (-1 = as many as the data has)."""
-    return {"max_neighbors": None if max_neighbors < 0 else max_neighbors,
-            "max_lanes": None if max_lanes < 0 else max_lanes}
 
 
 # The Table 8 hyper-parameters as direct `amd train` options -> the config keys they set.

@@ -12,7 +12,7 @@ import numpy as np
 import torch
 from sklearn.metrics import adjusted_rand_score
 
-from amdcli.cluster.encode import encode_all
+from amdcli.contrastive.encode import encode_all
 from amdcli.contrastive.iterative_clustering import kmeans_labels
 from amdcli.contrastive.motion_labels import clustering_features, motion_descriptors
 from amdcli.data.samples import SampleSet

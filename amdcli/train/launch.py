@@ -89,17 +89,16 @@ def _raise_terminated(signum, frame):
     raise _Terminated()
 
 
-def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict, parent: int) -> None:
-    """One rank: torchrun's environment, then the ordinary `run_training` (which sees a torchrun launch).
+def _worker(train, rank: int, world: int, port: int, threads: int, kwargs: dict, parent: int) -> None:
+    """One rank: torchrun's environment, then `train` (the ordinary `run_training`, which sees a torchrun launch).
     Rank 0 alone reports a bad input (as every command does: one line, exit 2) and draws progress."""
     _die_with(parent)
     os.environ.update(RANK=str(rank), LOCAL_RANK=str(rank), WORLD_SIZE=str(world), LOCAL_WORLD_SIZE=str(world),
                       MASTER_ADDR="127.0.0.1", MASTER_PORT=str(port), OMP_NUM_THREADS=str(threads))
     import typer
 
-    from amdcli.commands.common import exits_on_input_error
+    from amdcli.error_report import exits_on_input_error
     from amdcli.errors import AmdInputError
-    from amdcli.train.run import run_training
 
     import torch
 
@@ -107,9 +106,9 @@ def _worker(rank: int, world: int, port: int, threads: int, kwargs: dict, parent
     kwargs["quiet"] = kwargs.get("quiet", False) or rank > 0
     try:
         if rank == 0:
-            exits_on_input_error(run_training)(**kwargs)
+            exits_on_input_error(train)(**kwargs)
         else:
-            run_training(**kwargs)
+            train(**kwargs)
     except typer.Exit as exc:
         sys.exit(exc.exit_code)
     except (AmdInputError, OSError):
@@ -122,7 +121,7 @@ CTRL_C_GRACE_S = 10.0  # after Ctrl-C, how long the workers have to stop on thei
 
 
 def _resume(kwargs: dict) -> str:
-    from amdcli.train.run import resume_command
+    from amdcli.train.run_folder import resume_command
 
     return resume_command(kwargs["data_dir"], kwargs["out"])
 
@@ -143,7 +142,7 @@ def stop_workers(procs: list, grace_s: float) -> None:
         p.join()
 
 
-def run_workers(world: int, kwargs: dict) -> int:
+def run_workers(world: int, kwargs: dict, train) -> int:
     """Train with `world` worker processes (kwargs of run_training); -> the exit code (0 when all succeed).
 
     A worker that fails stops the others (the rest would wait for it in the next collective); a worker
@@ -152,7 +151,7 @@ def run_workers(world: int, kwargs: dict) -> int:
     threads = max(1, usable_cores() // world)
     port = _free_port()
     ctx = mp.get_context("spawn")
-    procs = [ctx.Process(target=_worker, args=(r, world, port, threads, dict(kwargs), os.getpid()))
+    procs = [ctx.Process(target=_worker, args=(train, r, world, port, threads, dict(kwargs), os.getpid()))
              for r in range(world)]
     code = 0
     try:

@@ -26,8 +26,8 @@ from amdcli.contrastive.moco_dt import MoCoDT, target_track_groups
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
 from amdcli.model.amd import AMDModel
-from amdcli.train.ablations import ablation_flags
-from amdcli.train.checkpoint import BEST, LAST, capture_rng
+from amdcli.ablations import ablation_flags
+from amdcli.artifact.checkpoint import BEST, LAST, capture_rng
 from amdcli.train.config import TrainConfig
 from amdcli.train.diagnostics import chance_losses, gradient_alignment, label_diagnostics, tail_tags
 from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean, init_from_env, shard_indices,

@@ -41,7 +41,7 @@ from amdcli.losses.moco_loss import moco_loss
 from amdcli.losses.target_loss import target_loss
 from amdcli.losses.winner import mode_errors, soft_mode_targets
 from amdcli.model.config import ContrastiveConfig, LossConfig
-from amdcli.train.ablations import AblationFlags
+from amdcli.ablations import AblationFlags
 
 
 @dataclass

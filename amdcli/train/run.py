@@ -11,14 +11,14 @@ from amdcli.console import err_console, print_summary
 from amdcli.data.manifest import AGENTS, find_root
 from amdcli.data.schema import table_metadata
 from amdcli.device import resolve_device
-from amdcli.train.checkpoint import LAST, read_checkpoint
+from amdcli.artifact.checkpoint import LAST, read_checkpoint
 from amdcli.train.config import TrainConfig, resolve_train_config
 from amdcli.train.dataset_defaults import train_defaults
 from amdcli.train.distributed import DistInfo, init_from_env, launched_by_torchrun, shutdown
 from amdcli.train.launch import auto_processes, count_samples, run_workers
 from amdcli.train.loop import FitResult, fit
 from amdcli.train.parts import RunParts, select_parts
-from amdcli.train.run_folder import discard_unstarted, run_files_state
+from amdcli.train.run_folder import discard_unstarted, resume_command, run_files_state
 from amdcli.train.run_lock import run_lock
 from amdcli.workspace.data_sets import default_data, manifest_dataset
 from amdcli.workspace.runs import RUN_MARKER, new_run_dir, resume_run_dir, run_base, write_run_marker
@@ -87,12 +87,6 @@ def run_training(data_dir: Path | None, out: Path | None, config_path: Path | No
         raise
 
 
-def resume_command(data_dir: Path, out: Path) -> str:
-    """The command that continues the run in `out` (its config and schedule come from its last.pt)."""
-    import shlex
-
-    return f"amd train {shlex.quote(str(data_dir))} --out {shlex.quote(str(out))} --resume"
-
 
 def _train_in(data_dir: Path, out: Path, dataset: str, config_path: Path | None, overrides: list[str], resume: bool,
               overwrite: bool, init_labels: Path | None, device: str, quiet: bool) -> FitResult | None:
@@ -107,7 +101,7 @@ def _train_in(data_dir: Path, out: Path, dataset: str, config_path: Path | None,
                                   f"--set processes=1 for one)", highlight=False)
             code = run_workers(world, dict(data_dir=data_dir, out=out, config_path=config_path, overrides=overrides,
                                            resume=resume, overwrite=overwrite, init_labels=init_labels,
-                                           device=device, quiet=quiet))
+                                           device=device, quiet=quiet), run_training)
             if code == 130:
                 raise KeyboardInterrupt              # the command says how to resume
             if code:

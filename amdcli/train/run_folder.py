@@ -16,9 +16,10 @@ from amdcli.data.manifest import AGENTS, MANIFEST
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
 from amdcli.outputs import refuse_inputs
-from amdcli.train.checkpoint import (BEST, LAST, architecture_mismatch, load_state_checked, read_checkpoint,
+from amdcli.artifact.checkpoint import (BEST, LAST, architecture_mismatch, load_state_checked, read_checkpoint,
                                      restore_rng, save_checkpoint)
-from amdcli.train.config import DataConfig, TrainConfig, sample_limits
+from amdcli.data.samples import sample_limits
+from amdcli.train.config import DataConfig, TrainConfig
 from amdcli.train.distributed import DistInfo, barrier
 from amdcli.train.metrics_log import METRICS, write_metrics
 from amdcli.train.parts import RunParts, holdout_scenes
@@ -166,3 +167,10 @@ def discard_unstarted(out: Path, before: dict[str, tuple[int, int]], created: bo
             (out / name).unlink(missing_ok=True)
     if created and out.is_dir() and not any(out.iterdir()):
         out.rmdir()
+
+
+def resume_command(data_dir: Path, out: Path) -> str:
+    """The command that continues the run in `out` (its config and schedule come from its last.pt)."""
+    import shlex
+
+    return f"amd train {shlex.quote(str(data_dir))} --out {shlex.quote(str(out))} --resume"

@@ -8,7 +8,7 @@ import numpy as np
 import torch
 
 from amdcli.data.samples import SampleSet
-from amdcli.evaluate.metrics import mode_errors
+from amdcli.metrics import mode_errors
 
 
 @torch.no_grad()

@@ -23,7 +23,7 @@ def choose_checkpoint(dataset: str | None, scene: str | None = None,
     if run is not None:
         return ModelChoice(run.checkpoint, f"run {run.path}", run)
     try:
-        from amdcli.zoo import for_data
+        from amdcli.artifact.index import for_data
     except ImportError:
         for_data = None
     shipped = for_data(dataset, scene) if for_data is not None and dataset else None

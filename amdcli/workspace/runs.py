@@ -16,7 +16,7 @@ from pathlib import Path
 
 from amdcli.atomic import write_json
 from amdcli.errors import AmdInputError
-from amdcli.train.checkpoint import BEST, LAST
+from amdcli.artifact.checkpoint import BEST, LAST
 
 RUNS_DIR = Path("runs")
 RUN_MARKER = "run.json"

@@ -4,7 +4,7 @@ recomputed from the raw data by tests/test_zoo_shipped.py (preprocess those scen
 The slice is the first CHECK_SAMPLES targets of the test part in file order; the scenes (files) holding
 them are preprocessed again with the parameters the model's contract records, so the check covers the
 weights, the preprocessing contract and the predictor together. Scores are the evaluation's minADE_k /
-minFDE_k (amdcli.evaluate.metrics) over the full horizon, modes ranked by probability.
+minFDE_k (amdcli.metrics) over the full horizon, modes ranked by probability.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ import torch
 
 from amdcli.data.samples import SampleSet
 from amdcli.errors import AmdInputError
-from amdcli.evaluate.metrics import min_ade, min_fde
+from amdcli.metrics import min_ade, min_fde
 
 CHECK_SAMPLES = 64
 CHECK_TOLERANCE_M = 1e-4
@@ -53,7 +53,7 @@ def check_record(predictor, part_dir: Path, part: str, n: int = CHECK_SAMPLES) -
 
 def _limited(predictor, part_dir: Path, ids) -> SampleSet:
     """The samples `ids` of a part, capped at the neighbours / lanes the model was trained with."""
-    from amdcli.train.config import sample_limits
+    from amdcli.data.samples import sample_limits
 
     data = (predictor.meta.get("config") or {}).get("data", {})
     limits = sample_limits(int(data.get("max_neighbors", -1)), int(data.get("max_lanes", -1)))
@@ -81,7 +81,7 @@ def preprocess_slice(contract: dict, check: dict, raw_root: Path, work: Path) ->
 
         split, subset = part.split("/")
         src = raw_root / split / subset
-        if split == "all" and not src.is_dir():  # the all-scenes model (examples/train_zoo.sh): all/{train,val,test}
+        if split == "all" and not src.is_dir():  # the all-scenes model (tools/train_zoo.sh): all/{train,val,test}
             src = raw_root / "raw" / ("train" if subset == "train" else "val")   # = the download's raw/{train,val,val}
         for sub in ("train", "val", "test"):                     # a split needs all three; the same files do
             (work / "raw" / split / sub).mkdir(parents=True, exist_ok=True)

@@ -7,7 +7,7 @@ A model scored on several parts shows its pooled records (part "all parts").
 
 from __future__ import annotations
 
-from amdcli.zoo.index import VEHICLE_DATASETS, ZooModel
+from amdcli.artifact.index import VEHICLE_DATASETS, ZooModel
 
 POOLED = "all parts"
 

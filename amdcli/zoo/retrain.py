@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from amdcli.zoo.index import ZooModel
+from amdcli.artifact.index import ZooModel
 
 
 def _command(p: dict, data: str, out: str) -> str:
@@ -20,7 +20,7 @@ def retrain_command(model: ZooModel, data: str, out: str | None = None) -> str:
 
 def retrain_commands(model: ZooModel, data: str, out: str | None = None) -> list[str]:
     """One `amd train` command per run of the model: its own, then an ensemble's other runs into OUT-RUN
-    (examples/train_zoo.sh's runs/NAME-TAG)."""
+    (tools/train_zoo.sh's runs/NAME-TAG)."""
     out = out or f"runs/{model.name}"
     members = model.provenance.get("members") or []
     return [retrain_command(model, data, out)] + [_command(m, data, f"{out}-{m.get('run')}") for m in members]

@@ -24,7 +24,7 @@ INDEX = "index.json"
 INDEX_FORMAT = "amdcli-zoo-index"
 INDEX_VERSION = 1
 ZOO_ENV = "AMD_ZOO_DIR"
-PACKAGE_ZOO = Path(__file__).resolve().parent / "models"
+PACKAGE_ZOO = Path(__file__).resolve().parents[1] / "zoo" / "models"
 ETH_UCY_SCENES = ("eth", "hotel", "univ", "zara1", "zara2")
 VEHICLE_DATASETS = ("nuscenes",)
 

@@ -8,9 +8,9 @@ of MR_5 for any ranking of those K modes).
 Default: the shipped nuScenes model on the scene hold-out of data/nuscenes/train (the validation set of its
 run; never the evaluation set val).
 
-    .venv/bin/python examples/mode_ranking.py data/nuscenes/train
-    .venv/bin/python examples/mode_ranking.py data/nuscenes/train --checkpoint runs/nuscenes-full/best.pt
-    .venv/bin/python examples/mode_ranking.py data/nuscenes/train --checkpoint runs/a/best.pt --checkpoint runs/b/best.pt
+    .venv/bin/python tools/mode_ranking.py data/nuscenes/train
+    .venv/bin/python tools/mode_ranking.py data/nuscenes/train --checkpoint runs/nuscenes-full/best.pt
+    .venv/bin/python tools/mode_ranking.py data/nuscenes/train --checkpoint runs/a/best.pt --checkpoint runs/b/best.pt
 """
 
 from __future__ import annotations
@@ -22,12 +22,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amdcli.evaluate.metrics import ade, min_ade, min_fde, miss_rate
+from amdcli.metrics import ade, min_ade, min_fde, miss_rate
 from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS, rank_modes
 from amdcli.predict.predictors import AMDPredictor
 from amdcli.predict.run import load_samples
 from amdcli.train.parts import holdout_scenes
-from amdcli.zoo.index import resolve_checkpoint
+from amdcli.artifact.index import resolve_checkpoint
 
 SPEED_BINS = ((0.0, 0.5), (0.5, 3.0), (3.0, 8.0), (8.0, 30.0))   # m/s, the target's last step
 

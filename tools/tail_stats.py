@@ -3,8 +3,8 @@
 (TTC 0), and the Risk 1/2/3% cut points (the largest TTC inside each risk subset). `amd label-tail` itself prints
 the counts and shares of every tag.
 
-    .venv/bin/python examples/tail_stats.py /tmp/nusc_tails
-    .venv/bin/python examples/tail_stats.py /tmp/ethucy_tails
+    .venv/bin/python tools/tail_stats.py /tmp/nusc_tails
+    .venv/bin/python tools/tail_stats.py /tmp/ethucy_tails
 """
 
 from __future__ import annotations

@@ -4,12 +4,12 @@ The run folder gives the weights (the checkpoint the test predictions were made 
 its config and schedule; the `amd evaluate` report of its test predictions gives the test metrics and the test
 part (for the data contract and the slice check). Afterwards commit the two files:
 
-    .venv/bin/python examples/ship_model.py runs/zara1 eth-ucy-zara1 --test-report reports/zara1/report.json
+    .venv/bin/python tools/ship_model.py runs/zara1 eth-ucy-zara1 --test-report reports/zara1/report.json
     git add amdcli/zoo/models/eth-ucy-zara1.amdw amdcli/zoo/models/index.json
 
 An ensemble of runs ships as one model: predict its test part with one --checkpoint per run, then
 
-    .venv/bin/python examples/ship_model.py runs/a nuscenes --member runs/b --member runs/c --test-report R
+    .venv/bin/python tools/ship_model.py runs/a nuscenes --member runs/b --member runs/c --test-report R
 
 (a shipped single model stands in for a run by its name, with its shipped weights and provenance:
 `ship_model.py nuscenes nuscenes --member runs/b --test-report R --overwrite`).
@@ -17,16 +17,16 @@ An ensemble of runs ships as one model: predict its test part with one --checkpo
 After a change to how predictions are ranked or scored, re-record a shipped model's test metrics and slice
 check from a new report of its predictions (weights and provenance unchanged):
 
-    .venv/bin/python examples/ship_model.py --rescore eth-ucy-zara1 --test-report reports/zara1/report.json
+    .venv/bin/python tools/ship_model.py --rescore eth-ucy-zara1 --test-report reports/zara1/report.json
 
 A file shipped before amdcli sealed its records (meta_sha256) is sealed, with nothing else changed:
 
-    .venv/bin/python examples/ship_model.py --reseal nuscenes
+    .venv/bin/python tools/ship_model.py --reseal nuscenes
 
 A shipped model packed before amdcli recorded the training speed gets it (for `amd predict --speed-norm`) from its
 train part, with nothing else changed:
 
-    .venv/bin/python examples/ship_model.py --speed-reference eth-ucy-zara1 data/eth-ucy
+    .venv/bin/python tools/ship_model.py --speed-reference eth-ucy-zara1 data/eth-ucy
 
 A model whose test predictions were made with `amd predict --aggregate on` (chosen on its run's validation
 part) records that with --aggregate on, so that `amd predict`'s auto does the same for its users; so does
@@ -43,7 +43,8 @@ import sys
 from pathlib import Path
 
 from amdcli.errors import AmdInputError
-from amdcli.zoo.pack import record_speed_reference, rescore_shipped, reseal_shipped, ship_run
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from zoo_pack import record_speed_reference, rescore_shipped, reseal_shipped, ship_run  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -9,7 +9,7 @@ covariate shift: no future of SHIFT_PART is read). Densities are histograms over
 weight is capped at --cap. It prints both parts' median speeds and, per prediction file of VAL_PART (none: the
 speeds only), the plain and the weighted minADE_K / minFDE_K and the effective sample size of the weights.
 
-    .venv/bin/python examples/shift_weighted_val.py data/eth-ucy/eth/val data/eth-ucy/eth/test A.parquet B.parquet
+    .venv/bin/python tools/shift_weighted_val.py data/eth-ucy/eth/val data/eth-ucy/eth/test A.parquet B.parquet
 """
 
 from __future__ import annotations

@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # Reproduce the paper's tables on real data: preprocess -> label-tail -> train (full model) -> predict (AMD + CV
 # + Kalman) -> evaluate, then print where the report is. docs/results.md is built from its output by
-# examples/make_results.py.
+# tools/make_results.py.
 #
-#   examples/reproduce.sh eth-ucy  ../shared/data/eth_ucy                  /tmp/amd-results/eth-ucy
-#   examples/reproduce.sh nuscenes ../shared/data/nuscenes_pred_agentformer /tmp/amd-results/nuscenes
-#   examples/reproduce.sh eth-ucy  ../shared/data/eth_ucy /tmp/smoke --smoke   # tiny schedule on a slice
+#   tools/reproduce.sh eth-ucy  ../shared/data/eth_ucy                  /tmp/amd-results/eth-ucy
+#   tools/reproduce.sh nuscenes ../shared/data/nuscenes_pred_agentformer /tmp/amd-results/nuscenes
+#   tools/reproduce.sh eth-ucy  ../shared/data/eth_ucy /tmp/smoke --smoke   # tiny schedule on a slice
 #
 # ETH/UCY: the five leave-one-out splits, train on <split>/train, validate (best.pt) on <split>/val, report on
 # <split>/test. nuScenes: train on `train`, report on `val` (the 9,041 prediction-challenge targets); no

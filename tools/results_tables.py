@@ -1,4 +1,4 @@
-"""The paper's Tables 1-7 as markdown: our measured cells beside the paper's (examples/paper_tables.json).
+"""The paper's Tables 1-7 as markdown: our measured cells beside the paper's (tools/paper_tables.json).
 
 A mixin of make_results.Builder: it reads self.eth / self.nus / self.abl (Report), self.paper, the run folders.
 """
@@ -222,6 +222,6 @@ class PaperTables:
             rows.append(["`amd predict` on nuScenes val, whole command", whole, "this CPU, 1 thread"])
         setup = bench.get("setup", "")
         return ("## Table 7: inference time per scene\n\n"
-                "Ours: `benchmarks/predict.py --threads 1` (run by `examples/reproduce.sh nuscenes`) on synthetic "
+                "Ours: `benchmarks/predict.py --threads 1` (run by `tools/reproduce.sh nuscenes`) on synthetic "
                 f"nuScenes-sized scenes ({setup or 'default ModelConfig, K = 10'}), on this shared 2-core CPU. "
                 "The paper's figures are GPU times.\n\n" + table(["model", "ms per scene", "where"], rows))

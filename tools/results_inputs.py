@@ -1,4 +1,4 @@
-"""Inputs of examples/make_results.py: the files the reproduce scripts wrote (report.json of `amd evaluate`,
+"""Inputs of tools/make_results.py: the files the reproduce scripts wrote (report.json of `amd evaluate`,
 metrics.csv / config.toml of `amd train`, timings.tsv, benchmarks/predict.py's output) and cell formatting."""
 
 from __future__ import annotations
@@ -108,7 +108,7 @@ def read_config(run: Path) -> dict:
 
 
 def ablation_settings(sched: dict, prefix: str = "") -> str:
-    """The `amd train` settings an examples/ablations.sh run gave every variant ("--set K=V ..." from its
+    """The `amd train` settings an tools/ablations.sh run gave every variant ("--set K=V ..." from its
     schedule.json), after `prefix`; "" when it gave none."""
     settings = str(sched.get("settings", "")).strip()
     return prefix + settings if settings else ""

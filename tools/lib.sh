@@ -1,7 +1,7 @@
-# Shared helpers of examples/reproduce.sh and examples/ablations.sh (sourced, not run).
+# Shared helpers of tools/reproduce.sh and tools/ablations.sh (sourced, not run).
 #
 # Every stage is an `amd` command; each one is logged with its wall time to $OUT/timings.tsv
-# (step, seconds, command), which examples/make_results.py turns into the schedule section of docs/results.md.
+# (step, seconds, command), which tools/make_results.py turns into the schedule section of docs/results.md.
 # A stage whose output already exists is skipped (AMD's predictions excepted: they follow the checkpoint), so an
 # interrupted script can simply be started again;
 # a training run that has a last.pt but did not finish its schedule is continued with `amd train --resume`.

@@ -33,7 +33,7 @@ import torch
 
 from amdcli.atomic import atomic_path
 from amdcli.errors import AmdInputError
-from amdcli.train.checkpoint import load_marked, read_checkpoint
+from amdcli.artifact.checkpoint import load_marked, read_checkpoint
 
 SHIPPED_FORMAT = "amdcli-shipped-model"
 SHIPPED_VERSION = 1
@@ -116,7 +116,7 @@ def read_shipped(path: Path, sha256: str | None = None) -> dict[str, Any]:
     if not path.is_file():
         raise AmdInputError(path, "shipped model file not found")
     if sha256 is None:
-        from amdcli.zoo.index import listed_sha256
+        from amdcli.artifact.index import listed_sha256
 
         sha256 = listed_sha256(path)
     if sha256 is not None and file_sha256(path) != sha256:

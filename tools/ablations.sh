@@ -1,16 +1,16 @@
 #!/usr/bin/env bash
 # Table 6: the ablations A-F (base, noTA, noMoCo, noIC, noDCL, full) on one ETH/UCY split, each trained with
-# the same schedule as examples/reproduce.sh, predicted on <split>/test and evaluated in one report together
+# the same schedule as tools/reproduce.sh, predicted on <split>/test and evaluated in one report together
 # with the CV and Kalman baselines.
 #
-#   examples/ablations.sh ../shared/data/eth_ucy /tmp/amd-results/eth-ucy --split zara1
-#   examples/ablations.sh ../shared/data/eth_ucy /tmp/smoke --smoke           # tiny schedule on a slice
-#   examples/ablations.sh ../shared/data/eth_ucy /tmp/abl --split univ --epochs 12 --limit-train 0 --limit-val 0 \
+#   tools/ablations.sh ../shared/data/eth_ucy /tmp/amd-results/eth-ucy --split zara1
+#   tools/ablations.sh ../shared/data/eth_ucy /tmp/smoke --smoke           # tiny schedule on a slice
+#   tools/ablations.sh ../shared/data/eth_ucy /tmp/abl --split univ --epochs 12 --limit-train 0 --limit-val 0 \
 #       --seed S                 # docs/results.md's Table 6 at 12 epochs, once per seed
-#   examples/ablations.sh ../shared/data/eth_ucy /tmp/abl --split univ --epochs 48 --limit-train 0 --limit-val 0 \
+#   tools/ablations.sh ../shared/data/eth_ucy /tmp/abl --split univ --epochs 48 --limit-train 0 --limit-val 0 \
 #       --set contrastive.augment.random_mirror=true --seed S     # at the shipped univ model's schedule
 #
-# OUT is best the folder of `examples/reproduce.sh eth-ucy`: its preprocessed data/ is reused, and so is its
+# OUT is best the folder of `tools/reproduce.sh eth-ucy`: its preprocessed data/ is reused, and so is its
 # full-model run of the split (F) when it was trained with exactly the same options (runs/<split>.args).
 # Runs go to OUT/ablations/<split>/<ablation>, the report to OUT/ablations/<split>/report (with --seed S other
 # than 0: OUT/ablations/<split>-seedS/, so several seeds show how much of a difference is seed noise).
@@ -18,7 +18,7 @@
 # Options: --split S (default zara1), --epochs N, --limit-train N, --limit-val N, --seed S, --smoke,
 #          --variants "base noTA ..." (default: all six), --set KEY=VALUE (an `amd train` setting for every
 #          variant, repeatable: e.g. the shipped model's recipe), --record DIR (also copy schedule.json and
-#          report/report.json to DIR/<split>[-seedS]/, e.g. docs/ablations: what examples/make_results.py
+#          report/report.json to DIR/<split>[-seedS]/, e.g. docs/ablations: what tools/make_results.py
 #          --ablations reads to build Table 6, small enough to keep in git).
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 

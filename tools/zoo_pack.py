@@ -15,10 +15,10 @@ from pathlib import Path
 from amdcli import __version__
 from amdcli.data.manifest import AGENTS, LANES, find_root, read_manifest
 from amdcli.errors import AmdInputError
-from amdcli.train.checkpoint import BEST, LAST
+from amdcli.artifact.checkpoint import BEST, LAST
 from amdcli.zoo.check import CHECK_SAMPLES, check_record
-from amdcli.zoo.index import ETH_UCY_SCENES, read_index, write_index, zoo_dir
-from amdcli.zoo.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_shipped, run_states, shipped_state,
+from amdcli.artifact.index import ETH_UCY_SCENES, read_index, write_index, zoo_dir
+from amdcli.artifact.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_shipped, run_states, shipped_state,
                                      stored_weights, weights_sha256, write_shipped)
 
 BASELINES = ("cv", "kalman")
@@ -71,7 +71,7 @@ def _is_shipped(source: Path) -> bool:
 
 def _source(source: Path | str) -> Path:
     """A run folder as given, or a shipped model (its name or .amdw file) -> its .amdw file."""
-    from amdcli.zoo.index import resolve_checkpoint
+    from amdcli.artifact.index import resolve_checkpoint
 
     path = resolve_checkpoint(source)
     return path if _is_shipped(path) else Path(source)

@@ -4,8 +4,8 @@
 # leave-one-out model that held the scene out) plus the CV and Kalman baselines, evaluate, and write OUT/zoo.json
 # (`amd models --json`: the models used). Then build the page:
 #
-#   examples/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer /tmp/zoo-results
-#   .venv/bin/python examples/make_results.py --zoo /tmp/zoo-results --out docs/results.md --readme README.md
+#   tools/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer /tmp/zoo-results
+#   .venv/bin/python tools/make_results.py --zoo /tmp/zoo-results --out docs/results.md --readme README.md
 #
 # Give "-" for a data set to skip it; a data set with no shipped model is skipped (its cells: "not yet run").
 # The data are preprocessed with amdcli's defaults and refused (exit 2) if a model was trained on another
@@ -65,4 +65,4 @@ score() {
 score eth-ucy "$RAW_ETH"
 # Top k% ranked by the Kalman FDE at 2 s: the horizon of the paper's nuScenes Table 1 (as reproduce.sh).
 score nuscenes "$RAW_NUS" --set prediction_error.horizon_steps=4
-echo "next: $PYTHON examples/make_results.py --zoo $ROOT --out docs/results.md --readme README.md"
+echo "next: $PYTHON tools/make_results.py --zoo $ROOT --out docs/results.md --readme README.md"

@@ -7,7 +7,7 @@
 # best.pt chosen on that hold-out, scored on val). Default preprocessing, default `amd train` (one worker
 # process per core), seed 0.
 #
-#   examples/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
+#   tools/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
 # NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules, each defaulting to what the shipped model
 # trained: ETH_EPOCHS (24, the leave-one-out models; docs/experiments.md "Schedules: ETH/UCY") but the SCENE=EPOCHS words
@@ -100,7 +100,7 @@ ship() {
     [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" "${checkpoints[@]}" --out "$pred" $run_args
     [[ -f "$report/report.json" ]] || timed "$name evaluate" "$AMD" evaluate "$pred" --data "$data/$test" --out "$report"
     # shellcheck disable=SC2086
-    timed "$name ship" "$PYTHON" "$REPO/examples/ship_model.py" "$run" "$name" "${member_args[@]}" \
+    timed "$name ship" "$PYTHON" "$REPO/tools/ship_model.py" "$run" "$name" "${member_args[@]}" \
         --test-report "$report/report.json" --overwrite $ship_args $run_args
     local shipped_pred="$OUT/preds/$name.shipped.parquet" shipped_report="$OUT/reports/$name.shipped"
     # shellcheck disable=SC2086
@@ -108,7 +108,7 @@ ship() {
         $predict_args
     timed "$name evaluate shipped" "$AMD" evaluate "$shipped_pred" --data "$data/$test" --out "$shipped_report" --overwrite
     # shellcheck disable=SC2086
-    timed "$name rescore" "$PYTHON" "$REPO/examples/ship_model.py" --rescore "$name" \
+    timed "$name rescore" "$PYTHON" "$REPO/tools/ship_model.py" --rescore "$name" \
         --test-report "$shipped_report/report.json" $speed_args
 }
 
@@ -156,7 +156,7 @@ if [[ "$RAW_ETH" != - ]]; then
 fi
 if [[ "$RAW_NUS" != - ]]; then
     [[ -f "$OUT/data/nuscenes/manifest.json" ]] || timed "preprocess nuscenes" "$AMD" preprocess nuscenes "$RAW_NUS" --out "$OUT/data/nuscenes"
-    # Top k% ranked by the Kalman FDE at 2 s, as examples/results_from_zoo.sh (the paper's nuScenes Table 1 horizon)
+    # Top k% ranked by the Kalman FDE at 2 s, as tools/results_from_zoo.sh (the paper's nuScenes Table 1 horizon)
     [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes" --set prediction_error.horizon_steps=4; touch "$OUT/data/nuscenes.tails"; }
     ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "$NUS_SET" "$NUS_EPOCHS" "" "$NUS_PREDICT" "$NUS_MEMBERS"
 fi
