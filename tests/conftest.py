@@ -46,7 +46,7 @@ def _empty_zoo(tmp_path_factory, monkeypatch):
 SLOW_MODULES = {"test_end_to_end", "test_demo", "test_reproduce_smoke", "test_shipped_targets",
                 "test_shipped_targets_eth_ucy", "test_zoo_shipped", "test_window_independence", "test_train_ddp",
                 "test_train_resume", "test_train_ablations", "test_tails_real_data", "test_preprocess_eth_ucy_real",
-                "test_results_table6"}
+                "test_results_table6", "test_predictions_unchanged"}
 
 
 def pytest_collection_modifyitems(config, items):
