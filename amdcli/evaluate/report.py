@@ -14,7 +14,7 @@ from amdcli.atomic import write_json, write_text
 from amdcli.console import console, summary_tables
 from amdcli.evaluate.tables import PaperTable
 
-CSV_COLUMNS = ("model", "part", "horizon_s", "k", "subset", "n", "minADE", "minFDE", "MR")
+CSV_COLUMNS = ("model", "part", "horizon_s", "k", "subset", "n", "minADE", "minFDE", "MR", "offroad")
 
 
 def markdown_table(t: PaperTable) -> str:
@@ -37,11 +37,12 @@ def report_markdown(tables: list[PaperTable], inputs: list[dict], figures: list[
 
 def records_csv(records: list[dict]) -> str:
     buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n")
+    w = csv.DictWriter(buf, fieldnames=CSV_COLUMNS, lineterminator="\n", restval="")
     w.writeheader()
     for r in records:
-        w.writerow({c: (f"{r[c]:.6f}" if isinstance(r[c], float) and c in ("minADE", "minFDE", "MR") else r[c])
-                    for c in CSV_COLUMNS})
+        w.writerow({c: (f"{r[c]:.6f}" if isinstance(r[c], float) and c in ("minADE", "minFDE", "MR", "offroad")
+                        else r[c])
+                    for c in CSV_COLUMNS if c in r})
     return buf.getvalue()
 
 

@@ -15,8 +15,10 @@ from amdcli.data.manifest import find_root, part_dirs, read_manifest
 from amdcli.errors import AmdInputError
 from amdcli.data.ids import positions
 from amdcli.evaluate.ground_truth import GroundTruth, load_ground_truth, target_ids
+from amdcli.evaluate.offroad import map_folder, offroad_by_scene, sample_scenes
 from amdcli.evaluate.report import print_tables, write_report
-from amdcli.evaluate.scores import SampleScores, aggregate, horizon_steps, ks_for, pool, score_samples
+from amdcli.evaluate.scores import (SampleScores, add_offroad, aggregate, horizon_steps, ks_for, pool,
+                                    score_samples)
 from amdcli.evaluate.subsets import find_tails, read_tails, subset_masks
 from amdcli.evaluate.tables import POOLED, ModelInfo, paper_tables
 from amdcli.predict.predictions_io import Predictions, load_predictions
@@ -33,6 +35,7 @@ class EvaluateConfig:
     horizons_s: list[float] = field(default_factory=list)        # empty: 2/4/6 s on nuScenes, else the full horizon
     table1_horizon_s: float = 0.0                                # 0: 2 s on nuScenes (as the paper), else full
     figures: bool = True
+    offroad: bool = True        # nuScenes: the off-road rate per k, where the raw rasters are found (evaluate/offroad.py)
     figure_cases: int = 6
     seed: int = 0
 
@@ -94,6 +97,7 @@ def score_files(pred_paths: list[Path], data: Path, cfg: EvaluateConfig, tails: 
     parts = part_dirs(Path(data))
     ids = {name: target_ids(d) for name, d in parts.items()}
     dataset = _dataset(parts)
+    maps = map_folder(find_root(next(iter(parts.values())))) if cfg.offroad and dataset == "nuscenes" else None
     preds = [(Path(p), load_predictions(Path(p))) for p in pred_paths]
     matched = [(path, pred, _match_part(pred, path, ids)) for path, pred in preds]
     gts = {name: load_ground_truth(name, parts[name]) for name in dict.fromkeys(m[2] for m in matched)}
@@ -118,6 +122,9 @@ def score_files(pred_paths: list[Path], data: Path, cfg: EvaluateConfig, tails: 
         name = pred.model if labels[(pred.model, part)] == 1 else f"{pred.model}:{path.stem}"
         metrics = score_samples(pred.xy, gt.fut[rows], gt.fut_mask[rows], steps,
                                 ks_for(pred.num_modes, tuple(cfg.ks)), cfg.miss_threshold_m)
+        if maps is not None:
+            scenes = sample_scenes(parts[part], pred.sample_id)
+            add_offroad(metrics, lambda h: offroad_by_scene(pred.xy[:, :, :steps[h]], scenes, maps))
         out.append(Scored(SampleScores(name, part, pred.num_modes, pred.sample_id, metrics, masks, pred.meta),
                           pred, gt, rows, path))
     return out, horizons, t1, parts

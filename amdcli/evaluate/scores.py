@@ -15,6 +15,7 @@ import torch
 from amdcli.metrics import mode_errors
 
 METRICS = ("minADE", "minFDE", "MR")
+OPTIONAL = ("offroad",)      # nuScenes with its rasters: the share of the first k modes that leave the drivable area
 
 
 @dataclass
@@ -47,6 +48,17 @@ def horizon_steps(horizons_s: tuple[float, ...], dt_s: float, future_steps: int)
     return out
 
 
+def add_offroad(metrics: dict[tuple[float, int], dict[str, np.ndarray]], offroad_at) -> None:
+    """metrics[(h, k)]["offroad"] = the share of the first k modes off-road, where `offroad_at(steps)` gives the
+    [S, K] off-road modes of the paths cut at the horizon's step count (None: no off-road figures)."""
+    cut: dict[float, np.ndarray | None] = {}
+    for h, k in metrics:
+        if h not in cut:
+            cut[h] = offroad_at(h)
+        if cut[h] is not None:
+            metrics[(h, k)]["offroad"] = cut[h][:, :k].mean(-1)
+
+
 def score_samples(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray, horizons: dict[float, int],
                   ks: tuple[int, ...], threshold_m: float) -> dict[tuple[float, int], dict[str, np.ndarray]]:
     """pred [S, K, T_f, 2] sorted modes, gt [S, T_f, 2], mask [S, T_f] -> per-sample metrics per (horizon, k)."""
@@ -68,7 +80,8 @@ def pool(scores: list[SampleScores], part: str) -> SampleScores:
     cols = set.intersection(*(set(s.subsets) for s in scores))
     return SampleScores(scores[0].model, part, scores[0].num_modes,
                         np.concatenate([s.sample_id for s in scores]),
-                        {key: {m: np.concatenate([s.metrics[key][m] for s in scores]) for m in METRICS}
+                        {key: {m: np.concatenate([s.metrics[key][m] for s in scores])
+                               for m in (*METRICS, *OPTIONAL) if all(m in s.metrics[key] for s in scores)}
                          for key in sorted(keys)},
                         {c: np.concatenate([s.subsets[c] for s in scores]) for c in cols}, scores[0].meta)
 
@@ -81,9 +94,10 @@ def aggregate(scores: SampleScores) -> list[dict]:
     for (h, k), values in scores.metrics.items():
         valid = np.isfinite(values["minADE"])                                   # [S]
         counts = member @ valid                                                 # [G]
-        means = {m: (member @ np.where(valid, values[m], 0.0)) / np.maximum(counts, 1) for m in METRICS}
+        shown = [m for m in (*METRICS, *OPTIONAL) if m in values]
+        means = {m: (member @ np.where(valid, values[m], 0.0)) / np.maximum(counts, 1) for m in shown}
         for g, col in enumerate(names):
             n = int(counts[g])
             records.append({"model": scores.model, "part": scores.part, "horizon_s": h, "k": k, "subset": col,
-                            "n": n, **{m: float(means[m][g]) if n else float("nan") for m in METRICS}})
+                            "n": n, **{m: float(means[m][g]) if n else float("nan") for m in shown}})
     return records
