@@ -312,39 +312,33 @@ def ship_run(run_dir: Path, name: str, test_report: Path, *, zoo: Path | None = 
     return entry
 
 
-def record_speed_reference(name: str, data_root: Path, *, zoo: Path | None = None) -> dict:
-    """Record a shipped model's training speed (predict/speed_norm.py), computed from its train part under
-    `data_root`, in NAME.amdw and its index entry; weights, metrics and predict settings stay as shipped (with
-    speed_norm off, predictions do not change). For models packed before amdcli recorded it; returns the entry."""
+def _rewrite_shipped(name: str, zoo: Path | None, change) -> dict:
+    """Rewrite NAME.amdw as `change(state)` gives it (sealed again) and its index entry's checksum; the entry."""
     folder = zoo_dir(zoo)
     entries = read_index(folder)
     entry = next((e for e in entries if e["name"] == name), None)
     if entry is None:
         raise AmdInputError(folder, f"ships no model named {name!r}")
     path = folder / entry["file"]
-    state = read_shipped(path)
-    state = with_speed_reference({**state, "speed_reference": None}, data_root, {"speed_norm": "on"})
-    sha = write_shipped(state, path)
+    sha = write_shipped(change(read_shipped(path)), path)
     entry = {**entry, "sha256": sha, "bytes": path.stat().st_size}
     write_index([entry if e["name"] == name else e for e in entries], folder)
     read_shipped(path)
     return entry
+
+
+def record_speed_reference(name: str, data_root: Path, *, zoo: Path | None = None) -> dict:
+    """Record a shipped model's training speed (predict/speed_norm.py), computed from its train part under
+    `data_root`, in NAME.amdw and its index entry; weights, metrics and predict settings stay as shipped (with
+    speed_norm off, predictions do not change). For models packed before amdcli recorded it; returns the entry."""
+    return _rewrite_shipped(name, zoo, lambda state: with_speed_reference({**state, "speed_reference": None},
+                                                                           data_root, {"speed_norm": "on"}))
 
 
 def reseal_shipped(name: str, *, zoo: Path | None = None) -> dict:
     """Rewrite NAME.amdw as it is, sealing its records (meta_sha256, shipped_file.py), and its index entry's
     checksum: for files shipped before amdcli sealed them. Returns the entry."""
-    folder = zoo_dir(zoo)
-    entries = read_index(folder)
-    entry = next((e for e in entries if e["name"] == name), None)
-    if entry is None:
-        raise AmdInputError(folder, f"ships no model named {name!r}")
-    path = folder / entry["file"]
-    sha = write_shipped(read_shipped(path), path)
-    entry = {**entry, "sha256": sha, "bytes": path.stat().st_size}
-    write_index([entry if e["name"] == name else e for e in entries], folder)
-    read_shipped(path)
-    return entry
+    return _rewrite_shipped(name, zoo, lambda state: state)
 
 
 def rescore_shipped(name: str, test_report: Path, *, zoo: Path | None = None, test_data: Path | None = None,
