@@ -26,12 +26,12 @@ def predict(
                                                              "the input, else the shipped model); given several "
                                                              "times, an ensemble of them.")] = None,
     model: Annotated[Optional[str], typer.Option(help="amd (default), cv or kalman.")] = None,
-    ranking: Annotated[Optional[str], typer.Option(help="Which AMD modes come first: auto (default: what the "
-                                                   "shipped model records, else coverage), coverage (the modes "
-                                                   "that best cover the model's mixture, so the first k are a "
-                                                   "good set of k), miss (as coverage, for the endpoint error "
-                                                   "plus a cost per miss: a lower MR_k; --set miss_cost_m=, "
-                                                   "miss_radius_m=) or probability (the model's own order). "
+    ranking: Annotated[Optional[str], typer.Option(help="Which AMD modes come first. coverage: for minADE_k / "
+                                                   "minFDE_k, the first k modes cover the model's mixture best. "
+                                                   "miss: for fewer misses (MR_k), coverage of the endpoint plus "
+                                                   "a cost per miss (--set miss_cost_m=, miss_radius_m=). "
+                                                   "probability: the model's own order, for one most likely "
+                                                   "path. auto (default): what the model records, else coverage. "
                                                    "The model's probabilities stay in `model_prob`.")] = None,
     mirror: Annotated[Optional[str], typer.Option(rich_help_panel="Research", help="auto (default), on or off: also predict each scene "
                                                   "mirrored (y -> -y) and rank the modes by coverage of both "
