@@ -68,6 +68,8 @@ def test_cluster_writes_labels_report_and_figure(trained, tmp_path):
     assert np.allclose(table.column("distance").to_numpy(), dist)
     report = (out / "cluster_report.md").read_text()
     assert "| top_1pct |" in report and "sharp_turn" in report and "tails.parquet" in report
+    assert "## Do the clusters single the tail out" in report and "| label_nmi_top5 |" in report
+    assert "| silhouette_top5 |" in report and (out / "diagnostics.csv").is_file()
     csv_rows = (out / "cluster_report.csv").read_text().splitlines()
     assert len(csv_rows) == 1 + 5 and "top_5pct_share" in csv_rows[0]
     assert (out / "tsne.png").stat().st_size > 10_000 and (out / "tag_spread.csv").is_file()

@@ -1,4 +1,4 @@
-"""The figures that say whether AMD's contrastive parts act (amdcli/train/diagnostics.py), on hand-made cases."""
+"""The figures that say whether AMD's contrastive parts act (amdcli/contrastive/diagnostics.py), on hand-made cases."""
 
 import math
 
@@ -9,7 +9,7 @@ import torch
 
 from amdcli.losses.dcl_loss import dcl_loss
 from amdcli.losses.moco_loss import moco_loss
-from amdcli.train.diagnostics import (STATE_TAGS, chance_losses, gradient_alignment, label_diagnostics,
+from amdcli.contrastive.diagnostics import (STATE_TAGS, chance_losses, gradient_alignment, label_diagnostics,
                                       tail_tags)
 
 
@@ -73,3 +73,16 @@ def test_tail_tags_align_by_sample_id(tmp_path):
     assert tags["top_1pct"].tolist() == [False, True, False] and tags["top_5pct"].tolist() == [True, True, False]
     assert tags["state"].tolist() == [0, 0, 4]
     assert tail_tags(tmp_path, np.array(["a", "x"])) is None and tail_tags(tmp_path / "none", np.array(["a"])) is None
+
+
+def test_tail_silhouette_is_high_where_the_tail_has_its_own_region():
+    from amdcli.contrastive.diagnostics import tail_silhouette
+
+    rng = np.random.default_rng(0)
+    rest = rng.normal([1.0, 0.0], 0.05, (200, 2))
+    tail = rng.normal([0.0, 1.0], 0.05, (20, 2))
+    flag = np.r_[np.zeros(200, bool), np.ones(20, bool)]
+    assert tail_silhouette(np.r_[rest, tail], flag) > 0.8
+    mixed = rng.normal([1.0, 1.0], 0.3, (220, 2))
+    assert abs(tail_silhouette(mixed, flag)) < 0.2
+    assert math.isnan(tail_silhouette(mixed, np.zeros(220, bool)))

@@ -84,7 +84,8 @@ def _md_table(header: list[str], rows: list[list[str]]) -> str:
     return "\n".join(lines + ["| " + " | ".join(r) + " |" for r in rows]) + "\n"
 
 
-def write_report(rows: list[dict], spread: list[dict], out: Path, title: str, tails_note: str) -> None:
+def write_report(rows: list[dict], spread: list[dict], out: Path, title: str, tails_note: str,
+                 diagnostics: dict | None = None) -> None:
     """cluster_report.csv (per cluster), tag_spread.csv (per tag) and cluster_report.md (both, readable)."""
     out = Path(out)
     write_text(_csv(rows), out / "cluster_report.csv")
@@ -103,4 +104,8 @@ def write_report(rows: list[dict], spread: list[dict], out: Path, title: str, ta
                               f"{100 * s['top_cluster_share']:.1f}%" if s["samples"] else "-", str(s["clusters"]),
                               f"{s['entropy']:.2f}" if s["samples"] else "-",
                               f"{s['lift']:.2f}" if s["samples"] else "-"] for s in spread]))
+    if diagnostics:
+        md.append("\n## Do the clusters single the tail out (amdcli/contrastive/diagnostics.py)\n")
+        md.append(_md_table(["figure", "value"], [[k, f"{v:.4f}"] for k, v in diagnostics.items()]))
+        write_text(_csv([diagnostics]), out / "diagnostics.csv")
     write_text("\n".join(md), out / "cluster_report.md")

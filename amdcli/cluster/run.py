@@ -22,6 +22,7 @@ from amdcli.cluster.report import SHOWN_TAGS, cluster_rows, tag_matrix, tag_spre
 from amdcli.cluster.tsne import embed_2d, subsample, tsne_figure
 from amdcli.config import save_config
 from amdcli.console import console, phase, print_summary, progress
+from amdcli.contrastive.diagnostics import label_diagnostics, tags_for_diagnostics, tail_silhouette
 from amdcli.contrastive.iterative_clustering import kmeans_labels
 from amdcli.data.manifest import AGENTS, TAILS, find_root, part_dirs
 from amdcli.data.samples import SampleSet
@@ -116,6 +117,10 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
         labels, distances, _ = kmeans_labels(features, k, seed, int(run_cfg["contrastive"].get("kmeans_n_init", 1)))
     rows = cluster_rows(labels, distances, tags or {})
     spread = tag_spread(labels, tags) if tags else []
+    diag_tags = tags_for_diagnostics(tags) if tags else None
+    diagnostics = label_diagnostics(labels, diag_tags)
+    if diag_tags is not None:
+        diagnostics["silhouette_top5"] = tail_silhouette(features, diag_tags["top_5pct"], seed)
     pick = subsample(len(samples), cfg.tsne_samples)
     with phase(f"t-SNE of {len(pick)} samples", not quiet):
         xy = embed_2d(features[pick], seed, cfg.tsne_perplexity) if len(pick) > 2 else np.zeros((len(pick), 2))
@@ -129,7 +134,7 @@ def cluster_run(run_dir: Path, data_dir: Path, out: Path | None, cfg: ClusterCon
     title = f"amd cluster: {part} with {ckpt} ({meta.get('ablation')}, epoch {meta.get('epoch')})"
     with atomic_output_dir(out, overwrite, stage="cluster", inputs=[*inputs, part_dir]) as tmp:
         write_parquet(table, tmp / CLUSTERS)
-        write_report(rows, spread, tmp, title, tails_note)
+        write_report(rows, spread, tmp, title, tails_note, diagnostics)
         with phase("drawing tsne.png", not quiet):
             tsne_figure(xy, labels[pick], {t: v[pick] for t, v in tags.items()} if tags else None,
                         tmp / "tsne.png", f"t-SNE of {len(pick)} of {len(samples)} samples ({part})")

@@ -29,7 +29,7 @@ from amdcli.model.amd import AMDModel
 from amdcli.ablations import ablation_flags
 from amdcli.artifact.checkpoint import BEST, LAST, capture_rng
 from amdcli.train.config import TrainConfig
-from amdcli.train.diagnostics import chance_losses, gradient_alignment, label_diagnostics, tail_tags
+from amdcli.contrastive.diagnostics import chance_losses, gradient_alignment, label_diagnostics, tail_tags
 from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean, init_from_env, shard_indices,
                                       wrap_ddp)
 from amdcli.train.labels import cluster_labels, initial_labels, label_agreement, read_init_labels

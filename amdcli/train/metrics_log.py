@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 
 from amdcli.atomic import write_text
-from amdcli.train.diagnostics import DIAG_COLUMNS, LABEL_COLUMNS
+from amdcli.contrastive.diagnostics import DIAG_COLUMNS, LABEL_COLUMNS
 
 METRICS = "metrics.csv"
 LOSS_TERMS = ("total", "target", "reg", "cls", "moco", "dcl")

@@ -72,6 +72,31 @@ def label_diagnostics(labels: np.ndarray, tags: dict[str, np.ndarray] | None) ->
     return out
 
 
+def tags_for_diagnostics(tags: dict[str, np.ndarray]) -> dict[str, np.ndarray] | None:
+    """`amd cluster`'s tag columns ({column: [S] bool}) as label_diagnostics wants them; None without the Top tags."""
+    if not {"top_1pct", "top_5pct"} <= set(tags):
+        return None
+    n = len(tags["top_1pct"])
+    state_tags = np.stack([tags.get(t, np.zeros(n, bool)) for t in STATE_TAGS], 1)           # [S, 4]
+    return {"top_1pct": tags["top_1pct"], "top_5pct": tags["top_5pct"],
+            "state": np.where(state_tags.any(1), state_tags.argmax(1) + 1, 0)}
+
+
+def tail_silhouette(features: np.ndarray, tail: np.ndarray, seed: int = 0, samples: int = 4000) -> float:
+    """Silhouette (cosine) of the tail against the rest in feature space, on an even subsample: near 0 where the
+    tail mixes with the rest, towards 1 where it forms a region of its own (the paper's Fig. 4 claim)."""
+    from sklearn.metrics import silhouette_score
+
+    tail = np.asarray(tail, bool)
+    if tail.all() or not tail.any():
+        return math.nan
+    rng = np.random.default_rng(seed)
+    pick = np.sort(rng.choice(len(tail), min(samples, len(tail)), replace=False))
+    if tail[pick].all() or not tail[pick].any():
+        return math.nan
+    return float(silhouette_score(features[pick], tail[pick].astype(int), metric="cosine"))
+
+
 def chance_losses(batch_size: int, queue_size: int, top_k: int) -> dict[str, float]:
     """L_moco and L_dcl when every similarity is equal: log(1 + negatives) and log(|contrast set| - 1)."""
     negatives = min(top_k, queue_size) if top_k > 0 else queue_size
