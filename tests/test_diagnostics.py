@@ -84,5 +84,5 @@ def test_tail_silhouette_is_high_where_the_tail_has_its_own_region():
     flag = np.r_[np.zeros(200, bool), np.ones(20, bool)]
     assert tail_silhouette(np.r_[rest, tail], flag) > 0.8
     mixed = rng.normal([1.0, 1.0], 0.3, (220, 2))
-    assert abs(tail_silhouette(mixed, flag)) < 0.2
+    assert tail_silhouette(mixed, flag) < 0.1                 # a random minority: no region of its own
     assert math.isnan(tail_silhouette(mixed, np.zeros(220, bool)))
