@@ -52,49 +52,45 @@ SPEED_NORM_CHOICES = ("auto", "on", "fast", "off")
 RANKING_CHOICES = ("auto", *RANKINGS)
 
 
-def recorded(predictor: AMDPredictor, key: str, default: str) -> str:
-    """The `amd predict` setting a shipped model records (`amd models --json`; a run's checkpoint records none)."""
-    return (predictor.meta.get("predict") or {}).get(key, default)
+@dataclass(frozen=True)
+class Recipe:
+    """How a model predicts here, resolved once from what the model records and the options given: the ranking,
+    whether the mirrored scene joins, whether the modes are merged, the speed normalisation."""
+
+    ranking: str            # coverage | miss | probability
+    mirror: bool
+    aggregate: bool
+    speed_norm: str         # on | fast | off
+    miss: tuple[float, float]
+
+    def meta(self) -> dict:
+        """What the predictions file records of it."""
+        out = {"ranking": self.ranking, "mirror": self.mirror, "aggregate": self.aggregate,
+               "speed_norm": self.speed_norm}
+        if self.ranking == "miss":
+            out["miss_cost_m"], out["miss_radius_m"] = self.miss
+        return out
 
 
-def resolved_ranking(cfg: PredictConfig, predictor: AMDPredictor) -> str:
-    """`cfg.ranking`, where auto is what the shipped model records, else coverage."""
-    return recorded(predictor, "ranking", "coverage") if cfg.ranking == "auto" else cfg.ranking
-
-
-def wants_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
-    """Whether `cfg.aggregate` asks for aggregated modes: on, or auto where the shipped model records on."""
-    return cfg.aggregate == "on" or (cfg.aggregate == "auto" and recorded(predictor, "aggregate", "off") == "on")
-
-
-def uses_mirror(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
-    """Whether `cfg.mirror` asks `predictor` for test-time mirroring: auto = on for a model trained on mirrored
-    scenes, under the coverage ranking (which covers both views) or to aggregate them (the miss ranking)."""
+def resolve_recipe(cfg: PredictConfig, predictor: AMDPredictor) -> Recipe:
+    """`cfg` against the model: each `auto` is what the model records (a shipped model's `predict`; a run records
+    none), else coverage, mirror on for a model trained on mirrored scenes where the ranking uses both views, no
+    merging, no speed normalisation. Refuses what cannot be combined."""
+    recorded = predictor.meta.get("predict") or {}
+    ranking = recorded.get("ranking", "coverage") if cfg.ranking == "auto" else cfg.ranking
+    wants_merge = cfg.aggregate == "on" or (cfg.aggregate == "auto" and recorded.get("aggregate") == "on")
     if cfg.mirror != "auto":
-        return cfg.mirror == "on"
-    ranking = resolved_ranking(cfg, predictor)
-    aggregating = ranking == "miss" and wants_aggregate(cfg, predictor)
-    return predictor.trained_mirrored and (ranking == "coverage" or aggregating)
-
-
-def uses_aggregate(cfg: PredictConfig, predictor: AMDPredictor) -> bool:
-    """Whether the modes are aggregated (`wants_aggregate`). Refuses on without the mirrored prediction."""
-    mirror = uses_mirror(cfg, predictor)
+        mirror = cfg.mirror == "on"
+    else:
+        mirror = predictor.trained_mirrored and (ranking == "coverage" or (ranking == "miss" and wants_merge))
     if cfg.aggregate == "on" and not mirror:
         raise AmdInputError(None, 'aggregate = "on" needs the mirrored prediction (mirror on, or auto for a '
                                   'model trained on mirrored scenes, with the coverage or miss ranking)')
-    return mirror and wants_aggregate(cfg, predictor)
-
-
-def uses_speed_norm(cfg: PredictConfig, predictor: AMDPredictor) -> str:
-    """The scene speed normalisation `cfg.speed_norm` asks for: on, fast or off (auto = what the shipped model
-    records, else off). Refuses on / fast for a checkpoint that records no training speed (a run's; shipped
-    models record it)."""
-    mode = recorded(predictor, "speed_norm", "off") if cfg.speed_norm == "auto" else cfg.speed_norm
-    if mode != "off" and not predictor.meta.get("speed_reference"):
+    speed = recorded.get("speed_norm", "off") if cfg.speed_norm == "auto" else cfg.speed_norm
+    if speed != "off" and not predictor.meta.get("speed_reference"):
         raise AmdInputError(predictor.checkpoint, "records no training speed for speed_norm (a run's checkpoint "
                                                   "does not; a shipped model does); predict with --speed-norm off")
-    return mode
+    return Recipe(ranking, mirror, mirror and wants_merge, speed, (cfg.miss_cost_m, cfg.miss_radius_m))
 
 
 SPEED_HINT_SHARE = 0.9     # the share of windows outside the training speeds that suggests another time step or unit
@@ -153,8 +149,7 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | list[Path] | None) -> 
     if checkpoint is None:
         raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
     predictor = AMDPredictor(checkpoint, resolve_device(cfg.device))
-    uses_aggregate(cfg, predictor)                                   # refuse aggregate = on without the mirror
-    uses_speed_norm(cfg, predictor)                                  # ... and speed normalisation without a reference
+    resolve_recipe(cfg, predictor)                                   # refuse what cannot be combined, before any work
     return predictor
 
 
@@ -175,18 +170,14 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
              show_progress: bool = True) -> tuple[ModeForecast, str, dict]:
     """Run the configured predictor: (forecast in the target frame, model name, metadata extras)."""
     if predictor is not None:
-        mirror, aggregate = uses_mirror(cfg, predictor), uses_aggregate(cfg, predictor)
-        ranking, miss = resolved_ranking(cfg, predictor), (cfg.miss_cost_m, cfg.miss_radius_m)
-        speed_mode = uses_speed_norm(cfg, predictor)
-        factor = speed_factors(samples, predictor, speed_mode, not show_progress)
-        fc = predictor.predict(samples, cfg.batch_size, show_progress, ranking, mirror, aggregate, miss, factor)
+        r = resolve_recipe(cfg, predictor)
+        factor = speed_factors(samples, predictor, r.speed_norm, not show_progress)
+        fc = predictor.predict(samples, cfg.batch_size, show_progress, r.ranking, r.mirror, r.aggregate, r.miss,
+                               factor)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
-                 "epoch": predictor.meta.get("epoch"), "ranking": ranking, "mirror": mirror,
-                 "aggregate": aggregate, "speed_norm": speed_mode}
+                 "epoch": predictor.meta.get("epoch"), **r.meta()}
         if factor is not None:
             extra["speed_scaled_windows"] = int((factor != 1.0).sum())
-        if ranking == "miss":
-            extra["miss_cost_m"], extra["miss_radius_m"] = miss
         if predictor.meta.get("members"):
             extra["members"] = list(predictor.meta["members"])           # an ensemble of runs: every checkpoint
         return fc, predictor.name, extra
