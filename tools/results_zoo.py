@@ -124,6 +124,23 @@ the ranking were chosen on that hold-out; val was read after. Still open: the mi
 headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 on hotel).
 """
 
+    def table6_nuscenes(self) -> str:
+        """Table 6 on nuScenes from the recorded seeds beside the univ ablations (tools/table6_nuscenes.py)."""
+        from table6_nuscenes import seed_records, table
+
+        root = self.abl_dir.parent if self.abl_dir else None
+        seeds = seed_records(root) if root is not None else {}
+        if not seeds:
+            return ""
+        sched = read_json(next(root.glob("nuscenes-seed*")) / "schedule.json")
+        return ("## Table 6 on nuScenes: ablations (minADE/minFDE over all 10 modes, val)\n\n"
+                f"Each variant trained from scratch on nuScenes train less its scene hold-out for {sched['epochs']} "
+                "epochs (best.pt on the hold-out), one process of one thread, scored once on val by `amd evaluate` at "
+                "2 s and 6 s, the Top 1-5 % by the Kalman FDE at 2 s; a cell is mean±std over the seeds recorded "
+                "in docs/ablations/nuscenes-seedS (`tools/ablations_nuscenes.sh RAW OUT --seed S --variants V "
+                "--record docs/ablations`). The paper's Table 6 at 2 s: A 1.55/2.41, E 1.45/2.02, F 1.08/1.66 on its "
+                "Top 1 %.\n\n" + table(seeds))
+
     def shipped_models(self) -> str:
         rows = []
         for m in self.zoo_models():
