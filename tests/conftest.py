@@ -10,6 +10,7 @@ import pytest
 import torch
 
 torch.set_num_threads(1)  # tests share 2 cores; keep them predictable
+os.environ.setdefault("OMP_NUM_THREADS", "1")   # and so does `amd predict` (amdcli/threads.py) in them
 
 SHARED_DATA = Path(os.environ.get("AMD_SHARED_DATA", Path(__file__).resolve().parents[1].parent / "shared" / "data"))
 

@@ -18,6 +18,7 @@ from amdcli.data.frames import to_global
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import AGENT_TYPES, table_metadata
 from amdcli.device import resolve_device
+from amdcli.threads import set_threads
 from amdcli.errors import AmdInputError
 from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
 from amdcli.predict.predictions_io import predictions_table
@@ -44,6 +45,7 @@ class PredictConfig:
                                 # | auto (= what a shipped model records)
     batch_size: int = 256
     device: str = "cpu"
+    threads: int = 0            # torch threads; 0 = the cores free now (amdcli/threads.py), OMP_NUM_THREADS where set
 
 
 MIRROR_CHOICES = ("auto", "on", "off")
@@ -148,6 +150,7 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | list[Path] | None) -> 
         return None
     if checkpoint is None:
         raise AmdInputError(None, "--model amd needs --checkpoint RUN_DIR/best.pt (or --model cv|kalman)")
+    set_threads(cfg.threads)
     predictor = AMDPredictor(checkpoint, resolve_device(cfg.device))
     resolve_recipe(cfg, predictor)                                   # refuse what cannot be combined, before any work
     return predictor
