@@ -78,6 +78,10 @@ def _arrow(tracks) -> pa.Table:
         return tracks
     if hasattr(tracks, "to_arrow"):                                  # polars
         return tracks.to_arrow()
-    if hasattr(tracks, "__dataframe__") or type(tracks).__module__.startswith("pandas"):
+    if type(tracks).__module__.startswith("pandas"):
         return pa.Table.from_pandas(tracks, preserve_index=False)
+    if hasattr(tracks, "__dataframe__"):                             # any other dataframe library
+        from pyarrow.interchange import from_dataframe
+
+        return from_dataframe(tracks)
     raise TypeError(f"tracks must be a pandas or polars DataFrame, a pyarrow Table or a path, not {type(tracks)}")

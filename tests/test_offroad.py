@@ -52,7 +52,7 @@ def test_densify_walks_each_polyline_evenly():
 def test_the_rate_per_k_is_the_share_of_the_first_k_modes_off_road():
     off = np.array([[False, True, True], [False, False, False]])          # [S, K]
     metrics = {(6.0, 1): {"minADE": np.ones(2)}, (6.0, 3): {"minADE": np.ones(2)}}
-    add_offroad(metrics, lambda h: off)
+    add_offroad(metrics, {6.0: off})
     scores = SampleScores("m", "val", 3, np.array(["a", "b"]),
                           {k: {**v, "minFDE": np.ones(2), "MR": np.zeros(2)} for k, v in metrics.items()},
                           {"all": np.ones(2, bool)}, {})

@@ -64,17 +64,20 @@ def sample_scenes(part_dir: Path, sample_id: np.ndarray) -> np.ndarray:
     return scenes[order[np.searchsorted(ids, np.asarray(sample_id).astype(str), sorter=order)]]
 
 
-def offroad_by_scene(xy: np.ndarray, scenes: np.ndarray, maps: Path) -> np.ndarray | None:
-    """[S, K] bool off-road modes of samples from many scenes (a loop over scenes, not samples); None where a
-    scene's raster is missing."""
+def offroad_by_scene(xy: np.ndarray, scenes: np.ndarray, maps: Path,
+                     cuts: dict[float, int]) -> dict[float, np.ndarray] | None:
+    """{horizon: [S, K] bool off-road modes of the paths cut at that many steps} for samples from many scenes,
+    each scene's raster read once (a loop over scenes, not samples); None where a scene's raster is missing."""
     from amdcli.preprocess.raster_lanes import read_raster_map
 
-    out = np.zeros(xy.shape[:2], bool)
+    out = {h: np.zeros(xy.shape[:2], bool) for h in cuts}
     for scene in np.unique(scenes):
         png, meta = maps / f"{scene}.png", maps / f"meta_{scene}.txt"
         if not (png.is_file() and meta.is_file()):
             return None
         raster = read_raster_map(png, meta)
         rows = np.flatnonzero(scenes == scene)
-        out[rows] = offroad_modes(xy[rows], raster.layers[0], raster.x_min, raster.y_min, raster.scale)
+        for h, n in cuts.items():
+            out[h][rows] = offroad_modes(xy[rows, :, :n], raster.layers[0], raster.x_min, raster.y_min,
+                                         raster.scale)
     return out

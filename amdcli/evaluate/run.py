@@ -124,7 +124,7 @@ def score_files(pred_paths: list[Path], data: Path, cfg: EvaluateConfig, tails: 
                                 ks_for(pred.num_modes, tuple(cfg.ks)), cfg.miss_threshold_m)
         if maps is not None:
             scenes = sample_scenes(parts[part], pred.sample_id)
-            add_offroad(metrics, lambda h: offroad_by_scene(pred.xy[:, :, :steps[h]], scenes, maps))
+            add_offroad(metrics, offroad_by_scene(pred.xy, scenes, maps, steps))
         out.append(Scored(SampleScores(name, part, pred.num_modes, pred.sample_id, metrics, masks, pred.meta),
                           pred, gt, rows, path))
     return out, horizons, t1, parts

@@ -48,15 +48,13 @@ def horizon_steps(horizons_s: tuple[float, ...], dt_s: float, future_steps: int)
     return out
 
 
-def add_offroad(metrics: dict[tuple[float, int], dict[str, np.ndarray]], offroad_at) -> None:
-    """metrics[(h, k)]["offroad"] = the share of the first k modes off-road, where `offroad_at(steps)` gives the
-    [S, K] off-road modes of the paths cut at the horizon's step count (None: no off-road figures)."""
-    cut: dict[float, np.ndarray | None] = {}
+def add_offroad(metrics: dict[tuple[float, int], dict[str, np.ndarray]],
+                offroad: dict[float, np.ndarray] | None) -> None:
+    """metrics[(h, k)]["offroad"] = the share of the first k modes off-road, from `offroad` {h: [S, K] bool off-road
+    modes of the paths cut at that horizon} (None: no off-road figures)."""
     for h, k in metrics:
-        if h not in cut:
-            cut[h] = offroad_at(h)
-        if cut[h] is not None:
-            metrics[(h, k)]["offroad"] = cut[h][:, :k].mean(-1)
+        if offroad is not None and h in offroad:
+            metrics[(h, k)]["offroad"] = offroad[h][:, :k].mean(-1)
 
 
 def score_samples(pred: np.ndarray, gt: np.ndarray, mask: np.ndarray, horizons: dict[float, int],

@@ -67,8 +67,8 @@ def cluster_labels(model: torch.nn.Module, train: SampleSet, state: RunState, cf
     now with the current encoder, so every sample gets a label from this clustering.
     """
     source = cfg.contrastive.label_source
-    if source == "motion":                       # the motion does not change: the same clustering every time
-        return initial_labels(model, train, cfg, info, device, None)
+    if source == "motion":                       # the motion does not change: the labels the run started with
+        return state.pseudo_labels
     bank = state.bank
     missing = np.flatnonzero(~bank.filled)
     if len(missing):
