@@ -4,16 +4,18 @@
 # at 2 s and 6 s, with the Top 1-5 % by the Kalman FDE at 2 s (the paper's Table 1 horizon on nuScenes).
 #
 #   tools/ablations_nuscenes.sh ../shared/data/nuscenes_pred_agentformer OUT --seed S [--epochs 12]
-#       [--variants "base full"] [--set KEY=VALUE ...] [--record docs/ablations] [--train-only]
+#       [--variants "base full"] [--set KEY=VALUE ...] [--record docs/ablations [--tag NAME]] [--train-only]
 #
 # Runs go to OUT/seedS/<variant> (one process of one thread each, so two can share 2 cores; an unfinished run is
 # resumed, a finished one kept), the report to OUT/seedS/report; --record copies schedule.json and
-# report/report.json (paths relative to OUT) to RECORD/nuscenes-seedS/. --train-only stops after training.
+# report/report.json (paths relative to OUT) to RECORD/nuscenes-seedS/ (RECORD/nuscenes-seedS-NAME/ with --tag, so
+# variants run apart are recorded apart; tools/table6_nuscenes.py merges a seed's records). --train-only stops
+# after training.
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 [[ $# -ge 2 ]] || { sed -n '2,11p' "$0" >&2; exit 2; }
 RAW="$1" OUT="$2"; shift 2
-SEED=0 EPOCHS=12 VARIANTS="base noTA noMoCo noIC noDCL full" RECORD="" TRAIN_ONLY=0 SETTINGS=()
+SEED=0 EPOCHS=12 VARIANTS="base noTA noMoCo noIC noDCL full" RECORD="" TAG="" TRAIN_ONLY=0 SETTINGS=()
 while [[ $# -gt 0 ]]; do
     case "$1" in
         --seed) SEED="$2"; shift 2 ;;
@@ -21,6 +23,7 @@ while [[ $# -gt 0 ]]; do
         --variants) VARIANTS="$2"; shift 2 ;;
         --set) SETTINGS+=(--set "$2"); shift 2 ;;
         --record) RECORD="$2"; shift 2 ;;
+        --tag) TAG="-$2"; shift 2 ;;
         --train-only) TRAIN_ONLY=1; shift ;;
         *) echo "unknown option $1" >&2; exit 2 ;;
     esac
@@ -47,12 +50,13 @@ for v in $VARIANTS; do
         --checkpoint "$RUNS/$v/best.pt" --out "$RUNS/predictions/$v.parquet" > /dev/null
     preds+=("$RUNS/predictions/$v.parquet")
 done
-timed "evaluate" "$AMD" evaluate "${preds[@]}" --data "$DATA" --out "$RUNS/report" --overwrite \
-    --set 'horizons_s=[2.0, 6.0]' --set table1_horizon_s=2.0 > "$RUNS/evaluate.log"
+REPORT="$RUNS/report$TAG"
+timed "evaluate" "$AMD" evaluate "${preds[@]}" --data "$DATA" --out "$REPORT" --overwrite \
+    --set 'horizons_s=[2.0, 6.0]' --set table1_horizon_s=2.0 > "$RUNS/evaluate$TAG.log"
 if [[ -n "$RECORD" ]]; then
-    dest="$RECORD/nuscenes-seed$SEED"
+    dest="$RECORD/nuscenes-seed$SEED$TAG"
     mkdir -p "$dest/report"
-    "$PYTHON" - "$ROOT" "$RUNS/report/report.json" "$dest" "$SEED" "$EPOCHS" "$VARIANTS" "${SETTINGS[*]:-}" <<'PY'
+    "$PYTHON" - "$ROOT" "$REPORT/report.json" "$dest" "$SEED" "$EPOCHS" "$VARIANTS" "${SETTINGS[*]:-}" <<'PY'
 import json, subprocess, sys
 root, report, dest, seed, epochs, variants, settings = sys.argv[1:]
 text = open(report).read().replace(root + "/", "OUT/")

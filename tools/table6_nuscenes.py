@@ -22,18 +22,22 @@ LABELS = ("Top 1 % @ 2 s", "Top 2 % @ 2 s", "Top 3 % @ 2 s", "Top 5 % @ 2 s", "A
 
 
 def seed_records(root: Path) -> dict[int, dict[str, dict]]:
-    """{seed: {ablation: {(horizon, subset): record}}} of every nuscenes-seedS record under `root`."""
+    """{seed: {ablation: {(horizon, subset): record}}} of every nuscenes-seedS[-TAG] record under `root` (a seed's
+    records merged; one recorded with extra settings belongs to another table and is skipped)."""
     out = {}
     for d in sorted(Path(root).glob("nuscenes-seed*")):
         report = json.loads((d / "report" / "report.json").read_text())
-        seed = json.loads((d / "schedule.json").read_text())["seed"]
+        schedule = json.loads((d / "schedule.json").read_text())
+        if schedule.get("settings"):
+            continue
+        seed = schedule["seed"]
         names = {i["model"]: (i.get("meta") or {}).get("ablation") or "full" for i in report["inputs"]}
         k = max(r["k"] for r in report["records"])
         by = {}
         for r in report["records"]:
             if r["k"] == k and r["part"] == "val" and r["model"] in names:
                 by.setdefault(names[r["model"]], {})[(float(r["horizon_s"]), r["subset"])] = r
-        out[seed] = by
+        out.setdefault(seed, {}).update(by)
     return out
 
 
