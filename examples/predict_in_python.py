@@ -2,8 +2,8 @@
 
     .venv/bin/python examples/predict_in_python.py [TRACKS.csv|parquet] [--model eth-ucy-all]
 
-Without a file, two pedestrians walking past each other are made up here. Prints each agent's most probable
-path end and writes nothing.
+Without a file, two pedestrians walking past each other are made up here. Prints the end of each agent's first-ranked
+path and writes nothing.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ def main(argv: list[str] | None = None) -> None:
                              "prob"]).to_pylist():
         print(f"{row['agent_id']} ({row['agent_type']}), seen at {row['timestamp']:g} s: at "
               f"{row['pred_timestamp'][-1]:g} s near ({row['pred_x'][-1]:.2f}, {row['pred_y'][-1]:.2f}) m, "
-              f"first of {table.num_rows // first.num_rows} modes (weight {row['prob']:.2f})")
+              f"first of {table.num_rows // first.num_rows} modes (model probability {row['prob']:.2f})")
 
 if __name__ == "__main__":
     main()

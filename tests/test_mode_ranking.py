@@ -120,9 +120,11 @@ def test_predict_writes_coverage_weights_and_the_model_probabilities(tmp_path):
         assert res.exit_code == 0, res.output
     cov, by_prob = load_predictions(outs["coverage"]), load_predictions(outs["probability"])
     table = pq.read_table(outs["coverage"])
-    assert "model_prob" in table.column_names and "model_prob" not in pq.read_schema(outs["probability"]).names
+    assert "rank_weight" in table.column_names and "rank_weight" not in pq.read_schema(outs["probability"]).names
     assert cov.meta["ranking"] == "coverage" and (np.diff(cov.prob, axis=1) <= 1e-12).all()
-    model_prob = table.column("model_prob").to_numpy().reshape(10, -1)
+    np.testing.assert_array_equal(table.column("rank_weight").to_numpy().reshape(10, -1), cov.prob)
+    model_prob = table.column("prob").to_numpy().reshape(10, -1)          # `prob` stays the model's
+    np.testing.assert_array_equal(model_prob, cov.model_prob)
     # the same modes in another order: each coverage mode's model probability is that mode's in the other file
     for i in range(10):
         j = [int(np.argmin(np.abs(by_prob.local[i] - m).sum((1, 2)))) for m in cov.local[i]]

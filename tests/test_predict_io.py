@@ -72,6 +72,25 @@ def test_rows_in_any_order_are_read_back(tmp_path):
     np.testing.assert_array_equal(a.prob, b.prob[order])
 
 
+def test_rank_weight_orders_the_modes_and_prob_stays_the_models(tmp_path):
+    # two modes: the model finds mode a likelier (0.7), the ranking puts b first (weight 0.6)
+    sid, prob, xy, local, scale = _arrays(1, 2, 3)
+    prob, weight = np.array([[0.7, 0.3]]), np.array([[0.4, 0.6]])
+    table = predictions_table(sid, prob, xy, local, scale, model="m", dt_s=0.4, rank_weight=weight)
+    assert table.column("prob").to_pylist() == [0.3, 0.7] and table.column("rank_weight").to_pylist() == [0.6, 0.4]
+    write_parquet(table, tmp_path / "new.parquet")
+    p = load_predictions(tmp_path / "new.parquet")
+    assert p.prob.tolist() == [[0.6, 0.4]] and p.mode_prob.tolist() == [[0.3, 0.7]]
+    np.testing.assert_array_equal(p.local[0, 0], local[0, 1])
+    # the earlier layout (the weight in `prob`, the model's in `model_prob`) reads the same
+    old = (table.drop_columns(["prob", "rank_weight"]).append_column("prob", table.column("rank_weight"))
+           .append_column("model_prob", table.column("prob")))
+    write_parquet(old, tmp_path / "old.parquet")
+    q = load_predictions(tmp_path / "old.parquet")
+    assert q.prob.tolist() == p.prob.tolist() and q.mode_prob.tolist() == p.mode_prob.tolist()
+    np.testing.assert_array_equal(q.local, p.local)
+
+
 def test_refuses_bad_probabilities():
     sid, prob, xy, local, scale = _arrays()
     with pytest.raises(ValueError):

@@ -32,7 +32,7 @@ def predict(
                                                    "a cost per miss (--set miss_cost_m=, miss_radius_m=). "
                                                    "probability: the model's own order, for one most likely "
                                                    "path. auto (default): what the model records, else coverage. "
-                                                   "The model's probabilities stay in `model_prob`.")] = None,
+                                                   "`prob` stays the model's probability; `rank_weight` orders.")] = None,
     mirror: Annotated[Optional[str], typer.Option(rich_help_panel="Research", help="auto (default), on or off: also predict each scene "
                                                   "mirrored (y -> -y) and rank the modes by coverage of both "
                                                   "predictions; auto = on for a model trained on mirrored scenes, "

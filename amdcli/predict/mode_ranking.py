@@ -12,7 +12,8 @@ mixture; facility location, as trajectory-set selection in MTR / Wayformer picks
 Its weights are each mode's greedy gain F(S + c) - F(S) of the coverage F(S) = sum_j p_j max_{s in S}
 (M_j - D(s, j)), M_j = max_c D(c, j), normalised to sum 1. F is monotone submodular, so the gains never
 increase along the greedy order: the weights sort the modes in that order, as predictions.parquet and the
-nuScenes devkit expect. They rank; the model's own probabilities stay in `model_prob`.
+nuScenes devkit expect. They rank (predictions.parquet's `rank_weight`); the model's own probabilities stay
+in `prob`.
 
 With a mirrored prediction (`amd predict --mirror`), the model also predicts the scene reflected y -> -y;
 its K modes, reflected back, join the K of the scene itself in the mixture the coverage is measured against

@@ -1,11 +1,13 @@
 """predictions.parquet: one row per (sample, mode), the hand-off from `amd predict` to `amd evaluate`.
 
-Columns (docs/evaluate.md): `sample_id` str, `mode` int32 (0 = ranked first), `prob` float64 (sums to
-1 per sample), `pred_x`/`pred_y` [T_f] global frame, `local_x`/`local_y` [T_f] target frame, `scale_x`/
-`scale_y` [T_f] Laplace scales (metres); with the coverage or miss ranking also `model_prob` float64, the
-model's own mode probability (`prob` is then the ranking weight of predict/mode_ranking.py). Metadata
-kind="predictions", stage="predict", extras `model`, `future_steps`, `dt_s`, `checkpoint`, `ranking`, `mirror`,
-`aggregate` (and `miss_cost_m`, `miss_radius_m` with the miss ranking).
+Columns (docs/evaluate.md): `sample_id` str, `mode` int32 (0 = ranked first), `prob` float64 (the model's own
+mode probability, sums to 1 per sample), `pred_x`/`pred_y` [T_f] global frame, `local_x`/`local_y` [T_f] target
+frame, `scale_x`/`scale_y` [T_f] Laplace scales (metres); with the coverage or miss ranking also `rank_weight`
+float64 (sums to 1), the weight that orders the modes (predict/mode_ranking.py). Modes are numbered in ranking
+order: by `rank_weight` where the file has it, else by `prob`. Files of earlier versions held the ranking weight
+in `prob` and the model's probability in `model_prob`; they are read as before.
+Metadata kind="predictions", stage="predict", extras `model`, `future_steps`, `dt_s`, `checkpoint`, `ranking`,
+`mirror`, `aggregate` (and `miss_cost_m`, `miss_radius_m` with the miss ranking).
 Plain Parquet: pandas reads it without amdcli.
 """
 
@@ -30,12 +32,12 @@ class Predictions:
     """A predictions file as dense arrays, modes in ranking order (`prob` non-increasing)."""
 
     sample_id: np.ndarray   # [S] object
-    prob: np.ndarray        # [S, K] float64, what ranks the modes
+    prob: np.ndarray        # [S, K] float64, what ranks the modes (the file's `rank_weight`, else its `prob`)
     xy: np.ndarray          # [S, K, T_f, 2] float64, global frame
     local: np.ndarray       # [S, K, T_f, 2] float64, target frame
     scale: np.ndarray       # [S, K, T_f, 2] float64, Laplace scales
     meta: dict
-    model_prob: np.ndarray | None = None  # [S, K] the model's mode probabilities where `prob` is a ranking weight
+    model_prob: np.ndarray | None = None  # [S, K] the model's mode probabilities where a ranking weight orders them
 
     @property
     def mode_prob(self) -> np.ndarray:
@@ -72,26 +74,29 @@ def _fixed(values: np.ndarray) -> pa.FixedSizeListArray:
 
 def predictions_table(sample_id: np.ndarray, prob: np.ndarray, xy: np.ndarray, local: np.ndarray,
                       scale: np.ndarray, *, model: str, dt_s: float, checkpoint: str = "",
-                      model_prob: np.ndarray | None = None, **extra) -> pa.Table:
-    """Dense arrays -> the predictions table; modes are sorted here (stable: ties keep their order),
-    probabilities must sum to 1.
+                      rank_weight: np.ndarray | None = None, **extra) -> pa.Table:
+    """Dense arrays -> the predictions table; modes are sorted here by `rank_weight` where given, else by `prob`
+    (stable: ties keep their order); each must sum to 1.
 
-    sample_id [S], prob [S, K], xy/local/scale [S, K, T_f, 2], model_prob [S, K] or None.
+    sample_id [S], prob [S, K] (the model's), xy/local/scale [S, K, T_f, 2], rank_weight [S, K] or None.
     """
     prob = np.asarray(prob, np.float64)
     s, k = prob.shape
     t_f = xy.shape[2]
-    if not np.allclose(prob.sum(1), 1.0, atol=PROB_TOLERANCE) or (prob < 0).any():
-        raise ValueError("mode probabilities must be non-negative and sum to 1 per sample")
-    arrays = (xy, local, scale) if model_prob is None else (xy, local, scale, np.asarray(model_prob, np.float64))
-    prob, xy, local, scale, *model_prob = sort_modes(prob, *arrays)
+    weights = [prob] if rank_weight is None else [prob, np.asarray(rank_weight, np.float64)]
+    for w in weights:
+        if not np.allclose(w.sum(1), 1.0, atol=PROB_TOLERANCE) or (w < 0).any():
+            raise ValueError("mode probabilities and ranking weights must be non-negative and sum to 1 per sample")
+    order, *rest = sort_modes(weights[-1], xy, local, scale, *weights[:-1])
+    xy, local, scale = rest[:3]
+    prob = rest[3] if rank_weight is not None else order
     cols = {
         "sample_id": pa.array(np.repeat(np.asarray(sample_id, object).astype(str), k), pa.string()),
         "mode": pa.array(np.tile(np.arange(k, dtype=np.int32), s), pa.int32()),
         "prob": pa.array(prob.reshape(-1), pa.float64()),
     }
-    if model_prob:
-        cols["model_prob"] = pa.array(model_prob[0].reshape(-1), pa.float64())
+    if rank_weight is not None:
+        cols["rank_weight"] = pa.array(order.reshape(-1), pa.float64())
     for name, arr in (("pred", xy), ("local", local), ("scale", scale)):
         flat = np.asarray(arr, np.float64).reshape(s * k, t_f, 2)
         cols[f"{name}_x"], cols[f"{name}_y"] = _fixed(flat[..., 0]), _fixed(flat[..., 1])
@@ -139,12 +144,20 @@ def load_predictions(path: Path) -> Predictions:
     def dense(name: str) -> np.ndarray:
         return fixed_to_numpy(table.column(name), t_f)[rows].reshape(len(uniq), k, t_f)
 
-    prob = table.column("prob").to_numpy(zero_copy_only=False)[rows].reshape(len(uniq), k)
+    def weights(name: str) -> np.ndarray:
+        values = table.column(name).to_numpy(zero_copy_only=False)[rows].reshape(len(uniq), k)
+        if not np.all(np.isfinite(values)) or not np.allclose(values.sum(1), 1.0, atol=1e-4) or (values < 0).any():
+            bad = ~np.isfinite(values).all(1) | ~np.isclose(values.sum(1), 1.0, atol=1e-4) | (values < 0).any(1)
+            raise AmdInputError(path, f"`{name}` must be non-negative and sum to 1 per sample "
+                                      f"(not so for {int(bad.sum())} samples, first {ids[np.argmax(bad)]!r})")
+        return values
+
     ids = uniq[order]
-    if not np.all(np.isfinite(prob)) or not np.allclose(prob.sum(1), 1.0, atol=1e-4) or (prob < 0).any():
-        bad = ~np.isfinite(prob).all(1) | ~np.isclose(prob.sum(1), 1.0, atol=1e-4) | (prob < 0).any(1)
-        raise AmdInputError(path, f"mode probabilities must be non-negative and sum to 1 per sample "
-                                  f"(not so for {int(bad.sum())} samples, first {ids[np.argmax(bad)]!r})")
+    cols = set(table.column_names)
+    # (what ranks the modes, the model's probabilities where those differ); `model_prob` is the earlier layout
+    ranked_by, mode_prob = (("rank_weight", "prob") if "rank_weight" in cols else
+                            ("prob", "model_prob") if "model_prob" in cols else ("prob", None))
+    prob = weights(ranked_by)
     xy = np.stack([dense("pred_x"), dense("pred_y")], -1)
     local = np.stack([dense("local_x"), dense("local_y")], -1)
     scale = np.stack([dense("scale_x"), dense("scale_y")], -1)
@@ -155,9 +168,7 @@ def load_predictions(path: Path) -> Predictions:
         if bad.any():
             raise AmdInputError(path, f"{name} holds NaN, inf{' or negative scales' if name.startswith('scale') else ''}"
                                       f" for {int(bad.sum())} samples (first {ids[np.argmax(bad)]!r})")
-    extra = ()
-    if "model_prob" in table.column_names:
-        extra = (table.column("model_prob").to_numpy(zero_copy_only=False)[rows].reshape(len(uniq), k),)
+    extra = () if mode_prob is None else (weights(mode_prob),)
     prob, xy, local, scale, *model_prob = sort_modes(prob, xy, local, scale, *extra)
     return Predictions(uniq[order].astype(object), prob, xy, local, scale, meta,
                        model_prob[0] if model_prob else None)

@@ -214,8 +214,9 @@ def predictions_for(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredic
     origin = samples.arrays["origin"][:, None, None]                         # [S, 1, 1, 2]
     rotation = samples.arrays["rotation"][:, None, None]                     # [S, 1, 1]
     xy = to_global(fc.loc, origin, rotation)                                 # [S, K, T_f, 2]
-    table = predictions_table(samples.sample_id, fc.prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
-                              model_prob=fc.model_prob, source=str(samples.source),
+    ranked = fc.model_prob is not None                      # a ranking weight orders the modes, not `prob`
+    table = predictions_table(samples.sample_id, fc.mode_prob, xy, fc.loc, fc.scale, model=name, dt_s=samples.dt_s,
+                              rank_weight=fc.prob if ranked else None, source=str(samples.source),
                               history_steps=samples.history_steps, **extra)
     k = fc.prob.shape[1]
     types = np.asarray(AGENT_TYPES, object)[samples.arrays["target_type"]]
