@@ -20,6 +20,11 @@ from test_mode_ranking import _constant_paths
 from test_predict_amd import CFG, _checkpoint
 
 
+
+def _recipe(predictor, ranking: str, mirror: bool, aggregate: bool):
+    """The predictor's recipe with these views and ranking."""
+    return predictor.recipe.with_settings(ranking=ranking, mirror=mirror, aggregate=aggregate)
+
 def _const(values, steps=3):
     """Scales (or anything per mode) constant over steps and axes: [1, K, T, 2]."""
     return torch.tensor(values, dtype=torch.float64)[None, :, None, None].expand(1, len(values), steps, 2).clone()
@@ -83,15 +88,15 @@ def test_aggregated_prediction_ranks_k_modes(tmp_path):
     samples = SampleSet.from_part(write_synthetic_root(tmp_path / "data", {"test": 8}, lanes=True) / "test")
     _checkpoint(tmp_path / "best.pt")
     predictor = AMDPredictor(tmp_path / "best.pt")
-    merged = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True, aggregate=True)
-    plain = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True)
+    merged = predictor.predict(samples, _recipe(predictor, "coverage", True, True), show_progress=False)
+    plain = predictor.predict(samples, _recipe(predictor, "coverage", True, False), show_progress=False)
     assert merged.loc.shape == merged.scale.shape == (8, CFG.num_modes, 12, 2)
     np.testing.assert_allclose(merged.prob.sum(1), 1.0, atol=1e-12)
     np.testing.assert_allclose(merged.model_prob.sum(1), 1.0, atol=1e-12)
     assert (np.diff(merged.prob, axis=1) <= 1e-12).all()
     assert not np.allclose(merged.loc, plain.loc)                  # the mirrored modes moved the centres
     with pytest.raises(ValueError, match="needs the mirrored prediction"):
-        predictor.predict(samples, show_progress=False, ranking="coverage", aggregate=True)
+        predictor.predict(samples, _recipe(predictor, "coverage", False, True), show_progress=False)
 
 
 def test_predict_aggregates_only_when_asked_and_refuses_it_without_the_mirror(tmp_path):

@@ -19,6 +19,11 @@ from amdcli.predict.predictions_io import load_predictions
 from test_predict_amd import CFG, _checkpoint
 
 
+
+def _recipe(predictor, ranking: str, mirror: bool, aggregate: bool):
+    """The predictor's recipe with these views and ranking."""
+    return predictor.recipe.with_settings(ranking=ranking, mirror=mirror, aggregate=aggregate)
+
 def _constant_paths(xs, steps=3):
     """Modes that sit still at x = xs (the ADE between two of them is |x_a - x_b|): [1, K, T, 2]."""
     loc = torch.zeros(1, len(xs), steps, 2, dtype=torch.float64)
@@ -158,8 +163,8 @@ def test_mirrored_prediction_reranks_the_models_own_modes(tmp_path):
     samples = SampleSet.from_part(write_synthetic_root(tmp_path / "data", {"test": 8}, lanes=True) / "test")
     _checkpoint(tmp_path / "best.pt")
     predictor = AMDPredictor(tmp_path / "best.pt")
-    plain = predictor.predict(samples, show_progress=False, ranking="coverage")
-    mirrored = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True)
+    plain = predictor.predict(samples, _recipe(predictor, "coverage", False, False), show_progress=False)
+    mirrored = predictor.predict(samples, _recipe(predictor, "coverage", True, False), show_progress=False)
     assert mirrored.loc.shape == plain.loc.shape == (8, CFG.num_modes, 12, 2)
     reordered = False
     for i in range(8):       # the same modes (and model probabilities), in another order where the mirror moves them
@@ -232,7 +237,7 @@ def test_predictor_keeps_the_nested_sets_of_its_model_first(tmp_path):
     predictor = AMDPredictor(tmp_path / "best.pt")
     assert predictor.nested_modes == []
     predictor.meta["config"]["loss"] = {"nested_modes": [1]}        # as a run trained with loss.nested_modes saves
-    fc = predictor.predict(samples, show_progress=False, ranking="coverage")
+    fc = predictor.predict(samples, _recipe(predictor, "coverage", False, False), show_progress=False)
     with torch.inference_mode():
         ref = model(samples.batch(np.arange(8)))
     np.testing.assert_allclose(fc.loc[:, 0], ref.loc[:, 0].double().numpy(), atol=1e-5)   # mode 0 ranked first

@@ -15,6 +15,7 @@ import pytest
 import torch
 from typer.testing import CliRunner
 
+from amdcli.artifact.recipe import MISS_COST_M
 from amdcli.cli import app
 from amdcli.data.samples import SampleSet
 from amdcli.predict.speed_norm import speed_reference
@@ -367,7 +368,7 @@ def test_a_recorded_ranking_is_what_predict_auto_does(packed, tmp_path):
     """--ranking miss is recorded only from predictions ranked so; then `amd predict`'s auto ranks so too."""
     zoo = _record(packed, tmp_path, "ranking", "miss", PredictConfig(ranking="miss"))
     shipped = get(NAME, zoo)
-    assert load_predictions(tmp_path / "amd.parquet").meta["miss_cost_m"] == PredictConfig().miss_cost_m
+    assert load_predictions(tmp_path / "amd.parquet").meta["miss_cost_m"] == MISS_COST_M
     for cfg, expected in ((PredictConfig(), "miss"), (PredictConfig(ranking="coverage"), "coverage")):
         out = tmp_path / f"{expected}.parquet"
         run_predict(packed["test"], out, cfg, shipped.path, quiet=True)

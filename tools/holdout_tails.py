@@ -70,7 +70,8 @@ def main(argv: list[str] | None = None) -> None:
             samples = samples.subset(np.flatnonzero(holdout_scenes(samples.scene_id)))
             masks = subsets(samples)
             dt = float(samples.dt_s)
-        loc = predictor.predict(samples, show_progress=False).loc                  # [S, K, T_f, 2]
+        own = predictor.recipe.with_settings(ranking="probability", mirror=False, aggregate=False)
+        loc = predictor.predict(samples, own, show_progress=False).loc                  # [S, K, T_f, 2]
         t_f = loc.shape[2]
         for steps in sorted({min(t_f, int(round(args.short_s / dt))), t_f}):
             res = scores(loc, samples, masks, steps)

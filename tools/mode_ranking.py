@@ -32,6 +32,11 @@ from amdcli.artifact.index import resolve_checkpoint
 SPEED_BINS = ((0.0, 0.5), (0.5, 3.0), (3.0, 8.0), (8.0, 30.0))   # m/s, the target's last step
 
 
+
+def _recipe(predictor, ranking: str, mirror: bool, aggregate: bool):
+    """The predictor's recipe with these views and ranking."""
+    return predictor.recipe.with_settings(ranking=ranking, mirror=mirror, aggregate=aggregate)
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("part", type=Path, help="a preprocessed part folder (e.g. data/nuscenes/train)")
@@ -53,7 +58,7 @@ def main(argv: list[str] | None = None) -> None:
     gt, mask = gt[keep], mask[keep]
     print(f"{' + '.join(args.checkpoint or ['nuscenes'])} on {args.part}{'' if args.all else ' (scene hold-out)'}: {int(keep.sum())} targets")
     for ranking in RANKINGS:     # the coverage keeps a nested model's sets first (loss.nested_modes)
-        fc = predictor.predict(samples, show_progress=False, ranking=ranking)
+        fc = predictor.predict(samples, _recipe(predictor, ranking, False, False), show_progress=False)
         loc = torch.from_numpy(fc.loc)[keep]                                          # [S, K, T_f, 2] ranked
         k = loc.shape[1]
         if ranking == "probability":
@@ -78,9 +83,9 @@ def main(argv: list[str] | None = None) -> None:
             print(f"  MR_{k} (any ranking's floor for MR_5) {float(miss_rate(loc, gt, mask, k).double().mean()):.3f}, "
                   f"minADE_{k} {float(min_ade(loc, gt, mask, k).mean()):.3f}")
         _scores(f"ranked by {ranking:11s}", loc, gt, mask)
-    mirrored = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True)
+    mirrored = predictor.predict(samples, _recipe(predictor, "coverage", True, False), show_progress=False)
     _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask)
-    merged = predictor.predict(samples, show_progress=False, ranking="coverage", mirror=True, aggregate=True)
+    merged = predictor.predict(samples, _recipe(predictor, "coverage", True, True), show_progress=False)
     _scores("mirrored, aggregated (--aggregate on)", torch.from_numpy(merged.loc)[keep], gt, mask)
     prob, loc, scale = (torch.from_numpy(a)[keep] for a in (merged.model_prob, merged.loc, merged.scale))
     for cost in args.miss_cost:       # the same merged modes, ranked again (in batches: [B, K, 144 K] costs)

@@ -52,8 +52,9 @@ def scores(predictor: AMDPredictor, samples: SampleSet, factor: np.ndarray | Non
            mirror: bool = False, aggregate: bool = False) -> tuple[float, float]:
     """(minADE_K, minFDE_K) of the predictor's K modes (with `mirror`, as `amd predict --mirror on` covers them;
     with `aggregate` too, as `--aggregate on` merges both views' modes)."""
-    fc = predictor.predict(samples, show_progress=False, ranking="coverage" if mirror else "probability",
-                           mirror=mirror, aggregate=aggregate, speed_factor=factor)
+    recipe = predictor.recipe.with_settings(ranking="coverage" if mirror else "probability", mirror=mirror,
+                                            aggregate=aggregate)
+    fc = predictor.predict(samples, recipe, show_progress=False, speed_factor=factor)
     loc = torch.from_numpy(fc.loc)                                                # [S, K, T_f, 2]
     gt = torch.from_numpy(samples.arrays["target_fut"].astype(np.float64))        # [S, T_f, 2]
     mask = torch.from_numpy(samples.arrays["target_fut_mask"])                    # [S, T_f]

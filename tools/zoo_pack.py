@@ -18,8 +18,9 @@ from amdcli.errors import AmdInputError
 from amdcli.artifact.checkpoint import BEST, LAST
 from amdcli.zoo.check import CHECK_SAMPLES, check_record
 from amdcli.artifact.index import ETH_UCY_SCENES, read_index, write_index, zoo_dir
-from amdcli.artifact.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_shipped, run_states, shipped_state,
-                                     stored_weights, weights_sha256, write_shipped)
+from amdcli.artifact.shipped_file import (SHIPPED_SUFFIX, read_model_state, read_shipped, run_states,
+                                         shipped_recipe, shipped_state, stored_weights, weights_sha256,
+                                         write_shipped)
 
 BASELINES = ("cv", "kalman")
 NAME_PATTERN = re.compile(r"^[a-z0-9][a-z0-9._-]*$")
@@ -208,7 +209,9 @@ def _check_as_shipped(path: Path | list[Path], weights: list[dict], predict: dic
     for net, state in zip(nets, weights, strict=True):
         net.load_state_dict(state)
     predictor.meta["predict"] = dict(predict)
-    predictor.meta["speed_reference"] = speed or predictor.meta.get("speed_reference")
+    speed = speed or predictor.recipe.speed_reference
+    predictor.meta["recipe"] = shipped_recipe({**predictor.meta, "predict": predict, "speed_reference": speed,
+                                               "members": [{"config": c} for c in predictor.configs[1:]]})
     return check_record(predictor, test_dir, part, n)
 
 

@@ -10,6 +10,7 @@ import torch
 
 from amdcli.artifact.checkpoint import BEST, LAST, load_state_checked, model_config_from
 from amdcli.artifact.index import resolve_checkpoint
+from amdcli.artifact.recipe import recipe_of
 from amdcli.artifact.shipped_file import SHIPPED_SUFFIX, read_model_state, run_states
 from amdcli.errors import AmdInputError
 
@@ -55,7 +56,9 @@ def _load_ensemble(paths: list[Path], device):
             raise AmdInputError(Path(meta["checkpoint"]), f"cannot join the ensemble: {'; '.join(diff)}")
     nets = [net for model, _ in loaded for net in getattr(model, "members", [model])]
     model = _ensemble(nets, Path(loaded[1][1]["checkpoint"]))
-    return model, {**loaded[0][1], "members": [meta["checkpoint"] for _, meta in loaded],
+    # the first member's recipe; the mirrored view only where every member trained on mirrored scenes
+    recipe = loaded[0][1]["recipe"].with_settings(mirror=all(meta["recipe"].mirror for _, meta in loaded))
+    return model, {**loaded[0][1], "recipe": recipe, "members": [meta["checkpoint"] for _, meta in loaded],
                    "member_configs": [c for _, meta in loaded for c in meta["member_configs"] or [meta["config"]]]}
 
 
@@ -68,6 +71,7 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     val_part, speed_reference (a shipped model's training speed, predict/speed_norm.py; None for a run's),
     checkpoint (the path read), shipped (the zoo name, None for a run's checkpoint), predict (the
     `amd predict` settings a shipped model was validated with, e.g. {"aggregate": "on"}; {} for a run's),
+    recipe (its PredictionRecipe, artifact/recipe.py: what `amd predict`'s auto options take),
     members (the paths of a list's members, else []), member_configs (every member's config, [] for one model).
     """
     if isinstance(checkpoint_path, (list, tuple)):
@@ -84,6 +88,7 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     meta["checkpoint"] = str(path)
     meta["shipped"] = state.get("name") if path.suffix == SHIPPED_SUFFIX else None
     meta["predict"] = dict(state.get("predict") or {})     # a shipped model's recorded `amd predict` choices
+    meta["recipe"] = recipe_of(state, [run["config"] or {} for run in runs])
     meta["members"] = []
     meta["member_configs"] = [run["config"] for run in runs] if len(runs) > 1 else []
     return model, meta

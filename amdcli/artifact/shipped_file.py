@@ -17,6 +17,8 @@ queue, no RNG state):
     provenance           commit, data parts trained / validated on, schedule (epochs, batch, steps), seed
     metrics              the `amd evaluate` records of its test predictions (+ the slice check, see check.py)
     predict              the `amd predict` settings its auto options follow, e.g. {"aggregate": "on"} (optional)
+    recipe               the prediction recipe those settings give (artifact/recipe.py; files shipped before it
+                         get the same from their records when read)
     members              an ensemble's other members (optional; amdcli/model/ensemble.py), each {"model",
                          "weights_sha256", "config"} as above; `model` and `config` are its first member's
 
@@ -34,6 +36,7 @@ import torch
 from amdcli.atomic import atomic_path
 from amdcli.errors import AmdInputError
 from amdcli.artifact.checkpoint import load_marked, read_checkpoint
+from amdcli.artifact.recipe import PredictionRecipe, recipe_of
 
 SHIPPED_FORMAT = "amdcli-shipped-model"
 SHIPPED_VERSION = 1
@@ -98,11 +101,20 @@ def shipped_state(checkpoint: dict[str, Any], name: str, contract: dict, provena
     return shipped
 
 
+def shipped_recipe(state: dict[str, Any]) -> PredictionRecipe:
+    """The recipe a shipped file embeds: what its `predict` settings and training speed give on the training
+    recipe of its runs (artifact/recipe.py), so the two records cannot disagree."""
+    speed = state.get("speed_reference") or (state.get("recipe") or {}).get("speed_reference")
+    configs = [state.get("config") or {}] + [m["config"] for m in state.get("members") or []]
+    return recipe_of({**state, "recipe": None, "speed_reference": speed}, configs)
+
+
 def write_shipped(state: dict[str, Any], path: Path) -> str:
-    """Seal `state`'s records (meta_sha256), write it atomically and return the file's sha256 (refusing anything
+    """Seal `state`'s records (meta_sha256) with the recipe they give (shipped_recipe), write it atomically and return the file's sha256 (refusing anything
     weights_only cannot read)."""
     path = Path(path)
-    state = {**state, "meta_sha256": meta_sha256(state)}
+    state = {**state, "recipe": shipped_recipe(state).to_dict()}
+    state["meta_sha256"] = meta_sha256(state)
     with atomic_path(path) as tmp:
         torch.save(state, tmp)
         torch.load(tmp, map_location="cpu", weights_only=True)      # fails here, not at a user's load

@@ -26,7 +26,7 @@ def train(
     data_dir: Annotated[Optional[Path], typer.Argument(metavar="DATA", help="Preprocessed root (with "
                                                        "manifest.json) or one part folder (default: the one "
                                                        "data set in data/).")] = None,
-    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder: config.toml, metrics.csv, "
+    out: Annotated[Optional[Path], typer.Option("--out", "-o", help="Run folder: config.toml, recipe.toml, metrics.csv, "
                                                 "last.pt, best.pt, pseudo_labels.parquet, loss_curve.png, run.json "
                                                 "(default: runs/<dataset>-<ablation>, numbered -2, -3, ... when it "
                                                 "holds a run; with --resume the newest of them).")] = None,

@@ -36,9 +36,7 @@ from __future__ import annotations
 
 import torch
 
-RANKINGS = ("probability", "coverage", "miss")
-MISS_COST_M = 20.0       # what a miss costs in metres of endpoint error (chosen on the nuScenes hold-out)
-MISS_RADIUS_M = 2.0      # the nuScenes MR_k threshold
+from amdcli.artifact.recipe import MISS_COST_M, MISS_RADIUS_M, RANKINGS  # the recipe's choices and defaults
 MISS_GRID = 12           # Laplace quantiles per axis drawn for each mode
 
 

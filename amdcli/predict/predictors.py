@@ -134,16 +134,20 @@ class AMDPredictor:
         configs = self.configs
         return list(configs[0].get("loss", {}).get("nested_modes", [])) if len(configs) == 1 else []
 
+    @property
+    def recipe(self):
+        """The model's prediction recipe (artifact/recipe.py): what `amd predict`'s auto options take."""
+        return self.meta["recipe"]
+
     @torch.inference_mode()
-    def predict(self, samples: SampleSet, batch_size: int = 256, show_progress: bool = True,
-                ranking: str = "probability", mirror: bool = False, aggregate: bool = False,
-                miss: tuple[float, float] = (MISS_COST_M, MISS_RADIUS_M),
+    def predict(self, samples: SampleSet, recipe=None, batch_size: int = 256, show_progress: bool = True,
                 speed_factor: np.ndarray | None = None) -> ModeForecast:
-        """Batched inference; modes ordered by `ranking` (mode_ranking.RANKINGS; "miss" at `miss` = (cost_m,
-        radius_m)). With `mirror` the model also predicts each mirrored scene, and its modes join the mixture
-        the coverage ranking covers; with `aggregate` the K modes are that mixture merged by k-means
-        (mode_aggregation.py). With `speed_factor` [S] each sample's inputs are scaled by it about the target
-        and its modes scaled back (speed_norm.py)."""
+        """Batched inference by `recipe` (a resolved PredictionRecipe; default the model's own): its modes
+        ordered by its ranking, with its mirror the model also predicts each mirrored scene, whose modes join
+        the mixture the coverage ranking covers, and with its aggregation the K modes are that mixture merged by
+        k-means (mode_aggregation.py). With `speed_factor` [S] each sample's inputs are scaled by it about the
+        target and its modes scaled back (speed_norm.py)."""
+        recipe = self.recipe if recipe is None else recipe
         self.check_compatible(samples)
         if speed_factor is not None:
             samples = scaled_samples(samples, speed_factor)
@@ -156,9 +160,10 @@ class AMDPredictor:
             for start in range(0, s, batch_size):
                 batch = samples.batch(np.arange(start, min(start + batch_size, s)), self.device)
                 f = None if speed_factor is None else factor[start:start + len(batch)].to(self.device)
-                ranked = forecast_batch(self.model, batch, ranking, mirror, aggregate, nested, miss, f)
+                ranked = forecast_batch(self.model, batch, recipe.ranking, recipe.mirror, recipe.aggregate, nested,
+                                        recipe.miss, f)
                 for acc, value in zip((probs, locs, scales, model_probs), ranked):
                     acc.append(value.cpu())
                 bar.advance(task, len(batch))
         prob, loc, scale, model_prob = (torch.cat(acc).numpy() for acc in (probs, locs, scales, model_probs))
-        return ModeForecast(prob, loc, scale, None if ranking == "probability" else model_prob)
+        return ModeForecast(prob, loc, scale, None if recipe.ranking == "probability" else model_prob)

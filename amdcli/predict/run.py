@@ -20,7 +20,8 @@ from amdcli.data.schema import AGENT_TYPES, table_metadata
 from amdcli.device import resolve_device
 from amdcli.threads import set_threads
 from amdcli.errors import AmdInputError
-from amdcli.predict.mode_ranking import MISS_COST_M, MISS_RADIUS_M, RANKINGS
+from amdcli.artifact.recipe import PredictionRecipe
+from amdcli.predict.mode_ranking import RANKINGS
 from amdcli.predict.predictions_io import predictions_table
 from amdcli.predict.predictors import BASELINE_SCALE_M, MODELS, AMDPredictor, ModeForecast, predict_baseline
 from amdcli.predict.speed_norm import SpeedReference, faster_only, window_factors
@@ -33,8 +34,9 @@ class PredictConfig:
     model: str = "amd"          # amd | cv | kalman
     ranking: str = "auto"       # which AMD modes come first: coverage | miss | probability (predict/mode_ranking.py)
                                 # | auto (= what a shipped model records, else coverage)
-    miss_cost_m: float = MISS_COST_M     # the miss ranking: metres of endpoint error a miss costs
-    miss_radius_m: float = MISS_RADIUS_M  # ... and the endpoint distance that counts as one
+    miss_cost_m: float = -1.0   # the miss ranking: metres of endpoint error a miss costs (-1: the model's recipe,
+                                # MISS_COST_M unless it records another)
+    miss_radius_m: float = -1.0  # ... and the endpoint distance that counts as one (-1: the recipe's, MISS_RADIUS_M)
     mirror: str = "auto"        # cover the modes of the scene and of its mirror image: on | off | auto (= on for a
                                 # model trained with contrastive.augment.random_mirror, under the coverage ranking
                                 # or to aggregate)
@@ -52,47 +54,39 @@ MIRROR_CHOICES = ("auto", "on", "off")
 AGGREGATE_CHOICES = MIRROR_CHOICES
 SPEED_NORM_CHOICES = ("auto", "on", "fast", "off")
 RANKING_CHOICES = ("auto", *RANKINGS)
+RECIPE_MISS = -1.0          # miss_cost_m / miss_radius_m: take the recipe's
 
 
-@dataclass(frozen=True)
-class Recipe:
-    """How a model predicts here, resolved once from what the model records and the options given: the ranking,
-    whether the mirrored scene joins, whether the modes are merged, the speed normalisation."""
-
-    ranking: str            # coverage | miss | probability
-    mirror: bool
-    aggregate: bool
-    speed_norm: str         # on | fast | off
-    miss: tuple[float, float]
-
-    def meta(self) -> dict:
-        """What the predictions file records of it."""
-        out = {"ranking": self.ranking, "mirror": self.mirror, "aggregate": self.aggregate,
-               "speed_norm": self.speed_norm}
-        if self.ranking == "miss":
-            out["miss_cost_m"], out["miss_radius_m"] = self.miss
-        return out
+def recipe_meta(r: PredictionRecipe) -> dict:
+    """What the predictions file records of the recipe it was predicted by."""
+    out = {"ranking": r.ranking, "mirror": r.mirror, "aggregate": r.aggregate, "speed_norm": r.speed_norm}
+    if r.ranking == "miss":
+        out["miss_cost_m"], out["miss_radius_m"] = r.miss
+    return out
 
 
-def resolve_recipe(cfg: PredictConfig, predictor: AMDPredictor) -> Recipe:
-    """`cfg` against the model: each `auto` is what the model records (a shipped model's `predict`; a run records
-    none), else coverage, mirror on for a model trained on mirrored scenes where the ranking uses both views, no
-    merging, no speed normalisation. Refuses what cannot be combined."""
-    recorded = predictor.meta.get("predict") or {}
-    ranking = recorded.get("ranking", "coverage") if cfg.ranking == "auto" else cfg.ranking
-    wants_merge = cfg.aggregate == "on" or (cfg.aggregate == "auto" and recorded.get("aggregate") == "on")
+def resolve_recipe(cfg: PredictConfig, predictor: AMDPredictor) -> PredictionRecipe:
+    """`cfg` against the model's recipe (artifact/recipe.py), once: each `auto` takes the recipe's value; the
+    mirrored view joins where the model trained on mirrored scenes and the ranking uses both views (coverage, or
+    miss with the modes merged). Refuses what cannot be combined."""
+    recipe = predictor.recipe
+    ranking = recipe.ranking if cfg.ranking == "auto" else cfg.ranking
+    wants_merge = cfg.aggregate == "on" or (cfg.aggregate == "auto" and recipe.aggregate)
     if cfg.mirror != "auto":
         mirror = cfg.mirror == "on"
     else:
-        mirror = predictor.trained_mirrored and (ranking == "coverage" or (ranking == "miss" and wants_merge))
+        mirror = recipe.mirror and (ranking == "coverage" or (ranking == "miss" and wants_merge))
     if cfg.aggregate == "on" and not mirror:
         raise AmdInputError(None, 'aggregate = "on" needs the mirrored prediction (mirror on, or auto for a '
                                   'model trained on mirrored scenes, with the coverage or miss ranking)')
-    speed = recorded.get("speed_norm", "off") if cfg.speed_norm == "auto" else cfg.speed_norm
-    if speed != "off" and not predictor.meta.get("speed_reference"):
-        raise AmdInputError(predictor.checkpoint, "records no training speed for speed_norm (a run's checkpoint "
-                                                  "does not; a shipped model does); predict with --speed-norm off")
-    return Recipe(ranking, mirror, mirror and wants_merge, speed, (cfg.miss_cost_m, cfg.miss_radius_m))
+    speed = recipe.speed_norm if cfg.speed_norm == "auto" else cfg.speed_norm
+    if speed != "off" and not recipe.speed_reference:
+        raise AmdInputError(predictor.checkpoint, "records no training speed for speed_norm (a run trained before "
+                                                  "recipes recorded one does not); predict with --speed-norm off")
+    miss = (recipe.miss_cost_m if cfg.miss_cost_m == RECIPE_MISS else cfg.miss_cost_m,
+            recipe.miss_radius_m if cfg.miss_radius_m == RECIPE_MISS else cfg.miss_radius_m)
+    return recipe.with_settings(ranking=ranking, mirror=mirror, aggregate=mirror and wants_merge, speed_norm=speed,
+                                miss_cost_m=miss[0], miss_radius_m=miss[1])
 
 
 SPEED_HINT_SHARE = 0.9     # the share of windows outside the training speeds that suggests another time step or unit
@@ -103,9 +97,9 @@ def speed_factors(samples: SampleSet, predictor: AMDPredictor, mode: str, quiet:
     scaled, and how many lie outside the training scenes' range but were left, is said on the console."""
     from amdcli.console import console                      # looked up when called (tests swap the console)
 
-    if not predictor.meta.get("speed_reference"):
+    if not predictor.recipe.speed_reference:
         return None
-    outside = window_factors(samples, SpeedReference.from_dict(predictor.meta["speed_reference"]))
+    outside = window_factors(samples, SpeedReference.from_dict(predictor.recipe.speed_reference))
     applied = None if mode == "off" else faster_only(outside) if mode == "fast" else outside
     n_scaled = 0 if applied is None else int((applied != 1.0).sum())
     # a window's own speed is noisy (a handful of agents): only a share like a wrong rate or unit is worth a hint
@@ -132,8 +126,8 @@ def make_predictor(cfg: PredictConfig, checkpoint: Path | list[Path] | None) -> 
         raise AmdInputError(None, f"unknown model {cfg.model!r} (choose from {', '.join(MODELS)})")
     if cfg.ranking not in RANKING_CHOICES:
         raise AmdInputError(None, f"unknown ranking {cfg.ranking!r} (choose from {', '.join(RANKING_CHOICES)})")
-    if cfg.miss_cost_m < 0 or cfg.miss_radius_m <= 0:
-        raise AmdInputError(None, "config: miss_cost_m must be >= 0 and miss_radius_m > 0")
+    if (cfg.miss_cost_m < 0 and cfg.miss_cost_m != RECIPE_MISS) or (0 >= cfg.miss_radius_m != RECIPE_MISS):
+        raise AmdInputError(None, "config: miss_cost_m must be >= 0 and miss_radius_m > 0 (or -1: the model's)")
     if cfg.mirror not in MIRROR_CHOICES:
         raise AmdInputError(None, f"unknown mirror {cfg.mirror!r} (choose from {', '.join(MIRROR_CHOICES)})")
     if cfg.aggregate not in AGGREGATE_CHOICES:
@@ -164,8 +158,7 @@ def load_samples(input_path: Path, predictor: AMDPredictor | None) -> SampleSet:
         return SampleSet.from_part(Path(input_path), lanes=False)
     from amdcli.data.samples import sample_limits
 
-    data = (predictor.meta.get("config") or {}).get("data", {})
-    limits = sample_limits(int(data.get("max_neighbors", -1)), int(data.get("max_lanes", -1)))
+    limits = sample_limits(predictor.recipe.max_neighbors, predictor.recipe.max_lanes)
     return SampleSet.from_part(Path(input_path), **limits)
 
 
@@ -175,10 +168,9 @@ def forecast(samples: SampleSet, cfg: PredictConfig, predictor: AMDPredictor | N
     if predictor is not None:
         r = resolve_recipe(cfg, predictor)
         factor = speed_factors(samples, predictor, r.speed_norm, not show_progress)
-        fc = predictor.predict(samples, cfg.batch_size, show_progress, r.ranking, r.mirror, r.aggregate, r.miss,
-                               factor)
+        fc = predictor.predict(samples, r, cfg.batch_size, show_progress, factor)
         extra = {"checkpoint": str(predictor.checkpoint), "ablation": predictor.meta.get("ablation") or "full",
-                 "epoch": predictor.meta.get("epoch"), **r.meta()}
+                 "epoch": predictor.meta.get("epoch"), **recipe_meta(r)}
         if factor is not None:
             extra["speed_scaled_windows"] = int((factor != 1.0).sum())
         if predictor.meta.get("members"):

@@ -28,6 +28,7 @@ from amdcli.errors import AmdInputError
 from amdcli.model.amd import AMDModel
 from amdcli.ablations import ablation_flags
 from amdcli.artifact.checkpoint import BEST, LAST, capture_rng
+from amdcli.artifact.recipe import PredictionRecipe
 from amdcli.train.config import TrainConfig
 from amdcli.contrastive.diagnostics import chance_losses, gradient_alignment, label_diagnostics, tail_tags
 from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean, init_from_env, shard_indices,
@@ -37,7 +38,7 @@ from amdcli.train.live import LiveProgress, start_up
 from amdcli.train.metrics_log import LOSS_TERMS
 from amdcli.train.objective import compute_losses
 from amdcli.train.parts import NO_VALIDATION, select_parts
-from amdcli.train.run_folder import check_run, load_sets, prepare_run
+from amdcli.train.run_folder import check_run, load_sets, prepare_run, run_recipe
 from amdcli.train.schedule import make_scheduler
 from amdcli.train.state import RunState
 from amdcli.train.validation import validate
@@ -91,6 +92,8 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     steps_per_epoch = _steps_per_epoch(len(train), cfg.batch_size, info, parts.train_dir)
     preset = read_init_labels(init_labels, train, parts.train_name) if needs_labels and not resume else None
     folder = prepare_run(Path(out), cfg, resume=resume, info=info)   # the first write, after every check
+    recipe = run_recipe(cfg, train)
+    folder.write_recipe(recipe)
     tags = tail_tags(parts.train_dir, train.sample_id) if needs_labels and info.is_main else None
 
     torch.manual_seed(cfg.seed)                      # identical initial weights on every rank
@@ -162,7 +165,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
                 live.step(state.step_in_epoch, samples_seen / max(time.perf_counter() - t_epoch, 1e-9), values)
                 if state.step % cfg.checkpoint_every == 0 and state.step_in_epoch < n_steps:
                     folder.save(LAST, _checkpoint(state, cfg, model, moco, optimizer, scheduler, generator,
-                                                  info, train, parts, moco.momentum_at(progress)))
+                                                  info, train, parts, moco.momentum_at(progress), recipe))
                 if on_step is not None:
                     on_step(state.step)
             epoch_s = time.perf_counter() - t_epoch
@@ -181,7 +184,7 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
             state.epoch += 1
             state.reset_epoch()
             ckpt = _checkpoint(state, cfg, model, moco, optimizer, scheduler, generator, info, train, parts,
-                               row["momentum"])
+                               row["momentum"], recipe)
             folder.save(LAST, ckpt)
             if improved:
                 folder.save(BEST, ckpt)
@@ -247,7 +250,7 @@ def _end_epoch(state: RunState, cfg: TrainConfig, flags, model: AMDModel, train:
 
 
 def _checkpoint(state: RunState, cfg: TrainConfig, model, moco, optimizer, scheduler, generator,
-                info: DistInfo, train: SampleSet, parts, momentum: float) -> dict:
+                info: DistInfo, train: SampleSet, parts, momentum: float, recipe: PredictionRecipe) -> dict:
     rng = capture_rng(generator)
     digest = torch.frombuffer(bytearray(weights_hash(model).encode()), dtype=torch.uint8)        # [16]
     rank_hashes = [bytes(r.tolist()).decode() for r in all_gather_cat(digest[None], info)]
@@ -258,4 +261,4 @@ def _checkpoint(state: RunState, cfg: TrainConfig, model, moco, optimizer, sched
             "optimizer": optimizer.state_dict(), "scheduler": scheduler.state_dict(), "moco": moco.state_dict(),
             "momentum": float(momentum), "rng": rng,
             "rank_rng": {"torch": rank_rng[0], "generator": rank_rng[1], "world_size": info.world_size},
-            "rank_weights": rank_hashes}
+            "rank_weights": rank_hashes, "recipe": recipe.to_dict()}

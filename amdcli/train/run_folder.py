@@ -1,4 +1,4 @@
-"""The run folder: config.toml, metrics.csv, last.pt, best.pt, pseudo_labels.parquet, loss_curve.png.
+"""The run folder: config.toml, recipe.toml (how the model predicts), metrics.csv, last.pt, best.pt, pseudo_labels.parquet, loss_curve.png.
 
 A new run refuses a folder that already holds one (unless overwrite); `--resume` reads its last.pt and
 refuses a checkpoint whose architecture, ablation or training data do not match. Only rank 0 writes.
@@ -19,6 +19,7 @@ from amdcli.outputs import refuse_inputs
 from amdcli.artifact.checkpoint import (BEST, LAST, architecture_mismatch, load_state_checked, read_checkpoint,
                                      restore_rng, save_checkpoint)
 from amdcli.data.samples import sample_limits
+from amdcli.artifact.recipe import RECIPE, PredictionRecipe, training_recipe, write_recipe
 from amdcli.train.config import DataConfig, TrainConfig
 from amdcli.train.distributed import DistInfo, barrier
 from amdcli.train.metrics_log import METRICS, write_metrics
@@ -28,7 +29,7 @@ from amdcli.train.pseudo_labels import PSEUDO_LABELS, write_label_history
 from amdcli.train.state import RunState
 
 CONFIG = "config.toml"
-RUN_FILES = (CONFIG, METRICS, LAST, BEST, PSEUDO_LABELS, LOSS_CURVE)
+RUN_FILES = (CONFIG, RECIPE, METRICS, LAST, BEST, PSEUDO_LABELS, LOSS_CURVE)
 
 
 def _limited(samples: SampleSet, limit: int) -> SampleSet:
@@ -64,6 +65,18 @@ def load_sets(parts: RunParts, data: DataConfig) -> tuple[SampleSet, SampleSet |
     return train, val
 
 
+def run_recipe(cfg: TrainConfig, train: SampleSet) -> PredictionRecipe:
+    """The prediction recipe a run records (artifact/recipe.py): its window, caps and the training windows'
+    speed (for `amd predict --speed-norm`; none where too few targets move)."""
+    from amdcli.predict.speed_norm import speed_reference
+
+    try:
+        speed = speed_reference(train).to_dict()
+    except ValueError:
+        speed = None
+    return training_recipe(to_dict(cfg), train.history_steps, train.future_steps, train.dt_s, speed)
+
+
 class RunFolder:
     def __init__(self, path: Path, main: bool):
         self.path, self.main = Path(path), main
@@ -91,6 +104,10 @@ class RunFolder:
             torch.set_rng_state(ranks["torch"][info.rank].clone())
             generator.set_state(ranks["generator"][info.rank].clone())
         return RunState.from_dict(saved)
+
+    def write_recipe(self, recipe: PredictionRecipe) -> None:
+        if self.main:
+            write_recipe(recipe, self.path / RECIPE)
 
     def write_epoch_outputs(self, state: RunState, train: SampleSet, cfg: TrainConfig) -> None:
         """metrics.csv, loss_curve.png and pseudo_labels.parquet, each rewritten whole from the state."""
