@@ -14,7 +14,7 @@ from torch import nn
 
 from amdcli.data.schema import AGENT_TYPES
 from amdcli.model.attention import check_supported, encoder_stack
-from amdcli.model.layers import MLP, TRACK_FEATURES, attention_padding, small_embedding, track_features
+from amdcli.model.layers import MLP, TRACK_FEATURES, gru_last, attention_padding, small_embedding, track_features
 
 
 class AgentEncoder(nn.Module):
@@ -39,5 +39,4 @@ class AgentEncoder(nn.Module):
         e = self.phi_m(track_features(xy, mask)) + self.type_embed(agent_type)[:, None]  # [M, T_h, D]
         t = encoder_stack(self.phi_t, e + self.step_embed, attention_padding(mask))  # [M, T_h, D] = phi_t(...)
         h = e + torch.where(m, t, torch.zeros_like(t))                           # [M, T_h, D] phi_T(.) + phi_M(.)
-        _, last = self.phi_g(h)                                                  # [1, M, D]
-        return last[0]                                                           # [M, D]
+        return gru_last(self.phi_g, h)                                           # [M, D]

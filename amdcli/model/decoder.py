@@ -15,7 +15,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from amdcli.model.layers import MLP
+from amdcli.model.layers import MLP, _fused_only, gru_steps
 
 STEP_INPUT = 16
 
@@ -34,9 +34,13 @@ class MultiModalDecoder(nn.Module):
     def paths(self, f_cross: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """F_cross [B, K, D] -> loc [B, K, T_f, 2], scale [B, K, T_f, 2] (> 0)."""
         b, k, d = f_cross.shape
-        h0 = f_cross.reshape(1, b * k, d)                                      # [1, B*K, D]
-        x = self.step_embed.expand(b * k, -1, -1)                              # [B*K, T_f, STEP_INPUT]
-        out, _ = self.gru(x, h0.contiguous())                                  # [B*K, T_f, D]
+        if _fused_only(self.gru):
+            h0 = f_cross.reshape(1, b * k, d)                                  # [1, B*K, D]
+            x = self.step_embed.expand(b * k, -1, -1)                          # [B*K, T_f, STEP_INPUT]
+            out, _ = self.gru(x, h0.contiguous())                              # [B*K, T_f, D]
+        else:    # every sequence has the same inputs: their gates once, not B*K times
+            gates_in = F.linear(self.step_embed, self.gru.weight_ih_l0, self.gru.bias_ih_l0)[None]  # [1, T_f, 3D]
+            out = gru_steps(self.gru, gates_in, f_cross.reshape(b * k, d), every_step=True)        # [B*K, T_f, D]
         out = out.view(b, k, self.future_steps, d)                             # [B, K, T_f, D]
         step, raw_scale = self.laplace_head(out).split(2, dim=-1)              # [B, K, T_f, 2] each
         return torch.cumsum(step, dim=2), F.softplus(raw_scale) + self.min_scale

@@ -14,7 +14,7 @@ from torch import nn
 from torch.nn import functional as F
 
 from amdcli.data.schema import LANE_TYPES
-from amdcli.model.layers import MLP, TRACK_FEATURES, small_embedding, track_features
+from amdcli.model.layers import MLP, TRACK_FEATURES, gru_last, small_embedding, track_features
 
 
 class GraphAttention(nn.Module):
@@ -59,7 +59,7 @@ class LaneEncoder(nn.Module):
         b, n_l, p, _ = nodes.shape
         valid = lane_mask & node_mask.any(-1)                                  # [B, L]
         e = self.phi_m(track_features(nodes, node_mask))                       # [B, L, P, D]
-        _, last = self.phi_g(e.reshape(b * n_l, p, -1))                        # [1, B*L, D]
-        f = last[0].view(b, n_l, -1) + self.type_embed(lane_type)              # [B, L, D]
+        last = gru_last(self.phi_g, e.reshape(b * n_l, p, -1))                 # [B*L, D]
+        f = last.view(b, n_l, -1) + self.type_embed(lane_type)                 # [B, L, D]
         f = self.phi_a(f, adj, valid)                                          # [B, L, D]
         return f * valid[..., None], valid

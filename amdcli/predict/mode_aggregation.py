@@ -22,10 +22,13 @@ def aggregate_modes(mix_prob: torch.Tensor, mix_loc: torch.Tensor, mix_scale: to
     """mix_prob [B, J] (sums to 1), mix_loc / mix_scale [B, J, T, 2], init_loc / init_scale [B, K, T, 2]
     -> (prob [B, K] summing to 1, loc [B, K, T, 2], scale [B, K, T, 2]): the K centres of the mixture."""
     k = init_loc.shape[1]
-    loc = init_loc
+    loc, nearest = init_loc, None
     for _ in range(max(iterations, 1)):
         dist = torch.linalg.vector_norm(mix_loc[:, :, None] - loc[:, None], dim=-1).mean(-1)  # [B, J, K] ADE
-        member = torch.nn.functional.one_hot(dist.argmin(2), k).to(mix_prob.dtype) * mix_prob[..., None]  # [B, J, K]
+        if nearest is not None and torch.equal(dist.argmin(2), nearest):
+            break            # the same assignment moves the centres to where they are: every later step is this one
+        nearest = dist.argmin(2)                                                              # [B, J]
+        member = torch.nn.functional.one_hot(nearest, k).to(mix_prob.dtype) * mix_prob[..., None]  # [B, J, K]
         mass = member.sum(1)                                                                  # [B, K]
         moved = torch.einsum("bjk,bjtd->bktd", member, mix_loc) / mass.clamp_min(1e-300)[:, :, None, None]
         loc = torch.where(mass[:, :, None, None] > 0, moved, loc)                             # [B, K, T, 2]
