@@ -19,11 +19,12 @@ from amdcli.evaluate.offroad import map_folder, offroad_by_scene, sample_scenes
 from amdcli.evaluate.report import print_tables, write_report
 from amdcli.evaluate.scores import (SampleScores, add_offroad, aggregate, horizon_steps, ks_for, pool,
                                     score_samples)
-from amdcli.evaluate.subsets import find_tails, read_tails, subset_masks
+from amdcli.evaluate.subsets import ERROR_SUBSETS, find_tails, read_tails, subset_masks
 from amdcli.evaluate.tables import POOLED, ModelInfo, paper_tables
 from amdcli.predict.predictions_io import Predictions, load_predictions
 
 NUSCENES_HORIZONS_S = (2.0, 4.0, 6.0)
+VIEWER = "cases.html"
 
 
 @dataclass
@@ -37,6 +38,7 @@ class EvaluateConfig:
     figures: bool = True
     offroad: bool = True        # nuScenes: the off-road rate per k, where the raw rasters are found (evaluate/offroad.py)
     figure_cases: int = 6
+    viewer_cases: int = 50      # cases.html: each model's worst (one per agent) and as many tail cases (0: none)
     seed: int = 0
 
 
@@ -147,11 +149,19 @@ def _ablation_flags() -> dict[str, tuple[bool, ...]]:
     return {name: (f.ta, f.moco, f.ic, f.dcl) for name, f in ABLATIONS.items()}
 
 
-def _figures(scored: list[Scored], fig_dir: Path, cfg: EvaluateConfig, full_s: float) -> list[str]:
-    """Worst and a sample of tail cases, per model on its first part."""
+def _tier(sub: dict[str, np.ndarray], i: int) -> str:
+    """The narrowest Top k % error tier sample i is in ("" for none)."""
+    return next((label for label, key in ERROR_SUBSETS if key.startswith("top_") and key in sub and sub[key][i]), "")
+
+
+def _figures(scored: list[Scored], out: Path, cfg: EvaluateConfig, full_s: float) -> list[str]:
+    """Worst and a sample of tail cases, per model on its first part: PNGs in figures/ and all of them in
+    cases.html (evaluate/viewer.py)."""
     from amdcli.evaluate.figures import case_samples, pick_cases, plot_cases, target_agents
+    from amdcli.evaluate.viewer import case_record, write_viewer
 
     picks, done = [], set()
+    n_view = max(cfg.figure_cases if cfg.figures else 0, cfg.viewer_cases)
     for s in scored:
         if s.scores.model in done:
             continue
@@ -163,33 +173,53 @@ def _figures(scored: list[Scored], fig_dir: Path, cfg: EvaluateConfig, full_s: f
             cols = [c for c in sub if c not in ("all", "normal", "rest")]
             tail = np.any([sub[c] for c in cols], axis=0) if cols else None
         agents = target_agents(s.gt.path, s.pred.sample_id)
-        picks.append((s, fde, *pick_cases(fde, tail, cfg.figure_cases, cfg.seed, agents)))
+        picks.append((s, fde, agents, *pick_cases(fde, tail, n_view, cfg.seed, agents)))
     wanted: dict[str, list] = {}
-    for s, _, worst, tails in picks:
+    for s, _, _, worst, tails in picks:
         wanted.setdefault(s.gt.part, []).extend(s.pred.sample_id[np.r_[worst, tails].astype(np.int64)])
     sets = {part: case_samples(next(s.gt.path for s, *_ in picks if s.gt.part == part), np.array(ids, object))
             for part, ids in wanted.items() if ids}
-    files = []
-    for s, fde, worst, tails in picks:
+    files, viewer = [], {}
+    for s, fde, agents, worst, tails in picks:
+        if s.gt.part not in sets:
+            continue
+        samples = sets[s.gt.part]
         safe = s.scores.model.replace("/", "-").replace(":", "-")
-        for kind, idx in (("worst", worst), ("tail", tails)):
-            if len(idx) == 0:
+        for kind, idx in (("worst", worst[:cfg.figure_cases]), ("tail", tails[:cfg.figure_cases])):
+            if len(idx) == 0 or not cfg.figures or not cfg.figure_cases:
                 continue
-            samples = sets[s.gt.part]
             rows, _ = positions(samples.sample_id, s.pred.sample_id[idx])
             titles = [f"{s.pred.sample_id[i]}  minFDE {fde[i]:.2f} m" for i in idx]
             path = plot_cases(samples, rows, s.pred.local[idx], s.pred.mode_prob[idx], titles,
-                              fig_dir / f"{safe}_{kind}.png",
+                              out / "figures" / f"{safe}_{kind}.png",
                               f"{s.scores.model} on {s.gt.part}: {kind} cases (K={s.scores.num_modes})")
             files.append(f"figures/{path.name}")
+        if cfg.viewer_cases:
+            ade = s.scores.metrics[(full_s, s.scores.num_modes)]["minADE"]
+            idx = np.r_[worst[:cfg.viewer_cases], tails[:cfg.viewer_cases]].astype(np.int64)
+            idx = idx[np.argsort(-fde[idx], kind="stable")]                   # the list: worst first
+            rows, _ = positions(samples.sample_id, s.pred.sample_id[idx])
+            kinds = np.isin(idx, worst)
+            viewer[f"{s.scores.model} on {s.gt.part}"] = [
+                case_record(samples, int(r), s.pred.local[i], s.pred.mode_prob[i],
+                            {"sample_id": str(s.pred.sample_id[i]), "agent": str(agents[i]),
+                             "min_ade": round(float(ade[i]), 2), "min_fde": round(float(fde[i]), 2),
+                             "tier": _tier(s.scores.subsets, int(i)),
+                             "kind": "among the worst" if w else "a tail case"})
+                for i, r, w in zip(idx, rows, kinds)]
+    if viewer:
+        write_viewer(out / VIEWER, f"amd evaluate: worst and tail cases (minADE/minFDE over K, {full_s:g} s)",
+                     viewer)
+        files.append(VIEWER)
     return files
 
 
 def run_evaluate(pred_paths: list[Path], data: Path, out: Path, cfg: EvaluateConfig, tails: Path | None = None,
                  overwrite: bool = False, quiet: bool = False) -> dict:
     """Score every prediction file against its part, write report.md/.csv/.json (+ figures) to `out`."""
-    if cfg.miss_threshold_m <= 0 or any(k < 1 for k in cfg.ks) or cfg.figure_cases < 0:
-        raise AmdInputError(None, "config: miss_threshold_m must be > 0, ks >= 1, figure_cases >= 0")
+    if cfg.miss_threshold_m <= 0 or any(k < 1 for k in cfg.ks) or min(cfg.figure_cases, cfg.viewer_cases) < 0:
+        raise AmdInputError(None, "config: miss_threshold_m must be > 0, ks >= 1, figure_cases and viewer_cases "
+                                  ">= 0")
     scored, horizons, t1, _ = score_files(pred_paths, data, cfg, tails)
     models = _models(scored)
     records = [r for s in scored for r in aggregate(s.scores)]
@@ -201,15 +231,17 @@ def run_evaluate(pred_paths: list[Path], data: Path, out: Path, cfg: EvaluateCon
     inputs = [{"path": str(s.path), "model": s.scores.model, "part": s.scores.part, "samples": len(s.rows),
                "num_modes": s.scores.num_modes, "meta": s.pred.meta} for s in scored]
     with atomic_output_dir(Path(out), overwrite, stage="evaluate", inputs=[*pred_paths, data, tails]) as tmp:
-        figures = _figures(scored, tmp / "figures", cfg, horizons[-1]) if cfg.figures and cfg.figure_cases else []
+        wants = (cfg.figures and cfg.figure_cases) or cfg.viewer_cases
+        figures = _figures(scored, tmp, cfg, horizons[-1]) if wants else []
         write_report(tmp, tables, records, inputs, asdict(cfg) | {"horizons_s": horizons, "table1_horizon_s": t1},
                      figures)
         save_config(cfg, tmp / "config.toml")
     if not quiet:
         print_tables(tables)
-        n = len(figures)
+        n = sum(not f.endswith(".html") for f in figures)
         console.print(f"report: {Path(out) / 'report.md'} (+ report.csv, report.json"
-                      f"{f', {n} figure' + ('s' if n != 1 else '') if n else ''})")
+                      f"{f', {n} figure' + ('s' if n != 1 else '') if n else ''}"
+                      f"{f', {VIEWER} to look through the cases' if VIEWER in figures else ''})")
         untagged = sorted({s.scores.part for s in scored if set(s.scores.subsets) <= {"all"}})
         if untagged:
             from amdcli.console import err_console
