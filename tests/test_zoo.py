@@ -451,51 +451,57 @@ def test_train_zoo_rerecords_a_shipped_model_from_its_own_file(tmp_path):
 
 
 def test_train_zoo_trains_the_nuscenes_ensemble(tmp_path):
-    """By default the nuScenes model is the ensemble of the plain run and the two nested runs (NUS_MEMBERS)."""
+    """By default the nuScenes model is the ensemble of the plain run and the two nested runs (NUS_MEMBERS), each
+    trained by its recipe."""
     out = tmp_path / "out"
     (out / "data" / "nuscenes").mkdir(parents=True)
     (out / "data" / "nuscenes" / "manifest.json").touch()
     (out / "data" / "nuscenes.tails").touch()
     calls = _train_zoo_calls(tmp_path, ["-", str(tmp_path), str(out), "nuscenes"])
-    runs = out / "runs" / "nuscenes"
+    runs = out / "runs"
     trains = [line for line in calls if line.startswith("amd train")]
-    assert [line.split("--out ")[1].split()[0] for line in trains] == [str(runs), f"{runs}-nest5", f"{runs}-nest15"]
-    assert all("--seed 0 " in line and "--epochs 60" in line and "threads=2" in line for line in trains)
-    assert ["nested_modes" in line for line in trains] == [False, True, True]
-    assert "--set loss.nested_modes=[5]" in trains[1] and "--set loss.nested_modes=[1,5]" in trains[2]
+    assert [line.split("--out ")[1].split()[0] for line in trains] == [
+        f"{runs}/nuscenes", f"{runs}/nuscenes-nest5", f"{runs}/nuscenes-nest15"]
+    assert [line.split("--config ")[1].split()[0] for line in trains] == [
+        f"{REPO}/tools/recipes/{n}.toml" for n in ("nuscenes", "nuscenes-nest5", "nuscenes-nest15")]
+    assert all("--seed 0 " in line and "--epochs 60" in line for line in trains)
     predict = next(line for line in calls if line.startswith("amd predict") and "shipped" not in line)
-    assert (f"--checkpoint {runs}/best.pt --checkpoint {runs}-nest5/best.pt --checkpoint {runs}-nest15/best.pt"
-            in predict)
+    assert (f"--checkpoint {runs}/nuscenes/best.pt --checkpoint {runs}/nuscenes-nest5/best.pt --checkpoint "
+            f"{runs}/nuscenes-nest15/best.pt" in predict)
     ship = next(line for line in calls if "ship_model.py" in line and "--rescore" not in line)
-    assert f"{runs} nuscenes --member {runs}-nest5 --member {runs}-nest15 " in ship
+    assert f"{runs}/nuscenes nuscenes --member {runs}/nuscenes-nest5 --member {runs}/nuscenes-nest15 " in ship
 
 
-def test_train_zoo_trains_each_eth_ucy_split_at_its_schedule(tmp_path):
-    """ETH_LONG's SCENE=EPOCHS words override ETH_EPOCHS per held-out scene; ETH_MIRROR / ETH_WIDE / ETH_REFINE /
-    ETH_LR1 add settings."""
+def _recipes(folder: Path, **recipes: str) -> Path:
+    folder.mkdir(parents=True, exist_ok=True)
+    for name, text in recipes.items():
+        (folder / f"{name.replace('_', '-')}.toml").write_text(text)
+    return folder
+
+
+def test_train_zoo_trains_each_eth_ucy_split_by_its_recipe(tmp_path):
+    """Every leave-one-out model trains by tools/recipes/eth-ucy-SCENE.toml, at its epochs, on the train-and-val
+    root (their recipes hold no validation part); ETH_PREDICT is what the shipped models predict and record."""
     out = tmp_path / "out"
-    (out / "data" / "eth-ucy").mkdir(parents=True)
-    (out / "data" / "eth-ucy" / "manifest.json").touch()
-    (out / "data" / "eth-ucy.tails").touch()
-    names = [f"eth-ucy-{scene}" for scene in ("eth", "hotel", "univ", "zara1", "zara2")]
-    calls = _train_zoo_calls(tmp_path, [str(tmp_path), "-", str(out), *names],
-                             {"ETH_LONG": "univ=48 eth=36", "ETH_MIRROR": "eth", "ETH_WIDE": "zara2",
-                              "ETH_REFINE": "hotel univ", "ETH_LR1": "zara1", "ETH_TRAINVAL": "",
-                              "ETH_PREDICT": "--speed-norm fast"})
-    trains = {line.split("--train-part ")[1].split("/")[0]: line for line in calls if line.startswith("amd train")}
+    for root in ("eth-ucy", "eth-ucy-tv"):
+        (out / "data" / root).mkdir(parents=True)
+        (out / "data" / root / "manifest.json").touch()
+        (out / "data" / f"{root}.tails").touch()
+    scenes = ("eth", "hotel", "univ", "zara1", "zara2")
+    for scene in scenes:
+        (out / "data" / "eth-ucy-tv" / scene / "train").mkdir(parents=True)
+    calls = _train_zoo_calls(tmp_path, [str(tmp_path), "-", str(out), *[f"eth-ucy-{s}" for s in scenes]],
+                             {"ETH_PREDICT": "--speed-norm fast"})
+    trains = {line.split("--config ")[1].split()[0].rsplit("eth-ucy-", 1)[1][:-5]: line
+              for line in calls if line.startswith("amd train")}
     epochs = {scene: line.split("--epochs ")[1].split()[0] for scene, line in trains.items()}
-    assert epochs == {"eth": "36", "hotel": "24", "univ": "48", "zara1": "24", "zara2": "24"}
-    assert [s for s, line in trains.items() if "random_mirror=true" in line] == ["eth"]
-    assert [s for s, line in trains.items() if "hidden_dim=128" in line] == ["zara2"]
-    assert [s for s, line in trains.items() if "model.refine=true" in line] == ["hotel", "univ"]
-    assert [s for s, line in trains.items() if "model.refine=false" in line] == ["eth", "zara1", "zara2"]
-    assert [s for s, line in trains.items() if "optim.lr=" in line] == ["zara1"] and "optim.lr=0.001" in trains["zara1"]
+    assert epochs == {"eth": "36", "hotel": "36", "univ": "48", "zara1": "24", "zara2": "36"}
+    assert all(line.startswith(f"amd train {out}/data/eth-ucy-tv --config") for line in trains.values())
     predicts = [line for line in calls if line.startswith("amd predict")]
     ships = [line for line in calls if "ship_model.py" in line and "--rescore" not in line]
     rescores = [line for line in calls if "ship_model.py --rescore" in line]
     assert len(predicts) == 10 and len(ships) == 5 and len(rescores) == 5
-    # ETH_PREDICT: what the shipped models predict and record; a run's best.pt records no training speed, so its
-    # own predictions (and the ship made from them) leave --speed-norm out
+    # a run's best.pt predictions (and the ship made from them) leave --speed-norm out; the shipped file's keep it
     run_predicts = [line for line in predicts if "best.pt" in line]
     assert len(run_predicts) == 5 and not any("--speed-norm" in line for line in run_predicts + ships)
     assert all(line.endswith("--speed-norm fast") for line in rescores)
@@ -511,28 +517,33 @@ def _raw_eth(raw: Path, *scenes: str) -> Path:
     return raw
 
 
+TRAINVAL = 'epochs = 4\n[data]\ntrain_part = "univ/train"\nval_part = "none"\n'
+
+
 def test_train_zoo_trains_the_trainval_scenes_on_the_val_files_too(tmp_path):
-    """ETH_TRAINVAL scenes train on raw-tv/<scene>/train (links to the train and val files of the other scenes)
-    with no validation part; the other scenes keep the plain root and choose best.pt on <scene>/val."""
+    """A recipe with no validation part trains on raw-tv/<scene>/train (links to the train and val files of the
+    other scenes); a recipe with one keeps the plain root and chooses best.pt on <scene>/val."""
     raw = _raw_eth(tmp_path / "raw", "univ", "hotel")
     out = tmp_path / "out"
     (out / "data" / "eth-ucy").mkdir(parents=True)
     (out / "data" / "eth-ucy" / "manifest.json").touch()
     (out / "data" / "eth-ucy.tails").touch()
+    recipes = _recipes(tmp_path / "recipes", eth_ucy_univ=TRAINVAL,
+                       eth_ucy_hotel='epochs = 4\n[data]\ntrain_part = "hotel/train"\n')
     calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ", "eth-ucy-hotel"],
-                             {"ETH_TRAINVAL": "univ"})
+                             {"RECIPES": str(recipes)})
     assert f"amd preprocess eth-ucy {out}/raw-tv --out {out}/data/eth-ucy-tv --overwrite" in calls
     assert sorted(p.name for p in (out / "raw-tv" / "univ" / "train").iterdir()) == ["a_train.txt", "a_val.txt"]
     assert (out / "raw-tv" / "univ" / "test").resolve() == (raw / "univ" / "test").resolve()
     assert not (out / "raw-tv" / "hotel").exists()
-    trains = {line.split("--train-part ")[1].split("/")[0]: line for line in calls if line.startswith("amd train")}
-    assert f"{out}/data/eth-ucy-tv --train-part univ/train --val-part none" in trains["univ"]
-    assert f"{out}/data/eth-ucy --train-part hotel/train " in trains["hotel"] and "--val-part" not in trains["hotel"]
+    trains = [line for line in calls if line.startswith("amd train")]
+    assert trains[0].startswith(f"amd train {out}/data/eth-ucy --config {recipes}/eth-ucy-hotel.toml")
+    assert trains[1].startswith(f"amd train {out}/data/eth-ucy-tv --config {recipes}/eth-ucy-univ.toml")
 
 
 def test_train_zoo_rebuilds_the_trainval_root_for_a_scene_it_lacks(tmp_path):
-    """A train-and-val root built for some scenes is kept for them and rebuilt (all scenes linked) when
-    ETH_TRAINVAL names a scene it does not hold yet."""
+    """A train-and-val root built for some scenes is kept for them and rebuilt (all scenes linked) when a wanted
+    scene's recipe trains on the val files and the root does not hold that scene yet."""
     raw = _raw_eth(tmp_path / "raw", "univ", "eth")
     out = tmp_path / "out"
     for root in ("eth-ucy", "eth-ucy-tv/univ/train"):
@@ -540,31 +551,29 @@ def test_train_zoo_rebuilds_the_trainval_root_for_a_scene_it_lacks(tmp_path):
     (out / "data" / "eth-ucy" / "manifest.json").touch()
     for marker in ("eth-ucy.tails", "eth-ucy-tv.tails"):
         (out / "data" / marker).touch()
-    calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ"], {"ETH_TRAINVAL": "univ"})
+    recipes = _recipes(tmp_path / "recipes", eth_ucy_univ=TRAINVAL, eth_ucy_eth=TRAINVAL.replace("univ", "eth"))
+    env = {"RECIPES": str(recipes)}
+    calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ"], env)
     assert not any(line.startswith(("amd preprocess", "amd label-tail")) for line in calls)
-    calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ", "eth-ucy-eth"],
-                             {"ETH_TRAINVAL": "univ eth"})
+    calls = _train_zoo_calls(tmp_path, [str(raw), "-", str(out), "eth-ucy-univ", "eth-ucy-eth"], env)
     assert f"amd preprocess eth-ucy {out}/raw-tv --out {out}/data/eth-ucy-tv --overwrite" in calls
     assert f"amd label-tail {out}/data/eth-ucy-tv" in calls
     assert sorted(p.name for p in (out / "raw-tv" / "eth" / "train").iterdir()) == ["a_train.txt", "a_val.txt"]
     assert (out / "raw-tv" / "univ" / "train").is_dir()
 
 
-def test_train_zoo_all_scenes_model_takes_the_wide_setting(tmp_path):
-    """The all-scenes model (no validation part) is 128 wide where ETH_WIDE lists "all", at ALL_EPOCHS."""
+def test_train_zoo_all_scenes_model_trains_by_its_recipe(tmp_path):
+    """The all-scenes model (no validation part) trains on its own root by tools/recipes/eth-ucy-all.toml."""
     for raw in ("train", "val"):
         (tmp_path / "raw" / raw).mkdir(parents=True)
-    for case, (env, wide) in enumerate((({}, True), ({"ETH_WIDE": "eth", "ALL_EPOCHS": "12"}, False))):
-        here = tmp_path / f"case{case}"
-        out = here / "out"
-        (out / "data" / "eth-ucy-all").mkdir(parents=True)
-        (out / "data" / "eth-ucy-all" / "manifest.json").touch()
-        (out / "data" / "eth-ucy-all.tails").touch()
-        train = [line for line in _train_zoo_calls(here, [str(tmp_path), "-", str(out), "eth-ucy-all"], env)
-                 if line.startswith("amd train")]
-        assert len(train) == 1 and "--train-part all/train --val-part none" in train[0]
-        assert ("hidden_dim=128" in train[0]) == wide
-        assert train[0].split("--epochs ")[1].split()[0] == env.get("ALL_EPOCHS", "24")
+    out = tmp_path / "out"
+    (out / "data" / "eth-ucy-all").mkdir(parents=True)
+    (out / "data" / "eth-ucy-all" / "manifest.json").touch()
+    (out / "data" / "eth-ucy-all.tails").touch()
+    train = [line for line in _train_zoo_calls(tmp_path, [str(tmp_path), "-", str(out), "eth-ucy-all"])
+             if line.startswith("amd train")]
+    assert train == [f"amd train {out}/data/eth-ucy-all --config {REPO}/tools/recipes/eth-ucy-all.toml --seed 0 "
+                     f"--out {out}/runs/eth-ucy-all --epochs 24 --quiet"]
 
 
 def test_a_file_shipped_before_sealing_is_resealed_with_nothing_else_changed(packed, tmp_path):

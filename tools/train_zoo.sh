@@ -1,45 +1,26 @@
 #!/usr/bin/env bash
 # Train the shipped models from scratch, score each on its test part and ship it into amdcli/zoo/models:
-# the five ETH/UCY leave-one-out models (eth-ucy-<scene>: trained on <scene>/train, best.pt chosen on
-# <scene>/val, scored on <scene>/test), the all-scenes pedestrian model for new data (eth-ucy-all: trained on
-# the train files of every scene, raw/train, for a fixed schedule with no validation, scored on their
-# later-in-time val files, raw/val) and the nuScenes model (trained on train less its 10 % scene hold-out,
-# best.pt chosen on that hold-out, scored on val). Default preprocessing, default `amd train` (one worker
-# process per core), seed 0.
+# the five ETH/UCY leave-one-out models (eth-ucy-<scene>: held out <scene>, scored on <scene>/test), the
+# all-scenes pedestrian model for new data (eth-ucy-all: trained on the train files of every scene, raw/train,
+# for a fixed schedule with no validation, scored on their later-in-time val files, raw/val) and the nuScenes
+# model (trained on train less its 10 % scene hold-out, best.pt chosen on that hold-out, scored on val).
 #
 #   tools/train_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer OUT [NAME...]
 #
-# NAME: only these models (eth-ucy-zara1, nuscenes, ...). Schedules, each defaulting to what the shipped model
-# trained: ETH_EPOCHS (24, the leave-one-out models; docs/experiments.md "Schedules: ETH/UCY") but the SCENE=EPOCHS words
-# of ETH_LONG ("univ=48 eth=36 hotel=36 zara2=36") for those held-out scenes, ALL_EPOCHS (24, the all-scenes model) and
-# NUS_EPOCHS (60, nuScenes); extra `amd train` settings in ETH_SET / NUS_SET (e.g. ETH_SET="data.max_neighbors=8";
-# NUS_SET defaults to "processes=1 threads=2", one process of batch 64, as the shipped nuScenes model trained).
-# ETH_MIRROR: the held-out scenes whose models train on mirrored scenes (default "eth hotel univ", the splits
-# where that gave the better val minADE_20 at 12 epochs; zara2's later re-check, triggered by a test figure, is
-# dropped under docs/results.md's protocol; docs/experiments.md "Random mirror").
-# ETH_WIDE: the held-out scenes whose models are 128 wide (model.hidden_dim=128; default "eth hotel zara1 zara2",
-# where that gave the better val minADE_20; docs/experiments.md "Schedules: ETH/UCY"), and "all" for the
-# all-scenes model, which has no validation part and so takes the settings most leave-one-out splits chose
-# (ETH_MIRROR may name "all" too; by default it does not).
-# ETH_REFINE: the held-out scenes whose models refine their paths (model.refine, propose-then-refine, the ETH/UCY
-# default of `amd train` since it gave the better figures on univ/val and on two scenes held out of the eth split,
-# 64 and 128 wide; docs/experiments.md "Propose-then-refine"); the others train with model.refine=false, as their shipped
-# models did (default all five leave-one-out scenes, retrained since; "all" may be named too).
-# ETH_LR1: the held-out scenes whose models train at a peak lr of 1e-3 (optim.lr=0.001), as their shipped models
-# did, instead of the ETH/UCY default 2e-3 of `amd train` (chosen on two scenes held out of the eth split;
-# docs/experiments.md "Schedules: ETH/UCY"); default "all": the all-scenes model, not retrained since (univ's own lr and
-# width checks, triggered by a test figure, are dropped under docs/results.md's protocol).
-# ETH_TRAINVAL: the held-out scenes whose models train on the train and val files of the other scenes together
-# (a root of symbolic links, raw-tv/, preprocessed into data/eth-ucy-tv) for their fixed schedule with no
-# validation part (default all five; docs/experiments.md "Training on the val files too"); the others keep
-# <scene>/val to choose best.pt on.
+# NAME: only these models (eth-ucy-zara1, nuscenes, ...). Each model's `amd train` settings are its recipe,
+# tools/recipes/NAME.toml (read by `amd train --config`; tests/test_zoo_recipes.py checks that each resolves to
+# its shipped model's config), seed 0. A leave-one-out recipe with data.val_part = "none" trains on the train
+# and val files of the other scenes together (a root of symbolic links, raw-tv/, preprocessed into
+# data/eth-ucy-tv; docs/experiments.md "Training on the val files too"); otherwise it keeps <scene>/val to choose
+# best.pt on. RECIPES: another recipe folder; TRAIN_SET: extra `amd train` settings for every run (KEY=VALUE
+# words).
 # ETH_PREDICT: `amd predict` options of the ETH/UCY models' test predictions, recorded with them (default none:
 # `--speed-norm fast` was chosen after test figures were read and is dropped under docs/results.md's protocol).
 # NUS_PREDICT: `amd predict` options of the nuScenes model's test predictions, recorded with it (default
 # "--aggregate on --ranking miss", which gave the better hold-out figures; docs/experiments.md "Mode aggregation",
 # docs/evaluate.md "Ranking for misses").
-# NUS_MEMBERS: the other runs of the nuScenes ensemble, words TAG:SEED[:KEY=VALUE+...] (default "nest5:0:loss.nested_modes=[5]
-# nest15:0:loss.nested_modes=[1,5]", the two nested runs the shipped ensemble joins; docs/experiments.md "Ensembles"; "" for one model).
+# NUS_MEMBERS: the recipes of the other runs of the nuScenes ensemble (default "nuscenes-nest5 nuscenes-nest15",
+# the two nested runs the shipped ensemble joins; docs/experiments.md "Ensembles"; "" for one model).
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -47,54 +28,46 @@ source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 [[ $# -ge 3 ]] || usage
 RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
-ETH_EPOCHS="${ETH_EPOCHS:-24}" ALL_EPOCHS="${ALL_EPOCHS:-24}" ETH_LONG="${ETH_LONG-univ=48 eth=36 hotel=36 zara2=36}"
-ETH_MIRROR="${ETH_MIRROR-eth hotel univ}" ETH_WIDE="${ETH_WIDE-eth hotel zara1 zara2 all}"
-ETH_REFINE="${ETH_REFINE-eth hotel univ zara1 zara2}" ETH_LR1="${ETH_LR1-all}" ETH_TRAINVAL="${ETH_TRAINVAL-eth hotel univ zara1 zara2}" ETH_PREDICT="${ETH_PREDICT-}"
-NUS_EPOCHS="${NUS_EPOCHS:-60}" NUS_SET="${NUS_SET-processes=1 threads=2}" NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}"
-NUS_MEMBERS="${NUS_MEMBERS-nest5:0:loss.nested_modes=[5] nest15:0:loss.nested_modes=[1,5]}"
+RECIPES="${RECIPES:-$REPO/tools/recipes}" ETH_PREDICT="${ETH_PREDICT-}"
+NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}" NUS_MEMBERS="${NUS_MEMBERS-nuscenes-nest5 nuscenes-nest15}"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 
 listed() { [[ " $1 " == *" $2 "* ]]; }                  # listed "a b c" b: is the word in the list
 wanted() { [[ ${#ONLY[@]} -eq 0 ]] || listed "${ONLY[*]}" "$1"; }
 sets() { local kv; for kv in $1; do printf -- '--set\n%s\n' "$kv"; done; }
-# eth_settings SCENE: the `amd train` settings of the model holding SCENE out ("all": the all-scenes model)
-eth_settings() {
-    local settings="${ETH_SET:-}"
-    listed "$ETH_MIRROR" "$1" && settings+=" contrastive.augment.random_mirror=true"
-    listed "$ETH_WIDE" "$1" && settings+=" model.hidden_dim=128"
-    listed "$ETH_REFINE" "$1" && settings+=" model.refine=true" || settings+=" model.refine=false"
-    listed "$ETH_LR1" "$1" && settings+=" optim.lr=0.001"
-    printf '%s' "$settings"
+# recipe_value NAME KEY: a top-level or [data] value of tools/recipes/NAME.toml, unquoted ("" where absent)
+recipe_value() {
+    local file="$RECIPES/$1.toml"
+    [[ -f "$file" ]] || { echo "no recipe $file" >&2; exit 2; }
+    awk -F' *= *' -v key="$2" '$1 == key { gsub(/"/, "", $2); print $2; exit }' "$file"
 }
+trainval() { [[ "$(recipe_value "$1" val_part)" == none ]]; }
 
-# ship NAME DATA_ROOT TRAIN_ARGS TEST_PART SETS EPOCHS [SHIP_ARGS [PREDICT_ARGS [MEMBERS]]]: train (seed 0), predict
-# the test part with best.pt (PREDICT_ARGS but --speed-norm), evaluate, pack; then predict and evaluate the test
-# part once more with the shipped (float16) file and all of PREDICT_ARGS, which the model records with the test
-# metrics of those predictions
-# (docs/shipped-models.md). MEMBERS: more runs of an ensemble shipped as NAME, words TAG:SEED[:KEY=VALUE+...]
-# (each trained as NAME plus those settings into runs/NAME-TAG; the test predictions are of them all).
+# ship NAME DATA_ROOT TEST_PART [SHIP_ARGS [PREDICT_ARGS [MEMBERS]]]: train NAME's recipe, predict the test part
+# with best.pt (PREDICT_ARGS but --speed-norm), evaluate, pack; then predict and evaluate the test part once
+# more with the shipped (float16) file and all of PREDICT_ARGS, which the model records with the test metrics of
+# those predictions (docs/shipped-models.md). MEMBERS: the recipes of more runs of an ensemble shipped as NAME
+# (each trained into runs/<recipe>; the test predictions are of them all).
 ship() {
-    local name="$1" data="$2" train_args="$3" test="$4" settings="$5" epochs="$6" ship_args="${7:-}" predict_args="${8:-}"
+    local name="$1" data="$2" test="$3" ship_args="${4:-}" predict_args="${5:-}"
     wanted "$name" || return 0
     local run="$OUT/runs/$name" pred="$OUT/preds/$name.parquet" report="$OUT/reports/$name"
-    mapfile -t extra < <(sets "$settings")
+    mapfile -t extra < <(sets "${TRAIN_SET:-}")
     # a run's checkpoint records no training speed, so its own predictions leave --speed-norm out; the shipped
     # model (which records it) predicts with it, and the re-score records it
     local speed_args="" run_args="$predict_args"
     if [[ "$predict_args" =~ --speed-norm\ +[a-z]+ ]]; then
         speed_args="${BASH_REMATCH[0]}" run_args="${predict_args/"${BASH_REMATCH[0]}"/}"
     fi
-    # shellcheck disable=SC2086
-    train_run "$name" "$run" "$epochs" "$data" $train_args --seed 0 "${extra[@]}"
-    local checkpoints=(--checkpoint "$run/best.pt") member_args=() word tag seed more
-    for word in ${9:-}; do
-        IFS=: read -r tag seed more <<< "$word"
-        mapfile -t member_extra < <(sets "$settings ${more//+/ }")
-        # shellcheck disable=SC2086
-        train_run "$name-$tag" "$run-$tag" "$epochs" "$data" $train_args --seed "$seed" "${member_extra[@]}"
-        checkpoints+=(--checkpoint "$run-$tag/best.pt")
-        member_args+=(--member "$run-$tag")
+    train_run "$name" "$run" "$(recipe_value "$name" epochs)" "$data" --config "$RECIPES/$name.toml" --seed 0 \
+        "${extra[@]}"
+    local checkpoints=(--checkpoint "$run/best.pt") member_args=() member
+    for member in ${6:-}; do
+        train_run "$member" "$OUT/runs/$member" "$(recipe_value "$member" epochs)" "$data" \
+            --config "$RECIPES/$member.toml" --seed 0 "${extra[@]}"
+        checkpoints+=(--checkpoint "$OUT/runs/$member/best.pt")
+        member_args+=(--member "$OUT/runs/$member")
     done
     # shellcheck disable=SC2086
     [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" "${checkpoints[@]}" --out "$pred" $run_args
@@ -115,8 +88,8 @@ ship() {
 if [[ "$RAW_ETH" != - ]]; then
     [[ -f "$OUT/data/eth-ucy/manifest.json" ]] || timed "preprocess eth-ucy" "$AMD" preprocess eth-ucy "$RAW_ETH" --out "$OUT/data/eth-ucy"
     [[ -f "$OUT/data/eth-ucy.tails" ]] || { timed "label-tail eth-ucy" "$AMD" label-tail "$OUT/data/eth-ucy"; touch "$OUT/data/eth-ucy.tails"; }
-    tv=()                             # the ETH_TRAINVAL scenes that are wanted
-    for scene in $ETH_TRAINVAL; do wanted "eth-ucy-$scene" && tv+=("$scene"); done
+    tv=()                             # the wanted scenes whose recipes train on the val files too
+    for scene in eth hotel univ zara1 zara2; do wanted "eth-ucy-$scene" && trainval "eth-ucy-$scene" && tv+=("$scene"); done
     missing=()                        # wanted scenes the train-and-val root does not hold yet (built before without them)
     for scene in "${tv[@]}"; do [[ -d "$OUT/data/eth-ucy-tv/$scene/train" ]] || missing+=("$scene"); done
     if [[ ${#missing[@]} -gt 0 ]]; then
@@ -132,15 +105,9 @@ if [[ "$RAW_ETH" != - ]]; then
         timed "label-tail eth-ucy-tv" "$AMD" label-tail "$OUT/data/eth-ucy-tv"; touch "$OUT/data/eth-ucy-tv.tails"
     fi
     for scene in eth hotel univ zara1 zara2; do
-        epochs="$ETH_EPOCHS"
-        for kv in $ETH_LONG; do [[ "${kv%%=*}" == "$scene" ]] && epochs="${kv#*=}"; done
-        if listed "$ETH_TRAINVAL" "$scene"; then
-            ship "eth-ucy-$scene" "$OUT/data/eth-ucy-tv" "--train-part $scene/train --val-part none" "$scene/test" \
-                "$(eth_settings "$scene")" "$epochs" "" "$ETH_PREDICT"
-        else
-            ship "eth-ucy-$scene" "$OUT/data/eth-ucy" "--train-part $scene/train" "$scene/test" "$(eth_settings "$scene")" \
-                "$epochs" "" "$ETH_PREDICT"
-        fi
+        root="$OUT/data/eth-ucy"
+        wanted "eth-ucy-$scene" && trainval "eth-ucy-$scene" && root="$OUT/data/eth-ucy-tv"
+        ship "eth-ucy-$scene" "$root" "$scene/test" "" "$ETH_PREDICT"
     done
     if wanted eth-ucy-all; then       # raw/ of the Social-GAN download: every scene's train and val files
         all="$OUT/raw-all/all"
@@ -150,14 +117,13 @@ if [[ "$RAW_ETH" != - ]]; then
         ln -sfn "$(cd "$RAW_ETH/raw/val" && pwd)" "$all/test"      # scored on, never selected on (no validation)
         [[ -f "$OUT/data/eth-ucy-all/manifest.json" ]] || timed "preprocess eth-ucy-all" "$AMD" preprocess eth-ucy "$OUT/raw-all" --out "$OUT/data/eth-ucy-all"
         [[ -f "$OUT/data/eth-ucy-all.tails" ]] || { timed "label-tail eth-ucy-all" "$AMD" label-tail "$OUT/data/eth-ucy-all"; touch "$OUT/data/eth-ucy-all.tails"; }
-        ship eth-ucy-all "$OUT/data/eth-ucy-all" "--train-part all/train --val-part none" all/test \
-            "$(eth_settings all)" "$ALL_EPOCHS" "--scene none" "$ETH_PREDICT"
+        ship eth-ucy-all "$OUT/data/eth-ucy-all" all/test "--scene none" "$ETH_PREDICT"
     fi
 fi
 if [[ "$RAW_NUS" != - ]]; then
     [[ -f "$OUT/data/nuscenes/manifest.json" ]] || timed "preprocess nuscenes" "$AMD" preprocess nuscenes "$RAW_NUS" --out "$OUT/data/nuscenes"
     # Top k% ranked by the Kalman FDE at 2 s, as tools/results_from_zoo.sh (the paper's nuScenes Table 1 horizon)
     [[ -f "$OUT/data/nuscenes.tails" ]] || { timed "label-tail nuscenes" "$AMD" label-tail "$OUT/data/nuscenes" --set prediction_error.horizon_steps=4; touch "$OUT/data/nuscenes.tails"; }
-    ship nuscenes "$OUT/data/nuscenes" "--train-part train" val "$NUS_SET" "$NUS_EPOCHS" "" "$NUS_PREDICT" "$NUS_MEMBERS"
+    ship nuscenes "$OUT/data/nuscenes" val "" "$NUS_PREDICT" "$NUS_MEMBERS"
 fi
 log "done: $OUT (runs/, preds/, reports/); \`amd models\` lists what is shipped"
