@@ -38,7 +38,7 @@ class Predictor:
         """Predictions for raw tracks (a DataFrame, a pyarrow Table, a CSV or Parquet track file) or for a
         preprocessed part (a part folder or an agents.parquet). `scene` names tracks given in memory (the
         sample ids are `scene/time/agent`, as a track file's use its name)."""
-        from amdcli.predict.raw_tracks import is_raw_tracks, read_tracks, tracks_from_table
+        from amdcli.preprocess.raw_tracks import is_raw_tracks, read_tracks, tracks_from_table
         from amdcli.predict.run import load_samples, predictions_for
         from amdcli.predict.scene_run import predict_tracks
 

@@ -62,7 +62,7 @@ def describe(path: Path) -> Info:
         return _dataset(path.parent)
     if path.name == "report.json":
         return _report(path.parent)
-    from amdcli.predict.raw_tracks import is_raw_tracks
+    from amdcli.preprocess.raw_tracks import is_raw_tracks
 
     if path.suffix.lower() in (".csv", ".parquet", ".pq") and is_raw_tracks(path):
         return _tracks(path)
@@ -80,7 +80,7 @@ def describe(path: Path) -> Info:
 
 def _tracks(path: Path) -> Info:
     """A raw track file `amd predict` reads: agents, time span and step, types, and what it would predict."""
-    from amdcli.predict.raw_tracks import read_tracks
+    from amdcli.preprocess.raw_tracks import read_tracks
 
     tracks = read_tracks(path)
     kinds, counts = np.unique(tracks.agent_type.astype(str), return_counts=True)

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from amdcli.predict.raw_tracks import SceneWindow, read_tracks, scene_rows
+from amdcli.preprocess.raw_tracks import SceneWindow, read_tracks, scene_rows
 from amdcli.workspace.runs import newest_run
 from bad_input import invoke, one_error_line, tree_digest
 

@@ -13,7 +13,7 @@ from typer.testing import CliRunner
 
 from amdcli.cli import app
 from amdcli.predict.predictions_io import load_predictions
-from amdcli.predict.raw_tracks import SceneWindow, read_tracks, scene_rows
+from amdcli.preprocess.raw_tracks import SceneWindow, read_tracks, scene_rows
 from conftest import real_data
 from bad_input import one_error_line as _one_error
 

@@ -17,7 +17,7 @@ from amdcli.console import err_console
 from amdcli.data.manifest import AGENTS, find_root, part_dirs
 from amdcli.data.schema import table_metadata
 from amdcli.errors import AmdInputError
-from amdcli.predict.raw_tracks import is_raw_tracks
+from amdcli.preprocess.raw_tracks import is_raw_tracks
 from amdcli.predict.run import PredictConfig, check_out, make_predictor, run_predict
 from amdcli.workspace.data_sets import manifest_dataset
 from amdcli.workspace.models import choose_checkpoint

@@ -11,7 +11,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from amdcli.atomic import atomic_path  # noqa: E402
-from amdcli.predict.raw_tracks import RawTracks  # noqa: E402
+from amdcli.preprocess.raw_tracks import RawTracks  # noqa: E402
 
 
 def plot_scene(tracks: RawTracks, xy: np.ndarray, prob: np.ndarray, agent_ids: np.ndarray, path: Path,

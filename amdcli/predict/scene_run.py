@@ -17,7 +17,7 @@ from amdcli.console import err_console, print_summary
 from amdcli.data.samples import SampleSet
 from amdcli.data.schema import agents_table, table_metadata
 from amdcli.errors import AmdInputError
-from amdcli.predict.raw_tracks import DATASET_WINDOWS, VEHICLE_TYPES, RawTracks, SceneWindow, read_tracks, scene_rows
+from amdcli.preprocess.raw_tracks import DATASET_WINDOWS, VEHICLE_TYPES, RawTracks, SceneWindow, read_tracks, scene_rows
 
 
 def scene_out_path(scene: Path) -> Path:

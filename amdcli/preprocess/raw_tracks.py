@@ -44,11 +44,18 @@ class SceneWindow:
     radius_m: float = np.inf
 
 
-# dataset -> its window and neighbour rule, as `amd preprocess` writes them (preprocess/eth_ucy.py, nuscenes.py)
-DATASET_WINDOWS = {
-    "eth-ucy": SceneWindow(8, 12, 0.4, 16),
-    "nuscenes": SceneWindow(5, 12, 0.5, 32, current_only=True, radius_m=50.0),
-}
+def _dataset_windows() -> dict[str, SceneWindow]:
+    """dataset -> its window and neighbour rule: the defaults `amd preprocess` windows the data sets with."""
+    from amdcli.preprocess.eth_ucy import ETH_UCY_DT_S, EthUcyConfig
+    from amdcli.preprocess.nuscenes_config import DT_S, NuScenesConfig
+
+    eth, nus = EthUcyConfig(), NuScenesConfig()
+    return {"eth-ucy": SceneWindow(eth.history_steps, eth.future_steps, ETH_UCY_DT_S, eth.max_neighbors),
+            "nuscenes": SceneWindow(nus.history_steps, nus.future_steps, DT_S, nus.max_neighbors, current_only=True,
+                                    radius_m=nus.neighbor_radius_m)}
+
+
+DATASET_WINDOWS = _dataset_windows()
 
 
 @dataclass
