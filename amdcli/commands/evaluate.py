@@ -41,4 +41,7 @@ def evaluate(
 
     predictions = list(predictions or []) or default_predictions()
     data = data if data is not None else predictions_data(predictions[0])
+    from amdcli.threads import set_threads
+
+    set_threads()                      # torch threads: the cores free now, as amd predict (amdcli/threads.py)
     run_evaluate(predictions, data, out, cfg, tails, overwrite)

@@ -39,4 +39,7 @@ def label_tail(
     if not figures:
         overrides.append("figures=false")
     cfg = load_config(TailConfig, config, overrides)
+    from amdcli.threads import set_threads
+
+    set_threads()                      # torch threads: the cores free now, as amd predict (amdcli/threads.py)
     run(input_path, cfg, out=out, by=by, overwrite=overwrite)
