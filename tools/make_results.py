@@ -73,7 +73,7 @@ class Builder(PaperTables, Narrative, ZooSections):
 
     def build_zoo(self) -> str:
         sections = [self.zoo_head(), self.summary(), self.protocol(), self.shipped_models(), self.table5(),
-                    self.table1(), self.table2(), self.table3(), self.table4()]
+                    self.table1(), self.table2(), self.table3(), self.table4(), self.rankings()]
         if self.abl_dir:
             sections += [self.table6(), self.table6_nuscenes()]
         return "\n".join(sections)

@@ -11,6 +11,11 @@ run; never the evaluation set val).
     .venv/bin/python tools/mode_ranking.py data/nuscenes/train
     .venv/bin/python tools/mode_ranking.py data/nuscenes/train --checkpoint runs/nuscenes-full/best.pt
     .venv/bin/python tools/mode_ranking.py data/nuscenes/train --checkpoint runs/a/best.pt --checkpoint runs/b/best.pt
+    .venv/bin/python tools/mode_ranking.py data/nuscenes/val --all --miss-cost 5 --miss-cost 10 --miss-cost 20 \
+        --miss-cost 40 --record docs/rankings       # the trade-off figure of docs/results.md (val.json, val.png)
+
+--record DIR writes every ranking's figures to DIR/<part>.json and their trade-off (minADE_5 against MR_5, each
+point labelled with its minFDE_1) to DIR/<part>.png.
 """
 
 from __future__ import annotations
@@ -45,7 +50,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--all", action="store_true", help="every sample of the part, not only its scene hold-out")
     ap.add_argument("--miss-cost", type=float, action="append", default=None,
                     help=f"the miss ranking's cost of a miss in metres (repeat; default {MISS_COST_M:g})")
+    ap.add_argument("--record", type=Path, default=None, help="write DIR/<part>.json and DIR/<part>.png")
     args = ap.parse_args(argv)
+    RECORDS.clear()
     args.miss_cost = args.miss_cost or [MISS_COST_M]
     checkpoints = [resolve_checkpoint(c) for c in args.checkpoint or ["nuscenes"]]
     predictor = AMDPredictor(checkpoints if len(checkpoints) > 1 else checkpoints[0])
@@ -82,25 +89,64 @@ def main(argv: list[str] | None = None) -> None:
                           f"{gt[s_bin.tolist(), -1, 0].std():.0f} m")
             print(f"  MR_{k} (any ranking's floor for MR_5) {float(miss_rate(loc, gt, mask, k).double().mean()):.3f}, "
                   f"minADE_{k} {float(min_ade(loc, gt, mask, k).mean()):.3f}")
-        _scores(f"ranked by {ranking:11s}", loc, gt, mask)
+        _scores(f"ranked by {ranking:11s}", loc, gt, mask, ranking)
     mirrored = predictor.predict(samples, _recipe(predictor, "coverage", True, False), show_progress=False)
-    _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask)
+    _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask, "coverage, mirrored")
     merged = predictor.predict(samples, _recipe(predictor, "coverage", True, True), show_progress=False)
-    _scores("mirrored, aggregated (--aggregate on)", torch.from_numpy(merged.loc)[keep], gt, mask)
+    _scores("mirrored, aggregated (--aggregate on)", torch.from_numpy(merged.loc)[keep], gt, mask,
+            "coverage, merged")
     prob, loc, scale = (torch.from_numpy(a)[keep] for a in (merged.model_prob, merged.loc, merged.scale))
     for cost in args.miss_cost:       # the same merged modes, ranked again (in batches: [B, K, 144 K] costs)
         ranked = torch.cat([rank_modes("miss", prob[i:i + 512], loc[i:i + 512], scale[i:i + 512],
                                        miss=(cost, MISS_RADIUS_M))[1] for i in range(0, len(loc), 512)])
-        _scores(f"aggregated, ranked for misses (--ranking miss, miss_cost_m={cost:g})", ranked, gt, mask)
+        _scores(f"aggregated, ranked for misses (--ranking miss, miss_cost_m={cost:g})", ranked, gt, mask,
+                f"miss {cost:g} m, merged")
+    if args.record:
+        _record(args.record, args.part.name, f"{' + '.join(args.checkpoint or ['nuscenes'])} on {args.part}"
+                f"{'' if args.all else ' (scene hold-out)'}, {int(keep.sum())} targets")
 
 
-def _scores(label: str, loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor) -> None:
+RECORDS: list[dict] = []
+
+
+def _scores(label: str, loc: torch.Tensor, gt: torch.Tensor, mask: torch.Tensor, name: str = "") -> None:
     k = loc.shape[1]
+    RECORDS.append({"ranking": name or label, "minADE_5": float(min_ade(loc, gt, mask, 5).mean()),
+                    f"minADE_{k}": float(min_ade(loc, gt, mask, k).mean()),
+                    "minFDE_1": float(min_fde(loc, gt, mask, 1).mean()),
+                    "MR_5": float(miss_rate(loc, gt, mask, 5).double().mean()),
+                    f"MR_{k}": float(miss_rate(loc, gt, mask, k).double().mean())})
     print(f"  {label}: minADE_5 {float(min_ade(loc, gt, mask, 5).mean()):.3f}  minADE_{k} "
           f"{float(min_ade(loc, gt, mask, k).mean()):.3f}  minFDE_{k} {float(min_fde(loc, gt, mask, k).mean()):.3f}  "
           f"minFDE_1 {float(min_fde(loc, gt, mask, 1).mean()):.3f}  "
           f"MR_5 {float(miss_rate(loc, gt, mask, 5).double().mean()):.3f}  "
           f"MR_{k} {float(miss_rate(loc, gt, mask, k).double().mean()):.3f}")
+
+
+def _record(folder: Path, part: str, title: str) -> None:
+    """DIR/<part>.json (every ranking's figures) and DIR/<part>.png (minADE_5 against MR_5, minFDE_1 written)."""
+    import json
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{part}.json").write_text(json.dumps({"title": title, "records": RECORDS}, indent=1) + "\n")
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for r in RECORDS:
+        miss = r["ranking"].startswith("miss")
+        ax.scatter(r["MR_5"], r["minADE_5"], color="tab:red" if miss else "tab:blue", s=28, zorder=3)
+        ax.annotate(f"{r['ranking']}\nminFDE_1 {r['minFDE_1']:.2f}", (r["MR_5"], r["minADE_5"]), fontsize=6.5,
+                    xytext=(4, 3), textcoords="offset points")
+    ax.set_xlabel("MR_5 (share of targets whose 5 first modes all miss by 2 m or more)")
+    ax.set_ylabel("minADE_5 (m)")
+    ax.set_title(title, fontsize=8)
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(folder / f"{part}.png", dpi=120)
+    plt.close(fig)
 
 
 if __name__ == "__main__":

@@ -141,6 +141,26 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
                 "--record docs/ablations`). The paper's Table 6 at 2 s: A 1.55/2.41, E 1.45/2.02, F 1.08/1.66 on its "
                 "Top 1 %.\n\n" + table(seeds))
 
+    def rankings(self) -> str:
+        """The trade-off between the rankings on nuScenes val (tools/mode_ranking.py --record docs/rankings)."""
+        record = Path(__file__).resolve().parents[1] / "docs" / "rankings" / "val.json"
+        if not record.is_file():
+            return ""
+        data = json.loads(record.read_text())
+        rows = [f"| {r['ranking']} | {r['minADE_5']:.3f} | {r['minFDE_1']:.3f} | {r['MR_5']:.3f} |"
+                for r in data["records"]]
+        return ("## Rankings on nuScenes val: the trade-off\n\n"
+                "Which of the shipped ensemble's modes come first changes minADE_5, minFDE_1 and MR_5 (best-of-10 "
+                "figures do not move): the coverage ranking spreads the first five modes over the model's mixture, "
+                "the miss ranking packs them where the truth is likely to fall within 2 m, at a cost per miss in "
+                "metres. The shipped model ranks for misses at 20 m (chosen on the scene hold-out of train, "
+                "docs/experiments.md); this figure, on val, is for a user to pick another (`amd predict --ranking "
+                "coverage`, or `--set miss_cost_m=C`); nothing was chosen from it. "
+                f"{data['title']}; `.venv/bin/python tools/mode_ranking.py data/nuscenes/val --all --miss-cost 5 "
+                "--miss-cost 10 --miss-cost 20 --miss-cost 40 --record docs/rankings`.\n\n"
+                "![minADE_5 against MR_5 for each ranking on nuScenes val](rankings/val.png)\n\n"
+                "| ranking | minADE_5 | minFDE_1 | MR_5 |\n|---|---|---|---|\n" + "\n".join(rows) + "\n")
+
     def shipped_models(self) -> str:
         rows = []
         for m in self.zoo_models():
