@@ -89,18 +89,19 @@ def main(argv: list[str] | None = None) -> None:
                           f"{gt[s_bin.tolist(), -1, 0].std():.0f} m")
             print(f"  MR_{k} (any ranking's floor for MR_5) {float(miss_rate(loc, gt, mask, k).double().mean()):.3f}, "
                   f"minADE_{k} {float(min_ade(loc, gt, mask, k).mean()):.3f}")
-        _scores(f"ranked by {ranking:11s}", loc, gt, mask, ranking)
+        _scores(f"ranked by {ranking:11s}", loc, gt, mask,
+                f"{ranking}{f' {MISS_COST_M:g} m' if ranking == 'miss' else ''}, one view")
     mirrored = predictor.predict(samples, _recipe(predictor, "coverage", True, False), show_progress=False)
-    _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask, "coverage, mirrored")
+    _scores("mirrored + coverage (--mirror on)", torch.from_numpy(mirrored.loc)[keep], gt, mask, "coverage, both views")
     merged = predictor.predict(samples, _recipe(predictor, "coverage", True, True), show_progress=False)
     _scores("mirrored, aggregated (--aggregate on)", torch.from_numpy(merged.loc)[keep], gt, mask,
-            "coverage, merged")
+            "coverage, both views merged")
     prob, loc, scale = (torch.from_numpy(a)[keep] for a in (merged.model_prob, merged.loc, merged.scale))
     for cost in args.miss_cost:       # the same merged modes, ranked again (in batches: [B, K, 144 K] costs)
         ranked = torch.cat([rank_modes("miss", prob[i:i + 512], loc[i:i + 512], scale[i:i + 512],
                                        miss=(cost, MISS_RADIUS_M))[1] for i in range(0, len(loc), 512)])
         _scores(f"aggregated, ranked for misses (--ranking miss, miss_cost_m={cost:g})", ranked, gt, mask,
-                f"miss {cost:g} m, merged")
+                f"miss {cost:g} m, both views merged")
     if args.record:
         _record(args.record, args.part.name, f"{' + '.join(args.checkpoint or ['nuscenes'])} on {args.part}"
                 f"{'' if args.all else ' (scene hold-out)'}, {int(keep.sum())} targets")
@@ -134,12 +135,15 @@ def _record(folder: Path, part: str, title: str) -> None:
 
     folder.mkdir(parents=True, exist_ok=True)
     (folder / f"{part}.json").write_text(json.dumps({"title": title, "records": RECORDS}, indent=1) + "\n")
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    points: dict[tuple, list[str]] = {}          # rankings with the same figures share a point
     for r in RECORDS:
-        miss = r["ranking"].startswith("miss")
-        ax.scatter(r["MR_5"], r["minADE_5"], color="tab:red" if miss else "tab:blue", s=28, zorder=3)
-        ax.annotate(f"{r['ranking']}\nminFDE_1 {r['minFDE_1']:.2f}", (r["MR_5"], r["minADE_5"]), fontsize=6.5,
-                    xytext=(4, 3), textcoords="offset points")
+        points.setdefault((r["MR_5"], r["minADE_5"], r["minFDE_1"]), []).append(r["ranking"])
+    fig, ax = plt.subplots(figsize=(7.0, 4.6))
+    for (mr, ade5, fde1), names in points.items():
+        miss = names[0].startswith("miss")
+        ax.scatter(mr, ade5, color="tab:red" if miss else "tab:blue", s=28, zorder=3)
+        ax.annotate(" = ".join(names) + f"\nminFDE_1 {fde1:.2f}", (mr, ade5), fontsize=6.5, xytext=(4, 3),
+                    textcoords="offset points", ha="right" if mr > 0.57 else "left")
     ax.set_xlabel("MR_5 (share of targets whose 5 first modes all miss by 2 m or more)")
     ax.set_ylabel("minADE_5 (m)")
     ax.set_title(title, fontsize=8)
