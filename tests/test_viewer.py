@@ -1,9 +1,11 @@
-"""cases.html of `amd evaluate` (amdcli/evaluate/viewer.py): the worst and tail cases, their numbers as the
-predictions hold them, sorted worst first, and the page's own script drawing them (run under node where present)."""
+"""report.html of `amd evaluate` (amdcli/evaluate/viewer.py): the worst and tail cases of every model, each with
+every model that predicted it, their numbers as the predictions hold them, the tables; and the page opened in a
+real headless browser (Chromium; .ci/run installs it and sets AMD_REQUIRE_BROWSER=1), its script drawing them."""
 
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -19,46 +21,49 @@ from amdcli.predict.predictions_io import load_predictions
 from test_evaluate import _tails, _write_preds
 
 S = 20
+BROWSER = shutil.which("chromium") or shutil.which("chromium-browser")
 
 
-def _cases(html: str) -> dict:
-    return json.loads(re.search(r'<script id="cases" type="application/json">(.*?)</script>', html, re.S).group(1))
+def _data(html: str) -> dict:
+    return json.loads(re.search(r'<script id="data" type="application/json">(.*?)</script>', html, re.S).group(1))
 
 
 @pytest.fixture
 def report(tmp_path):
     root = write_synthetic_root(tmp_path / "data", {"test": S}, lanes=True)
-    # sample i: modes i/4 and i/2 m off the truth, so sample 19 is the worst
+    # model "two": sample i has modes i/4 and i/2 m off the truth (sample 19 is its worst); model "flat": 1 m off
     off = np.arange(S, dtype=float)[:, None, None] * np.array([[0.25, 0.0], [0.5, 0.0]])   # [S, 2, 2]
-    sid = _write_preds(root / "test", tmp_path / "p.parquet", off, np.full((S, 2), 0.5))
+    sid = _write_preds(root / "test", tmp_path / "two.parquet", off, np.full((S, 2), 0.5))
+    _write_preds(root / "test", tmp_path / "flat.parquet", np.ones((S, 1, 2)), np.ones((S, 1)), model="flat")
     top = np.zeros(S, bool)
     top[[3, 17]] = True
-    _tails(sid, root / "test" / "tails.parquet", top_5pct=top, top_1pct=np.isin(np.arange(S), [17]))
-    res = CliRunner().invoke(app, ["evaluate", str(tmp_path / "p.parquet"), "--data", str(root / "test"), "--out",
-                                   str(tmp_path / "rep"), "--set", "viewer_cases=4"])
+    _tails(sid, root / "test" / "tails.parquet", top_5pct=top, top_1pct=np.isin(np.arange(S), [17]),
+           sharp_turn=np.isin(np.arange(S), [3]))
+    res = CliRunner().invoke(app, ["evaluate", str(tmp_path / "two.parquet"), str(tmp_path / "flat.parquet"),
+                                   "--data", str(root / "test"), "--out", str(tmp_path / "rep"),
+                                   "--set", "viewer_cases=4"])
     assert res.exit_code == 0, res.output
-    assert "cases.html to look through the cases" in res.output
+    assert "report.html" in res.output
     return tmp_path
 
 
-def test_cases_are_the_worst_and_the_tail_sorted_worst_first(report):
-    html = (report / "rep" / "cases.html").read_text()
-    (name, cases), = _cases(html)["models"].items()
-    assert name == "two on test"
-    fde = [c["min_fde"] for c in cases]
-    assert fde == sorted(fde, reverse=True) and cases[0]["kind"] == "among the worst"
-    # every synthetic sample is a frame of one target agent: the worst is its worst frame (19), then the tail
-    # cases (17, 3), worst first
-    ids = [c["sample_id"] for c in cases]
-    pred = load_predictions(report / "p.parquet")
-    order = list(pred.sample_id)
-    assert [order.index(i) for i in ids] == [19, 17, 3]
-    assert [c["kind"] for c in cases] == ["among the worst", "a tail case", "a tail case"]
-    assert [c["tier"] for c in cases] == ["", "Top 1%", "Top 5%"]
-    first = order.index(ids[0])
-    np.testing.assert_allclose(cases[0]["modes"], pred.local[first], atol=0.005)
-    np.testing.assert_allclose(cases[0]["min_fde"], 19 * 0.25, atol=0.01)
-    assert "cases.html" in (report / "rep" / "report.md").read_text()
+def test_cases_hold_every_model_and_the_tail(report):
+    data = _data((report / "rep" / "report.html").read_text())
+    assert data["models"] == ["two", "flat"]
+    order = list(load_predictions(report / "two.parquet").sample_id)
+    cases = {order.index(c["sample_id"]): c for c in data["cases"]}
+    # every synthetic sample is a frame of one target agent: each model's worst is its worst frame (two: 19; flat,
+    # equal everywhere: the first, 0), then the tail cases 17 and 3
+    assert set(cases) == {19, 17, 3, 0}
+    assert cases[19]["why"][0] == "among the worst of two" and "a tail case of two" in cases[17]["why"]
+    assert (cases[17]["tier"], cases[3]["tier"], cases[19]["tier"]) == ("Top 1%", "Top 5%", "")
+    assert cases[3]["tags"] == ["sharp_turn"] and cases[19]["tags"] == []
+    pred = load_predictions(report / "two.parquet")
+    np.testing.assert_allclose(cases[19]["by_model"]["two"]["modes"], pred.local[19], atol=0.005)
+    assert cases[19]["by_model"]["two"]["min_fde"] == pytest.approx(19 * 0.25, abs=0.01)
+    assert cases[19]["by_model"]["flat"]["min_fde"] == pytest.approx(np.sqrt(2), abs=0.01)   # the other model too
+    assert any(t["title"].startswith("Table") for t in data["tables"])
+    assert "report.html" in (report / "rep" / "report.md").read_text()
 
 
 def test_no_viewer_when_asked_for_none(tmp_path):
@@ -67,30 +72,35 @@ def test_no_viewer_when_asked_for_none(tmp_path):
     res = CliRunner().invoke(app, ["evaluate", str(tmp_path / "p.parquet"), "--data", str(root / "test"), "--out",
                                    str(tmp_path / "rep"), "--set", "viewer_cases=0"])
     assert res.exit_code == 0, res.output
-    assert not (tmp_path / "rep" / "cases.html").exists()
+    assert not (tmp_path / "rep" / "report.html").exists()
 
 
-def test_text_in_the_cases_cannot_end_the_script(tmp_path):
-    case = {"sample_id": "</script><b>x", "lanes": [], "nbrs": [], "hist": [[0, 0]], "fut": [[1, 0]],
-            "modes": [[[1, 0]]], "prob": [1.0]}
-    html = write_viewer(tmp_path / "cases.html", "a <title>", {"m": [case]}).read_text()
-    assert html.count("</script>") == 2 and _cases(html)["models"]["m"][0]["sample_id"] == "</script><b>x"
+def test_text_in_the_data_cannot_end_the_script(tmp_path):
+    case = {"sample_id": "</script><b>x", "lanes": [], "nbrs": [], "hist": [[0, 0]], "fut": [[1, 0]], "tags": [],
+            "by_model": {"m": {"modes": [[[1, 0]]], "prob": [1.0], "min_ade": 0, "min_fde": 0}}}
+    html = write_viewer(tmp_path / "report.html", "a <title>", ["m"], [case], []).read_text()
+    assert html.count("</script>") == 2 and _data(html)["cases"][0]["sample_id"] == "</script><b>x"
     assert "a &lt;title>" in html
 
 
-@pytest.mark.skipif(shutil.which("node") is None, reason="node is not installed (the page's script runs in it)")
-def test_the_pages_script_draws_every_mode(report):
-    html = str(report / "rep" / "cases.html")
-    script = r"""
-const fs = require("fs");
-const html = fs.readFileSync(process.argv[1], "utf8");
-const json = html.match(/<script id="cases" type="application\/json">([\s\S]*?)<\/script>/)[1];
-const code = html.match(/<script>\n([\s\S]*?)<\/script>/)[1];
-global.document = {getElementById: id => (id === "cases" ? {textContent: json} : null)};
-const {DATA, svgFor} = new Function(code + "\nreturn {DATA, svgFor};")();
-const c = Object.values(DATA.models)[0][0];
-process.stdout.write(svgFor(c));
-"""
-    svg = subprocess.run(["node", "-e", script, html], capture_output=True, text=True, check=True).stdout
-    assert svg.startswith("<svg") and svg.count('class="mode"') == 2 and svg.count('class="fut"') == 1
-    assert svg.count('class="lane"') >= 1
+@pytest.mark.skipif(BROWSER is None and not os.environ.get("AMD_REQUIRE_BROWSER"),
+                    reason="no Chromium here (.ci/run installs it)")
+def test_the_page_draws_in_a_headless_browser(report, tmp_path):
+    assert BROWSER, "AMD_REQUIRE_BROWSER is set but chromium is not installed"
+    page = (report / "rep" / "report.html").as_uri()
+    flags = [BROWSER, "--headless", "--no-sandbox", "--disable-gpu", "--hide-scrollbars", "--window-size=1200,700",
+             "--enable-logging=stderr", "--v=0"]
+    dom = subprocess.run([*flags, "--dump-dom", page], capture_output=True, text=True, timeout=120)
+    assert "Uncaught" not in dom.stderr, dom.stderr[-2000:]                 # the script ran without an error
+    panels = re.findall(r'<div class="panel">.*?</svg>', dom.stdout, re.S)
+    assert len(panels) == 2                                                  # both models, side by side
+    assert panels[0].count('class="mode"') == 2 and panels[1].count('class="mode"') == 1
+    assert dom.stdout.count('class="case"') == len(_data((report / "rep" / "report.html").read_text())["cases"])
+    shot = tmp_path / "shot.png"
+    subprocess.run([*flags, f"--screenshot={shot}", page], capture_output=True, timeout=120, check=True)
+    import matplotlib.image as mpimg
+
+    pixels = mpimg.imread(shot)[..., :3]                                     # [H, W, 3] in 0..1
+    red = (pixels[..., 0] > 0.7) & (pixels[..., 1] < 0.3) & (pixels[..., 2] < 0.3)
+    green = (pixels[..., 1] > 0.5) & (pixels[..., 0] < 0.3) & (pixels[..., 2] < 0.3)
+    assert red.sum() > 50 and green.sum() > 20                               # the modes and the truth are drawn

@@ -31,7 +31,7 @@ def report_markdown(tables: list[PaperTable], inputs: list[dict], figures: list[
     parts.append("")
     parts += [markdown_table(t) for t in tables]
     if figures:
-        parts += ["## Figures", ""] + [f"[{Path(f).name}]({f}): the worst and tail cases to look through in a browser"
+        parts += ["## Figures", ""] + [f"[{Path(f).name}]({f}): the tables and the worst and tail cases in a browser"
                                        if f.endswith(".html") else f"![{Path(f).stem}]({f})" for f in figures] + [""]
     return "\n".join(parts)
 

@@ -24,7 +24,7 @@ from amdcli.evaluate.tables import POOLED, ModelInfo, paper_tables
 from amdcli.predict.predictions_io import Predictions, load_predictions
 
 NUSCENES_HORIZONS_S = (2.0, 4.0, 6.0)
-VIEWER = "cases.html"
+VIEWER = "report.html"
 
 
 @dataclass
@@ -38,7 +38,7 @@ class EvaluateConfig:
     figures: bool = True
     offroad: bool = True        # nuScenes: the off-road rate per k, where the raw rasters are found (evaluate/offroad.py)
     figure_cases: int = 6
-    viewer_cases: int = 50      # cases.html: each model's worst (one per agent) and as many tail cases (0: none)
+    viewer_cases: int = 50      # report.html: each model's worst (one per agent) and as many tail cases (0: none)
     seed: int = 0
 
 
@@ -149,16 +149,52 @@ def _ablation_flags() -> dict[str, tuple[bool, ...]]:
     return {name: (f.ta, f.moco, f.ic, f.dcl) for name, f in ABLATIONS.items()}
 
 
+NOT_TAGS = ("all", "rest", "normal")
+
+
 def _tier(sub: dict[str, np.ndarray], i: int) -> str:
     """The narrowest Top k % error tier sample i is in ("" for none)."""
     return next((label for label, key in ERROR_SUBSETS if key.startswith("top_") and key in sub and sub[key][i]), "")
 
 
-def _figures(scored: list[Scored], out: Path, cfg: EvaluateConfig, full_s: float) -> list[str]:
-    """Worst and a sample of tail cases, per model on its first part: PNGs in figures/ and all of them in
-    cases.html (evaluate/viewer.py)."""
+def _viewer_cases(picks: list, sets: dict, n: int, full_s: float) -> list[dict]:
+    """report.html's cases: every model's n worst and n tail cases, each with every model scored on its part."""
+    from amdcli.evaluate.viewer import case_record, mode_record
+
+    wanted: dict[str, dict[str, dict]] = {}                     # part -> sample id -> agent, why
+    for s, _, agents, worst, tails in picks:
+        for why, idx in (("among the worst", worst[:n]), ("a tail case", tails[:n])):
+            for i in idx:
+                e = wanted.setdefault(s.gt.part, {}).setdefault(str(s.pred.sample_id[i]),
+                                                                 {"agent": str(agents[i]), "why": []})
+                e["why"].append(f"{why} of {s.scores.model}")
+    cases = []
+    for part, entries in wanted.items():
+        ids = np.array(list(entries), object)
+        rows, _ = positions(sets[part].sample_id, ids)
+        scoring = [(s, fde, *positions(s.pred.sample_id, ids)) for s, fde, *_ in picks if s.gt.part == part]
+        for j, sid in enumerate(ids):
+            by_model, first = {}, None
+            for s, fde, pos, found in scoring:
+                if found[j]:
+                    i = int(pos[j])
+                    ade = s.scores.metrics[(full_s, s.scores.num_modes)]["minADE"]
+                    by_model[s.scores.model] = mode_record(s.pred.local[i], s.pred.mode_prob[i], ade[i], fde[i])
+                    first = first or (s, i)
+            sub = first[0].scores.subsets
+            tags = sorted(k for k, m in sub.items() if k not in NOT_TAGS and not k.startswith("top_") and m[first[1]])
+            cases.append(case_record(sets[part], int(rows[j]),
+                                     {"sample_id": str(sid), "agent": entries[sid]["agent"], "part": part,
+                                      "tier": _tier(sub, first[1]), "tags": tags, "why": entries[sid]["why"]},
+                                     by_model))
+    return cases
+
+
+def _figures(scored: list[Scored], out: Path, cfg: EvaluateConfig, full_s: float, tables: list) -> list[str]:
+    """Worst and a sample of tail cases, per model on its first part: PNGs in figures/, and report.html with
+    the tables and the cases of every model side by side (evaluate/viewer.py)."""
     from amdcli.evaluate.figures import case_samples, pick_cases, plot_cases, target_agents
-    from amdcli.evaluate.viewer import case_record, write_viewer
+    from amdcli.evaluate.viewer import write_viewer
 
     picks, done = [], set()
     n_view = max(cfg.figure_cases if cfg.figures else 0, cfg.viewer_cases)
@@ -170,23 +206,23 @@ def _figures(scored: list[Scored], out: Path, cfg: EvaluateConfig, full_s: float
         sub = s.scores.subsets
         tail = sub.get("top_5pct")
         if tail is None:
-            cols = [c for c in sub if c not in ("all", "normal", "rest")]
+            cols = [c for c in sub if c not in NOT_TAGS]
             tail = np.any([sub[c] for c in cols], axis=0) if cols else None
         agents = target_agents(s.gt.path, s.pred.sample_id)
         picks.append((s, fde, agents, *pick_cases(fde, tail, n_view, cfg.seed, agents)))
     wanted: dict[str, list] = {}
     for s, _, _, worst, tails in picks:
         wanted.setdefault(s.gt.part, []).extend(s.pred.sample_id[np.r_[worst, tails].astype(np.int64)])
-    sets = {part: case_samples(next(s.gt.path for s, *_ in picks if s.gt.part == part), np.array(ids, object))
+    sets = {part: case_samples(next(s.gt.path for s, *_ in picks if s.gt.part == part),
+                               np.unique(np.array(ids, object).astype(str)).astype(object))
             for part, ids in wanted.items() if ids}
-    files, viewer = [], {}
-    for s, fde, agents, worst, tails in picks:
-        if s.gt.part not in sets:
-            continue
+    picks = [p for p in picks if p[0].gt.part in sets]
+    files = []
+    for s, fde, _, worst, tails in picks if cfg.figures and cfg.figure_cases else []:
         samples = sets[s.gt.part]
         safe = s.scores.model.replace("/", "-").replace(":", "-")
         for kind, idx in (("worst", worst[:cfg.figure_cases]), ("tail", tails[:cfg.figure_cases])):
-            if len(idx) == 0 or not cfg.figures or not cfg.figure_cases:
+            if len(idx) == 0:
                 continue
             rows, _ = positions(samples.sample_id, s.pred.sample_id[idx])
             titles = [f"{s.pred.sample_id[i]}  minFDE {fde[i]:.2f} m" for i in idx]
@@ -194,22 +230,11 @@ def _figures(scored: list[Scored], out: Path, cfg: EvaluateConfig, full_s: float
                               out / "figures" / f"{safe}_{kind}.png",
                               f"{s.scores.model} on {s.gt.part}: {kind} cases (K={s.scores.num_modes})")
             files.append(f"figures/{path.name}")
-        if cfg.viewer_cases:
-            ade = s.scores.metrics[(full_s, s.scores.num_modes)]["minADE"]
-            idx = np.r_[worst[:cfg.viewer_cases], tails[:cfg.viewer_cases]].astype(np.int64)
-            idx = idx[np.argsort(-fde[idx], kind="stable")]                   # the list: worst first
-            rows, _ = positions(samples.sample_id, s.pred.sample_id[idx])
-            kinds = np.isin(idx, worst)
-            viewer[f"{s.scores.model} on {s.gt.part}"] = [
-                case_record(samples, int(r), s.pred.local[i], s.pred.mode_prob[i],
-                            {"sample_id": str(s.pred.sample_id[i]), "agent": str(agents[i]),
-                             "min_ade": round(float(ade[i]), 2), "min_fde": round(float(fde[i]), 2),
-                             "tier": _tier(s.scores.subsets, int(i)),
-                             "kind": "among the worst" if w else "a tail case"})
-                for i, r, w in zip(idx, rows, kinds)]
-    if viewer:
-        write_viewer(out / VIEWER, f"amd evaluate: worst and tail cases (minADE/minFDE over K, {full_s:g} s)",
-                     viewer)
+    if cfg.viewer_cases and picks:
+        cases = _viewer_cases(picks, sets, cfg.viewer_cases, full_s)
+        write_viewer(out / VIEWER, f"amd evaluate (minADE/minFDE over K at {full_s:g} s)",
+                     [s.scores.model for s, *_ in picks], cases,
+                     [{"title": t.title, "columns": t.columns, "rows": t.rows, "note": t.note} for t in tables])
         files.append(VIEWER)
     return files
 
@@ -232,7 +257,7 @@ def run_evaluate(pred_paths: list[Path], data: Path, out: Path, cfg: EvaluateCon
                "num_modes": s.scores.num_modes, "meta": s.pred.meta} for s in scored]
     with atomic_output_dir(Path(out), overwrite, stage="evaluate", inputs=[*pred_paths, data, tails]) as tmp:
         wants = (cfg.figures and cfg.figure_cases) or cfg.viewer_cases
-        figures = _figures(scored, tmp, cfg, horizons[-1]) if wants else []
+        figures = _figures(scored, tmp, cfg, horizons[-1], tables) if wants else []
         write_report(tmp, tables, records, inputs, asdict(cfg) | {"horizons_s": horizons, "table1_horizon_s": t1},
                      figures)
         save_config(cfg, tmp / "config.toml")
@@ -241,7 +266,7 @@ def run_evaluate(pred_paths: list[Path], data: Path, out: Path, cfg: EvaluateCon
         n = sum(not f.endswith(".html") for f in figures)
         console.print(f"report: {Path(out) / 'report.md'} (+ report.csv, report.json"
                       f"{f', {n} figure' + ('s' if n != 1 else '') if n else ''}"
-                      f"{f', {VIEWER} to look through the cases' if VIEWER in figures else ''})")
+                      f"{f', {VIEWER} to look through the tables and cases' if VIEWER in figures else ''})")
         untagged = sorted({s.scores.part for s in scored if set(s.scores.subsets) <= {"all"}})
         if untagged:
             from amdcli.console import err_console
