@@ -26,7 +26,7 @@ import numpy as np  # noqa: E402
 from amdcli.artifact.load import load_model  # noqa: E402
 from amdcli.cluster.config import ClusterConfig  # noqa: E402
 from amdcli.cluster.run import _tails_for  # noqa: E402
-from amdcli.cluster.tsne import embed_2d, subsample, tail_tier  # noqa: E402
+from amdcli.cluster.tsne import embed_2d, subsample, tail_tier, tier_scatter  # noqa: E402
 from amdcli.contrastive.diagnostics import label_diagnostics, tags_for_diagnostics, tail_silhouette  # noqa: E402
 from amdcli.contrastive.encode import encode_all  # noqa: E402
 from amdcli.contrastive.iterative_clustering import kmeans_labels  # noqa: E402
@@ -67,14 +67,7 @@ def main(argv: list[str] | None = None) -> None:
         pick = panels[name]["pick"]
     fig, axes = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 5.0), squeeze=False)
     for ax, (name, p) in zip(axes[0], panels.items()):
-        names, xy, tier = p["names"], p["xy"], p["tier"]
-        rest = tier == len(names) - 1
-        ax.scatter(xy[rest, 0], xy[rest, 1], s=4, c="#c8c8c8", linewidths=0, label=f"rest ({int(rest.sum())})")
-        colors = plt.get_cmap("autumn")(np.linspace(0, 0.85, max(len(names) - 1, 1)))
-        for i in reversed(range(len(names) - 1)):                                # the tightest tier on top
-            m = tier == i
-            if m.any():
-                ax.scatter(xy[m, 0], xy[m, 1], s=12, color=colors[i], linewidths=0, label=f"{names[i]} ({int(m.sum())})")
+        tier_scatter(ax, p["xy"], p["tier"], p["names"])
         ax.set(xticks=[], yticks=[], title=f"{name}: Top 5 % silhouette {p['silhouette_top5']:+.3f}, "
                                            f"k-means NMI {p['nmi_top5']:.3f}")
         ax.title.set_fontsize(9)

@@ -41,6 +41,17 @@ def tail_tier(tags: dict[str, np.ndarray]) -> tuple[np.ndarray, list[str]]:
     return out, [f"Top {t.split('_')[1][:-3]}%" for t in tiers] + ["rest"]
 
 
+def tier_scatter(ax, xy: np.ndarray, tier: np.ndarray, names: list[str]) -> None:
+    """xy [S, 2] on `ax`, grey for the rest and a colour per Top k % tier (tail_tier), the tightest on top."""
+    rest = tier == len(names) - 1
+    ax.scatter(xy[rest, 0], xy[rest, 1], s=5, c="#c8c8c8", linewidths=0, label=f"rest ({int(rest.sum())})")
+    colors = plt.get_cmap("autumn")(np.linspace(0, 0.85, max(len(names) - 1, 1)))
+    for i in reversed(range(len(names) - 1)):
+        m = tier == i
+        if m.any():
+            ax.scatter(xy[m, 0], xy[m, 1], s=14, color=colors[i], linewidths=0, label=f"{names[i]} ({int(m.sum())})")
+
+
 def tsne_figure(xy: np.ndarray, labels: np.ndarray, tags: dict[str, np.ndarray] | None, path: Path,
                 title: str) -> None:
     panels = 2 if tags else 1
@@ -61,15 +72,8 @@ def tsne_figure(xy: np.ndarray, labels: np.ndarray, tags: dict[str, np.ndarray] 
         ax.legend(title=f"cluster (samples){more}", fontsize=6, title_fontsize=7, markerscale=2,
                   ncol=max(1, -(-len(shown) // 20)), loc="upper left", bbox_to_anchor=(1.0, 1.0), frameon=False)
     if tags:
-        tier, names = tail_tier(tags)
         ax = axes[0, 1]
-        rest = tier == len(names) - 1
-        ax.scatter(xy[rest, 0], xy[rest, 1], s=5, c="#c8c8c8", linewidths=0, label=f"rest ({int(rest.sum())})")
-        colors = plt.get_cmap("autumn")(np.linspace(0, 0.85, max(len(names) - 1, 1)))
-        for i in reversed(range(len(names) - 1)):       # the tightest tier on top
-            m = tier == i
-            if m.any():
-                ax.scatter(xy[m, 0], xy[m, 1], s=14, color=colors[i], linewidths=0, label=f"{names[i]} ({int(m.sum())})")
+        tier_scatter(ax, xy, *tail_tier(tags))
         ax.set(title="coloured by tightest long-tail tier (Top k%)", xticks=[], yticks=[],
                xlabel="t-SNE 1 (no unit)", ylabel="t-SNE 2")
         ax.legend(fontsize=8, markerscale=1.5, loc="best")
