@@ -108,3 +108,15 @@ def test_a_run_predicts_as_its_recipe_says(tmp_path):
     a, b, c = (load_predictions(outs[n]) for n in ("recipe", "typed", "plain"))
     np.testing.assert_array_equal(a.local, b.local)
     assert a.meta["ranking"] == "probability" and c.meta["ranking"] == "coverage"
+
+
+def test_a_run_folders_recipe_toml_is_what_the_run_predicts_by(tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    _save(run / "best.pt", {"recipe": PredictionRecipe(8, 12, 0.4, max_neighbors=6).to_dict()})
+    write_recipe(PredictionRecipe(8, 12, 0.4, ranking="miss", miss_cost_m=8.0, max_neighbors=6), run / "recipe.toml")
+    recipe = AMDPredictor(run / "best.pt").recipe
+    assert (recipe.ranking, recipe.miss_cost_m) == ("miss", 8.0)          # the user's edit
+    write_recipe(PredictionRecipe(8, 12, 0.5, max_neighbors=6), run / "recipe.toml")
+    with pytest.raises(AmdInputError, match="recipe.toml.*dt_s 0.5 differs from the checkpoint's 0.4"):
+        AMDPredictor(run / "best.pt")

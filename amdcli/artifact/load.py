@@ -10,7 +10,7 @@ import torch
 
 from amdcli.artifact.checkpoint import BEST, LAST, load_state_checked, model_config_from
 from amdcli.artifact.index import resolve_checkpoint
-from amdcli.artifact.recipe import recipe_of
+from amdcli.artifact.recipe import RECIPE, read_recipe, recipe_of
 from amdcli.artifact.shipped_file import SHIPPED_SUFFIX, read_model_state, run_states
 from amdcli.errors import AmdInputError
 
@@ -62,6 +62,20 @@ def _load_ensemble(paths: list[Path], device):
                    "member_configs": [c for _, meta in loaded for c in meta["member_configs"] or [meta["config"]]]}
 
 
+CONTRACT = ("history_steps", "future_steps", "dt_s", "max_neighbors", "max_lanes")
+
+
+def run_folder_recipe(path: Path, recorded):
+    """A run folder's recipe.toml, which a user may edit to change how the run predicts (ranking, views, speed
+    normalisation, miss cost); its window and caps must stay the checkpoint's."""
+    recipe = read_recipe(path)
+    for key in CONTRACT:
+        if getattr(recipe, key) != getattr(recorded, key):
+            raise AmdInputError(path, f"{key} {getattr(recipe, key)!r} differs from the checkpoint's "
+                                      f"{getattr(recorded, key)!r} (only the prediction settings may be edited)")
+    return recipe
+
+
 def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = "cpu"):
     """(AMDModel in eval mode on `device`, meta) from a run's last.pt / best.pt (or a run folder: best.pt),
     a shipped `.amdw` file, or a shipped model's name (amdcli.zoo); a list of several, or a shipped ensemble,
@@ -89,6 +103,8 @@ def load_model(checkpoint_path: Path | list[Path], device: torch.device | str = 
     meta["shipped"] = state.get("name") if path.suffix == SHIPPED_SUFFIX else None
     meta["predict"] = dict(state.get("predict") or {})     # a shipped model's recorded `amd predict` choices
     meta["recipe"] = recipe_of(state, [run["config"] or {} for run in runs])
+    if path.suffix != SHIPPED_SUFFIX and (path.parent / RECIPE).is_file():
+        meta["recipe"] = run_folder_recipe(path.parent / RECIPE, meta["recipe"])
     meta["members"] = []
     meta["member_configs"] = [run["config"] for run in runs] if len(runs) > 1 else []
     return model, meta
