@@ -29,22 +29,23 @@ from amdcli.predict.speed_norm import SpeedReference, faster_only, window_factor
 
 @dataclass
 class PredictConfig:
-    """What `amd predict` reads from --config / --set (CLI options override these)."""
+    """What `amd predict` reads from --config / --set (CLI options override these); each `auto` (and -1) takes
+    the model's prediction recipe (artifact/recipe.py, resolve_recipe)."""
 
     model: str = "amd"          # amd | cv | kalman
     ranking: str = "auto"       # which AMD modes come first: coverage | miss | probability (predict/mode_ranking.py)
-                                # | auto (= what a shipped model records, else coverage)
+                                # | auto (the recipe's: coverage for a run, miss for the shipped nuScenes model)
     miss_cost_m: float = -1.0   # the miss ranking: metres of endpoint error a miss costs (-1: the model's recipe,
                                 # MISS_COST_M unless it records another)
     miss_radius_m: float = -1.0  # ... and the endpoint distance that counts as one (-1: the recipe's, MISS_RADIUS_M)
     mirror: str = "auto"        # cover the modes of the scene and of its mirror image: on | off | auto (= on for a
                                 # model trained with contrastive.augment.random_mirror, under the coverage ranking
-                                # or to aggregate)
+                                # or to aggregate, as its recipe says)
     aggregate: str = "auto"     # the K modes predicted = the mirrored prediction's 2K modes merged by k-means
-                                # (predict/mode_aggregation.py): on | off | auto (= what a shipped model records)
+                                # (predict/mode_aggregation.py): on | off | auto (the recipe's)
     speed_norm: str = "auto"    # scale a window whose speed lies outside the training scenes' range to the training
                                 # speed (predict/speed_norm.py): on | fast (only windows faster than the range) | off
-                                # | auto (= what a shipped model records)
+                                # | auto (the recipe's)
     batch_size: int = 256
     device: str = "cpu"
     threads: int = 0            # torch threads; 0 = the cores free now (amdcli/threads.py), OMP_NUM_THREADS where set
