@@ -1,8 +1,9 @@
 """`amd info PATH`: what a file or folder of the pipeline is, from its own metadata (nothing is computed).
 
 Knows the preprocessed root (manifest.json), a part folder, any amdcli Parquet file (its kind, stage,
-schema version, rows and metadata), a run folder (config, epochs, the last metrics row), a checkpoint,
-a cluster folder and an evaluation report.
+schema version, rows and metadata), a run folder (config, epochs, the last metrics row, its recipe), a
+checkpoint, a shipped model, a raw track file, a recipe.toml or other TOML config, a cluster folder and an
+evaluation report (report.json / report.html).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from amdcli.data.schema import table_metadata
 from amdcli.errors import AmdInputError
 
 RUN_CONFIG = "config.toml"
+RECIPE = "recipe.toml"
 METRICS = "metrics.csv"
 RUN_FILES = ("best.pt", "last.pt", METRICS)
 # The config keys a run summary shows (the whole config is in RUN_DIR/config.toml).
@@ -74,8 +76,32 @@ def describe(path: Path) -> Info:
         return _shipped(path)
     if path.name == METRICS:
         return Info(path, "training metrics (metrics.csv)", tables=[_metrics_table(path)])
+    if path.name == RECIPE:
+        return _recipe(path)
+    if path.suffix == ".toml":
+        return _toml(path)
+    if path.name == "report.html":
+        return _report(path.parent)
     raise AmdInputError(path, "not a file amdcli reads (a track file, .parquet, .pt, .amdw, manifest.json, "
-                              "report.json, metrics.csv)")
+                              "report.json, report.html, metrics.csv, recipe.toml or a .toml config)")
+
+
+def _recipe(path: Path) -> Info:
+    """A run's prediction recipe (artifact/recipe.py): how `amd predict`'s auto options predict with it."""
+    from amdcli.artifact.recipe import read_recipe
+
+    recipe = read_recipe(path).to_dict()
+    return Info(path, "prediction recipe (amd train; amd predict's auto options take it)",
+                [(k, _fmt(v)) for k, v in recipe.items()])
+
+
+def _toml(path: Path) -> Info:
+    """A config file (`--config`, or the config.toml saved beside an output): its settings, flattened."""
+    try:
+        cfg = _flat(tomllib.loads(path.read_text()))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise AmdInputError(path, f"not valid TOML ({exc})") from None
+    return Info(path, "config (TOML: --config, or saved beside an output)", [(k, _fmt(v)) for k, v in cfg.items()])
 
 
 def _tracks(path: Path) -> Info:
@@ -192,6 +218,12 @@ def _run(run: Path) -> Info:
         state = "not a JSON object" if (run / "run.json").is_file() else "no run.json"
         rows.append(("finished", f"no ({state}): continue with amd train --out {run} --resume"))
     rows += [(f, "yes" if (run / f).is_file() else "no") for f in ("best.pt", "last.pt", "pseudo_labels.parquet")]
+    if (run / RECIPE).is_file():
+        from amdcli.artifact.recipe import read_recipe
+
+        r = read_recipe(run / RECIPE)
+        rows.append(("predicts by", f"{RECIPE}: ranking {r.ranking}, mirror {'on' if r.mirror else 'off'}, "
+                                    f"aggregate {'on' if r.aggregate else 'off'}, speed_norm {r.speed_norm}"))
     tables = [_metrics_table(run / METRICS)] if (run / METRICS).is_file() else []
     return Info(run, "training run folder (amd train)", rows, tables)
 
@@ -214,6 +246,7 @@ def _report(folder: Path) -> Info:
         raise AmdInputError(folder / "report.json", f"not valid JSON ({exc.msg})") from None
     inputs = [[i.get("model"), i.get("part"), i.get("samples"), i.get("num_modes")] for i in report.get("inputs", [])]
     rows = [("tables", ", ".join(t.get("key", "?") for t in report.get("tables", []))),
-            ("figures", str(len(report.get("figures", []))))]
+            ("figures", str(len(report.get("figures", [])))),
+            ("report.html", "yes (open it in a browser)" if (folder / "report.html").is_file() else "no")]
     return Info(folder, "evaluation report (amd evaluate)", rows,
                 [("inputs", ["model", "part", "samples", "K"], inputs)])

@@ -66,6 +66,11 @@ def test_tiny_run_clamps_the_queue_with_a_note(tiny_run):
     assert info["contrastive.queue_size"] == "20" and info["best.pt"] == "yes"
     assert describe(run).tables[0][0].startswith("metrics.csv")
     assert describe(run / "best.pt").kind == "AMD checkpoint"
+    assert info["predicts by"].startswith("recipe.toml: ranking coverage")
+    recipe = describe(run / "recipe.toml")
+    assert recipe.kind.startswith("prediction recipe") and dict(recipe.rows)["ranking"] == "coverage"
+    config = dict(describe(run / "config.toml").rows)
+    assert config["contrastive.queue_size"] == "20"
 
 
 def test_challenge_json_from_the_devkit_layout(tmp_path):
@@ -117,6 +122,12 @@ def test_info_knows_every_file_kind_amdcli_reads_or_writes(tmp_path):
     (tmp_path / "rep" / "report.json").write_text('{"tables": [{"key": "table4"}], "figures": [], "inputs": []}')
     res = run.invoke(app, ["info", str(tmp_path / "rep" / "report.json")])
     assert res.exit_code == 0 and "evaluation report" in res.output and "table4" in res.output
+    (tmp_path / "rep" / "report.html").write_text("<html></html>")
+    res = run.invoke(app, ["info", str(tmp_path / "rep" / "report.html")])
+    assert res.exit_code == 0 and "open it in a browser" in res.output
+    (tmp_path / "bad.toml").write_text("a = [")
+    res = run.invoke(app, ["info", str(tmp_path / "bad.toml")])
+    assert res.exit_code == 2 and "not valid TOML" in res.output
     (tmp_path / "x.txt").write_text("?")
     res = run.invoke(app, ["info", str(tmp_path / "x.txt")])
     assert res.exit_code == 2 and "a track file, .parquet, .pt, .amdw" in res.output
