@@ -58,6 +58,7 @@ def test_cases_hold_every_model_and_the_tail(report):
     assert cases[19]["why"][0] == "among the worst of two" and "a tail case of two" in cases[17]["why"]
     assert (cases[17]["tier"], cases[3]["tier"], cases[19]["tier"]) == ("Top 1%", "Top 5%", "")
     assert cases[3]["tags"] == ["sharp_turn"] and cases[19]["tags"] == []
+    assert "among the worst in sharp_turn of two" in cases[3]["why"]          # each subset's worst cases too
     pred = load_predictions(report / "two.parquet")
     np.testing.assert_allclose(cases[19]["by_model"]["two"]["modes"], pred.local[19], atol=0.005)
     assert cases[19]["by_model"]["two"]["min_fde"] == pytest.approx(19 * 0.25, abs=0.01)

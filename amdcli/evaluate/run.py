@@ -150,6 +150,7 @@ def _ablation_flags() -> dict[str, tuple[bool, ...]]:
 
 
 NOT_TAGS = ("all", "rest", "normal")
+SUBSET_CASES = 10           # report.html: the worst of each tail subset, besides the worst overall
 
 
 def _tier(sub: dict[str, np.ndarray], i: int) -> str:
@@ -157,13 +158,22 @@ def _tier(sub: dict[str, np.ndarray], i: int) -> str:
     return next((label for label, key in ERROR_SUBSETS if key.startswith("top_") and key in sub and sub[key][i]), "")
 
 
+def _subset_worst(fde: np.ndarray, mask: np.ndarray, agents: np.ndarray, n: int) -> np.ndarray:
+    """The n worst samples of a subset by minFDE, one per target agent (its worst frame)."""
+    idx = np.flatnonzero(mask & np.isfinite(fde))
+    idx = idx[np.argsort(-fde[idx], kind="stable")]
+    _, first = np.unique(np.asarray(agents)[idx].astype(str), return_index=True)
+    return idx[np.sort(first)][:n]
+
+
 def _viewer_cases(picks: list, sets: dict, n: int, full_s: float) -> list[dict]:
     """report.html's cases: every model's n worst and n tail cases, each with every model scored on its part."""
     from amdcli.evaluate.viewer import case_record, mode_record
 
     wanted: dict[str, dict[str, dict]] = {}                     # part -> sample id -> agent, why
-    for s, _, agents, worst, tails in picks:
-        for why, idx in (("among the worst", worst[:n]), ("a tail case", tails[:n])):
+    for s, _, agents, worst, tails, extra in picks:
+        groups = [("among the worst", worst[:n]), ("a tail case", tails[:n])]
+        for why, idx in groups + [(f"among the worst in {k}", i) for k, i in extra]:
             for i in idx:
                 e = wanted.setdefault(s.gt.part, {}).setdefault(str(s.pred.sample_id[i]),
                                                                  {"agent": str(agents[i]), "why": []})
@@ -209,16 +219,21 @@ def _figures(scored: list[Scored], out: Path, cfg: EvaluateConfig, full_s: float
             cols = [c for c in sub if c not in NOT_TAGS]
             tail = np.any([sub[c] for c in cols], axis=0) if cols else None
         agents = target_agents(s.gt.path, s.pred.sample_id)
-        picks.append((s, fde, agents, *pick_cases(fde, tail, n_view, cfg.seed, agents)))
+        worst, tails = pick_cases(fde, tail, n_view, cfg.seed, agents)
+        # report.html steps through the worst of each tail subset too
+        extra = [(k, _subset_worst(fde, m, agents, SUBSET_CASES)) for k, m in sub.items()
+                 if cfg.viewer_cases and k not in NOT_TAGS]
+        picks.append((s, fde, agents, worst, tails, extra))
     wanted: dict[str, list] = {}
-    for s, _, _, worst, tails in picks:
-        wanted.setdefault(s.gt.part, []).extend(s.pred.sample_id[np.r_[worst, tails].astype(np.int64)])
+    for s, _, _, worst, tails, extra in picks:
+        idx = np.r_[worst, tails, *[i for _, i in extra]].astype(np.int64)
+        wanted.setdefault(s.gt.part, []).extend(s.pred.sample_id[idx])
     sets = {part: case_samples(next(s.gt.path for s, *_ in picks if s.gt.part == part),
                                np.unique(np.array(ids, object).astype(str)).astype(object))
             for part, ids in wanted.items() if ids}
     picks = [p for p in picks if p[0].gt.part in sets]
     files = []
-    for s, fde, _, worst, tails in picks if cfg.figures and cfg.figure_cases else []:
+    for s, fde, _, worst, tails, _ in picks if cfg.figures and cfg.figure_cases else []:
         samples = sets[s.gt.part]
         safe = s.scores.model.replace("/", "-").replace(":", "-")
         for kind, idx in (("worst", worst[:cfg.figure_cases]), ("tail", tails[:cfg.figure_cases])):
