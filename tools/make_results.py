@@ -75,7 +75,7 @@ class Builder(PaperTables, Narrative, ZooSections):
         sections = [self.zoo_head(), self.summary(), self.protocol(), self.shipped_models(), self.table5(),
                     self.table1(), self.table2(), self.table3(), self.table4(), self.rankings()]
         if self.abl_dir:
-            sections += [self.table6(), self.table6_nuscenes()]
+            sections += [self.table6(), self.table6_nuscenes(), self.fig4_nuscenes()]
         return "\n".join(sections)
 
     def _result_dirs(self) -> list[Path]:

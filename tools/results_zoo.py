@@ -141,6 +141,25 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
                 "--record docs/ablations`). The paper's Table 6 at 2 s: A 1.55/2.41, E 1.45/2.02, F 1.08/1.66 on its "
                 "Top 1 %.\n\n" + table(seeds))
 
+    def fig4_nuscenes(self) -> str:
+        """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py, recorded in docs/figures/fig4-nuscenes.json)."""
+        record = Path(__file__).resolve().parents[1] / "docs" / "figures" / "fig4-nuscenes.json"
+        if not record.is_file():
+            return ""
+        data = json.loads(record.read_text())
+        rows = [f"| {name} | {p['silhouette_top5']:+.3f} | {p['nmi_top5']:.3f} |" for name, p in data["panels"].items()]
+        return ("## Fig. 4 on nuScenes: the feature space (val)\n\n"
+                "t-SNE of the features the contrastive losses act on (`model.encode`), for the Table 6 runs of one "
+                "seed, coloured by the Top k % tiers; the Top 5 % silhouette against the rest (cosine, in feature "
+                "space: 0 where the tail mixes with the rest) and the NMI of a k-means of the features (k = 20) with "
+                "the Top 5 % tag measure what the picture shows. The paper's Fig. 4 shows the full model separating "
+                "head and tail and noMoCo dispersing the tail; the silhouettes below say how far that holds here "
+                "(docs/experiments.md, Table 6 on nuScenes). `.venv/bin/python "
+                "tools/fig4_nuscenes.py " + " ".join([data["part"], *data["runs"]]) +
+                " --out docs/figures/fig4-nuscenes.png`.\n\n"
+                "![t-SNE of full, noMoCo and noDCL on nuScenes val](figures/fig4-nuscenes.png)\n\n"
+                "| run | Top 5 % silhouette | k-means NMI with Top 5 % |\n|---|---|---|\n" + "\n".join(rows) + "\n")
+
     def rankings(self) -> str:
         """The trade-off between the rankings on nuScenes val (tools/mode_ranking.py --record docs/rankings)."""
         record = Path(__file__).resolve().parents[1] / "docs" / "rankings" / "val.json"
