@@ -61,7 +61,8 @@ def test_two_processes_agree_on_the_weights(tmp_path):
 
     assert all(r["grad_ratio"] > 0 for r in read_metrics(out / "metrics.csv"))   # the diagnostics under DDP
     assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(
-        ["config.toml", "metrics.csv", "last.pt", "best.pt", "pseudo_labels.parquet", "loss_curve.png", "run.json"])
+        ["config.toml", "recipe.toml", "metrics.csv", "last.pt", "best.pt", "pseudo_labels.parquet", "loss_curve.png",
+         "run.json"])
 
 
 @pytest.mark.real_data
