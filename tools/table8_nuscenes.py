@@ -1,0 +1,56 @@
+"""Paper Table 8 on nuScenes from the recorded runs (docs/ablations/nuscenes-seedS-table8-*/, written by
+tools/ablations_nuscenes.sh --set ... --record --tag table8-...): minADE/minFDE over all K modes on val at 2 s
+(Top 1 %, Top 5 %, All) and 6 s (All) for each setting, beside the full model's Table 6 seeds (mean ± std).
+
+    .venv/bin/python tools/table8_nuscenes.py docs/ablations
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from table6_nuscenes import _mean_std, seed_records  # noqa: E402
+
+CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
+LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
+
+
+def setting_records(root: Path) -> list[tuple[str, int, dict]]:
+    """(settings, seed, {(horizon, subset): record}) of every record made with extra settings."""
+    out = []
+    for d in sorted(Path(root).glob("nuscenes-seed*-table8-*")):
+        schedule = json.loads((d / "schedule.json").read_text())
+        report = json.loads((d / "report" / "report.json").read_text())
+        k = max(r["k"] for r in report["records"])
+        cells = {(float(r["horizon_s"]), r["subset"]): r for r in report["records"]
+                 if r["k"] == k and r["part"] == "val"}
+        settings = schedule["settings"].replace("--set ", "")
+        out.append((settings, int(schedule["seed"]), cells))
+    return out
+
+
+def table(root: Path) -> str:
+    lines = ["| setting | seed | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
+    full = [s["full"] for s in seed_records(root).values() if "full" in s]
+    if full:
+        cells = [f"{_mean_std([r[c]['minADE'] for r in full])} / {_mean_std([r[c]['minFDE'] for r in full])}"
+                 for c in CELLS]
+        lines.append(f"| full (lambda1 = 1, lambda2 = 0.1), Table 6 | {len(full)} seeds | " + " | ".join(cells) + " |")
+    for settings, seed, rec in setting_records(root):
+        cells = [f"{rec[c]['minADE']:.3f} / {rec[c]['minFDE']:.3f}" for c in CELLS]
+        lines.append(f"| {settings} | {seed} | " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("root", type=Path, help="the folder holding nuscenes-seedS-table8-* records (docs/ablations)")
+    print(table(ap.parse_args(argv).root))
+
+
+if __name__ == "__main__":
+    main()
