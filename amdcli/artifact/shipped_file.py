@@ -110,8 +110,8 @@ def shipped_recipe(state: dict[str, Any]) -> PredictionRecipe:
 
 
 def write_shipped(state: dict[str, Any], path: Path) -> str:
-    """Seal `state`'s records (meta_sha256) with the recipe they give (shipped_recipe), write it atomically and return the file's sha256 (refusing anything
-    weights_only cannot read)."""
+    """Seal `state`'s records (meta_sha256) with the recipe they give (shipped_recipe), write it atomically and
+    return the file's sha256 (refusing anything weights_only cannot read)."""
     path = Path(path)
     state = {**state, "recipe": shipped_recipe(state).to_dict()}
     state["meta_sha256"] = meta_sha256(state)

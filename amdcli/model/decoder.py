@@ -15,7 +15,7 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from amdcli.model.layers import MLP, _fused_only, gru_steps
+from amdcli.model.layers import MLP, needs_torch_gru, gru_steps
 
 STEP_INPUT = 16
 
@@ -34,7 +34,7 @@ class MultiModalDecoder(nn.Module):
     def paths(self, f_cross: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """F_cross [B, K, D] -> loc [B, K, T_f, 2], scale [B, K, T_f, 2] (> 0)."""
         b, k, d = f_cross.shape
-        if _fused_only(self.gru):
+        if needs_torch_gru(self.gru):
             h0 = f_cross.reshape(1, b * k, d)                                  # [1, B*K, D]
             x = self.step_embed.expand(b * k, -1, -1)                          # [B*K, T_f, STEP_INPUT]
             out, _ = self.gru(x, h0.contiguous())                              # [B*K, T_f, D]

@@ -60,8 +60,7 @@ def small_embedding(num: int, dim: int) -> nn.Embedding:
     return emb
 
 
-
-def _fused_only(gru: nn.GRU) -> bool:
+def needs_torch_gru(gru: nn.GRU) -> bool:
     """Whether `gru` must run as torch's GRU: under autograd (training keeps torch's) or in a form gru_steps
     does not cover."""
     return torch.is_grad_enabled() or gru.num_layers != 1 or gru.bidirectional or not gru.batch_first
@@ -89,7 +88,7 @@ def gru_last(gru: nn.GRU, x: torch.Tensor) -> torch.Tensor:
     Without autograd it runs step by step (gru_steps): the input gates of all steps in one matmul, then one
     small matmul per step, about 1.4x faster than torch's fused GRU on 1-2 CPU threads for the short sequences
     of this model, with the same numbers."""
-    if _fused_only(gru):
+    if needs_torch_gru(gru):
         return gru(x)[1][0]
     gates_in = torch.nn.functional.linear(x, gru.weight_ih_l0, gru.bias_ih_l0)   # [N, T, 3H]
     return gru_steps(gru, gates_in, x.new_zeros(x.shape[0], gru.hidden_size))

@@ -123,11 +123,6 @@ class AMDPredictor:
         return list(self.meta.get("member_configs") or []) or [self.meta.get("config") or {}]
 
     @property
-    def trained_mirrored(self) -> bool:
-        """Whether the model (every member) was trained on mirrored scenes (contrastive.augment.random_mirror)."""
-        return all(c.get("contrastive", {}).get("augment", {}).get("random_mirror", False) for c in self.configs)
-
-    @property
     def nested_modes(self) -> list[int]:
         """The nested best-of-k sets the model was trained with (`loss.nested_modes`), kept first by the ranking;
         none for an ensemble, whose merged modes are no member's own."""
