@@ -9,8 +9,9 @@
 # Runs go to OUT/seedS/<variant> (one process of one thread each, so two can share 2 cores; an unfinished run is
 # resumed, a finished one kept), the report to OUT/seedS/report; --record copies schedule.json and
 # report/report.json (paths relative to OUT) to RECORD/nuscenes-seedS/ (RECORD/nuscenes-seedS-NAME/ with --tag, so
-# variants run apart are recorded apart; tools/table6_nuscenes.py merges a seed's records). --train-only stops
-# after training.
+# variants run apart are recorded apart; tools/table6_nuscenes.py merges a seed's records). Each run's best.pt is
+# also scored on the scene hold-out of train (tools/holdout_tails.py, the split choices are made on), recorded as
+# holdout.jsonl beside the report. --train-only stops after training.
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
 [[ $# -ge 2 ]] || { sed -n '2,11p' "$0" >&2; exit 2; }
@@ -44,6 +45,14 @@ for v in $VARIANTS; do
         --set processes=1 --set threads=1 "${SETTINGS[@]}" "${resume[@]}" > "$run.log" 2>&1
 done
 [[ "$TRAIN_ONLY" == 1 ]] && exit 0
+mkdir -p "$RUNS/holdout"
+HOLDOUT="$RUNS/holdout$TAG.jsonl"
+rm -f "$HOLDOUT"
+for v in $VARIANTS; do
+    [[ -f "$RUNS/holdout/$v.jsonl" ]] || timed "holdout $v" "$PYTHON" "$REPO/tools/holdout_tails.py" "$DATA/train" \
+        "$RUNS/$v/best.pt" --json "$RUNS/holdout/$v.jsonl" > /dev/null
+    cat "$RUNS/holdout/$v.jsonl" >> "$HOLDOUT"
+done
 preds=()
 for v in $VARIANTS; do
     [[ -f "$RUNS/predictions/$v.parquet" ]] || timed "predict $v" "$AMD" predict "$DATA/val" \
@@ -56,11 +65,12 @@ timed "evaluate" "$AMD" evaluate "${preds[@]}" --data "$DATA" --out "$REPORT" --
 if [[ -n "$RECORD" ]]; then
     dest="$RECORD/nuscenes-seed$SEED$TAG"
     mkdir -p "$dest/report"
-    "$PYTHON" - "$ROOT" "$REPORT/report.json" "$dest" "$SEED" "$EPOCHS" "$VARIANTS" "${SETTINGS[*]:-}" <<'PY'
+    "$PYTHON" - "$ROOT" "$REPORT/report.json" "$dest" "$SEED" "$EPOCHS" "$VARIANTS" "${SETTINGS[*]:-}" "$HOLDOUT" <<'PY'
 import json, subprocess, sys
-root, report, dest, seed, epochs, variants, settings = sys.argv[1:]
+root, report, dest, seed, epochs, variants, settings, holdout = sys.argv[1:]
 text = open(report).read().replace(root + "/", "OUT/")
 open(f"{dest}/report/report.json", "w").write(text)
+open(f"{dest}/holdout.jsonl", "w").write(open(holdout).read().replace(root + "/", "OUT/"))
 commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
 json.dump({"dataset": "nuscenes", "seed": int(seed), "epochs": int(epochs), "variants": variants,
            "settings": settings, "val_part": "train:holdout", "scored_on": "val", "commit": commit},
