@@ -10,7 +10,7 @@ import torch
 from amdcli.losses.dcl_loss import dcl_loss
 from amdcli.losses.moco_loss import moco_loss
 from amdcli.contrastive.diagnostics import (STATE_TAGS, chance_losses, gradient_alignment, label_diagnostics,
-                                      tail_tags)
+                                            queue_diagnostics, tail_tags)
 
 
 def test_cluster_sizes_entropy_and_the_tail_in_small_clusters():
@@ -86,3 +86,23 @@ def test_tail_silhouette_is_high_where_the_tail_has_its_own_region():
     mixed = rng.normal([1.0, 1.0], 0.3, (220, 2))
     assert tail_silhouette(mixed, flag) < 0.1                 # a random minority: no region of its own
     assert math.isnan(tail_silhouette(mixed, np.zeros(220, bool)))
+
+
+def test_queue_hard_negatives_and_dcl_positives_on_a_hand_made_queue():
+    # training set of 6 samples, 1 and 4 in the Top 5 %; the queue holds samples 0, 1, 4 and one empty slot
+    tail = torch.tensor([False, True, False, False, True, False])
+    labels = torch.tensor([0, 1, 0, 1, 1, -1])
+    queue_index = torch.tensor([0, 1, 4, -1])
+    e = torch.eye(3)
+    queue = torch.stack([e[0], e[1], e[2], e[0]])                     # [Q, D]
+    q = torch.stack([e[1], e[0]])                                     # query 0 is like queue key 1, query 1 like key 0
+    anchors = torch.tensor([4, 2])                                    # a tail anchor, then a head anchor
+    exclude = torch.tensor([[False, False, True, False], [False] * 4])  # anchor 4's own key is no negative
+    d = queue_diagnostics(q, queue, queue_index, exclude, 1, anchors, tail, labels)
+    assert math.isclose(d["queue_top5"], 2 / 3)                       # the empty slot does not count
+    assert d["hard_top5_tail"] == 1.0 and d["hard_top5_head"] == 0.0  # hardest: key 1 (tail) and key 0 (head)
+    # |P_i|: anchor 4 (label 1) has no other anchor of label 1 and queue keys 1, 4 -> 2; anchor 2 (label 0) key 0 -> 1
+    assert d["dcl_pos_tail"] == 2.0 and d["dcl_pos_head"] == 1.0
+    wide = queue_diagnostics(q, queue, queue_index, exclude, 0, anchors, tail)   # top_k 0: the whole queue
+    assert math.isclose(wide["hard_top5_tail"], 1 / 2) and math.isclose(wide["hard_top5_head"], 2 / 3)
+    assert "dcl_pos_tail" not in wide

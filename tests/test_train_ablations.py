@@ -8,6 +8,8 @@ import pytest
 import torch
 
 from amdcli.artifact.checkpoint import read_checkpoint
+from amdcli.tails.config import TailConfig
+from amdcli.tails.label import label_tail
 from amdcli.train.config import resolve_train_config
 from amdcli.train.loop import fit
 from amdcli.train.metrics_log import read_metrics
@@ -60,6 +62,7 @@ def test_motion_pseudo_labels_from_the_start_and_the_diagnostics_in_metrics(eth_
     the embedding beside it; every row carries the label, chance and gradient diagnostics."""
     cfg = resolve_train_config(None, TINY + ["epochs=2", f'contrastive.label_source="{source}"',
                                              "contrastive.diag_every=2", "contrastive.augment.query_p=0.5"])
+    label_tail(eth_root / "eth" / "train", TailConfig(), overwrite=True, quiet=True)   # the tags the queue figures read
     fit(eth_root, tmp_path / "run", cfg, quiet=True)
     rows = read_metrics(tmp_path / "run" / "metrics.csv")
     assert all(r["dcl"] > 0 for r in rows)
@@ -72,3 +75,4 @@ def test_motion_pseudo_labels_from_the_start_and_the_diagnostics_in_metrics(eth_
         assert 0 < r["label_min_share"] <= r["label_max_share"] < 1 and 0 < r["label_entropy"] <= 1
         assert r["moco_chance"] == pytest.approx(math.log(17)) and r["dcl_chance"] == pytest.approx(math.log(127))
         assert r["grad_ratio"] > 0 and -1 <= r["grad_cos"] <= 1
+        assert 0 <= r["queue_top5"] <= 1 and 0 <= r["hard_top5_head"] <= 1 and r["dcl_pos_head"] > 0

@@ -8,6 +8,10 @@
   nothing), to read the logged losses against.
 - gradients on the shared trunk (the parameters both L_task and the contrastive terms reach): the norm of the
   contrastive gradient over the task gradient's, and their cosine.
+- the queue and the positives at one step: the Top 5 % share of MoCo-DT's queue and of the Top-K hard negatives
+  of tail and of other queries (does the queue hold the tail, are tail queries pushed from it?), and the number
+  of DCL positives |P_i| of tail and other anchors (Eq. 8's w_r = (1 - alpha)(|P_i| + 1) / |P_i| follows from it:
+  DCL can only treat the tail apart where tail anchors have fewer same-label partners).
 """
 
 from __future__ import annotations
@@ -24,7 +28,8 @@ SMALL_SHARE = 0.10
 STATE_TAGS = ("rapid_acceleration", "rapid_deceleration", "sharp_lane_change", "sharp_turn")
 LABEL_COLUMNS = ("label_max_share", "label_min_share", "label_entropy", "label_nmi_top1", "label_nmi_top5",
                  "label_nmi_state", "label_small_share", "label_small_top1", "label_small_top5")
-DIAG_COLUMNS = ("moco_chance", "dcl_chance", "grad_ratio", "grad_cos")
+QUEUE_COLUMNS = ("queue_top5", "hard_top5_tail", "hard_top5_head", "dcl_pos_tail", "dcl_pos_head")
+DIAG_COLUMNS = ("moco_chance", "dcl_chance", "grad_ratio", "grad_cos", *QUEUE_COLUMNS)
 
 
 def tail_tags(part_dir: Path, sample_id: np.ndarray) -> dict[str, np.ndarray] | None:
@@ -118,3 +123,38 @@ def gradient_alignment(task: torch.Tensor, contrastive: torch.Tensor,
     if nt == 0.0 or nc == 0.0:
         return (math.nan if nt == 0.0 else 0.0), math.nan
     return nc / nt, float(t @ c) / (nt * nc)
+
+
+@torch.no_grad()
+def queue_diagnostics(q: torch.Tensor, queue: torch.Tensor, queue_index: torch.Tensor, exclude: torch.Tensor | None,
+                      top_k: int, anchor_index: torch.Tensor, tail: torch.Tensor,
+                      labels: torch.Tensor | None = None) -> dict[str, float]:
+    """The QUEUE_COLUMNS figures of one step: q [B, D] the queries, queue [Q, D] with queue_index [Q] (training-set
+    index, -1 = empty), exclude [B, Q] bool (no negatives), anchor_index [B], tail [S] bool (Top 5 %), labels [S]
+    long pseudo-labels (-1 = none) or None. NaN where a group is empty."""
+    filled = queue_index >= 0
+    q_tail = torch.where(filled, tail[queue_index.clamp(min=0)], torch.zeros_like(filled))       # [Q]
+    a_tail = tail[anchor_index]                                                                 # [B]
+    out = {"queue_top5": _mean(q_tail[filled])}
+    sim = (q @ queue.T).masked_fill(~filled[None], float("-inf"))                              # [B, Q]
+    if exclude is not None:
+        sim = sim.masked_fill(exclude, float("-inf"))
+    value, hard = sim.topk(min(top_k if top_k > 0 else sim.shape[1], sim.shape[1]), dim=1)     # [B, K]
+    picked = torch.isfinite(value)                                    # [B, K] a real negative (not empty, not excluded)
+    hard_tail = q_tail[hard]                                                                    # [B, K]
+    out["hard_top5_tail"] = _mean(hard_tail[picked & a_tail[:, None]])
+    out["hard_top5_head"] = _mean(hard_tail[picked & ~a_tail[:, None]])
+    if labels is not None:
+        a_lab = labels[anchor_index]                                                            # [B]
+        q_lab = torch.where(filled, labels[queue_index.clamp(min=0)], torch.full_like(queue_index, -1))  # [Q]
+        in_batch = (a_lab[:, None] == a_lab[None]).sum(1) - 1         # [B] other anchors of the label
+        in_queue = (a_lab[:, None] == q_lab[None]).sum(1)             # [B]
+        positives = (2 * in_batch + in_queue).float()                 # |P_i|: their queries and keys, and the queue
+        ok = a_lab >= 0
+        out["dcl_pos_tail"] = _mean(positives[ok & a_tail])
+        out["dcl_pos_head"] = _mean(positives[ok & ~a_tail])
+    return out
+
+
+def _mean(x: torch.Tensor) -> float:
+    return float(x.double().mean()) if x.numel() else math.nan

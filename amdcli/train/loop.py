@@ -30,7 +30,8 @@ from amdcli.ablations import ablation_flags
 from amdcli.artifact.checkpoint import BEST, LAST, capture_rng
 from amdcli.artifact.recipe import PredictionRecipe
 from amdcli.train.config import TrainConfig
-from amdcli.contrastive.diagnostics import chance_losses, gradient_alignment, label_diagnostics, tail_tags
+from amdcli.contrastive.diagnostics import (QUEUE_COLUMNS, chance_losses, gradient_alignment, label_diagnostics,
+                                           queue_diagnostics, tail_tags)
 from amdcli.train.distributed import (DistInfo, all_gather_cat, all_reduce_mean, init_from_env, shard_indices,
                                       wrap_ddp)
 from amdcli.train.labels import cluster_labels, initial_labels, label_agreement, read_init_labels
@@ -94,7 +95,8 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
     folder = prepare_run(Path(out), cfg, resume=resume, info=info)   # the first write, after every check
     recipe = run_recipe(cfg, train)
     folder.write_recipe(recipe)
-    tags = tail_tags(parts.train_dir, train.sample_id) if needs_labels and info.is_main else None
+    tags = tail_tags(parts.train_dir, train.sample_id) if flags.contrastive and info.is_main else None
+    tail = None if tags is None else torch.from_numpy(tags["top_5pct"]).to(device)   # [S], the queue figures
 
     torch.manual_seed(cfg.seed)                      # identical initial weights on every rank
     model = AMDModel(cfg.model, train.history_steps, train.future_steps).to(device)
@@ -147,6 +149,9 @@ def fit(data_dir: Path, out: Path, cfg: TrainConfig, *, resume: bool = False, ov
                 diag = cfg.contrastive.diag_every
                 if diag and terms.contrastive is not None and state.step % diag == 0:
                     _add_gradient_diagnostics(state, terms, params)
+                if diag and tail is not None and state.step % diag == 0:
+                    _add_queue_diagnostics(state, terms, moco, batch.index, cfg, tail,
+                                           labels_dev if flags.dcl else None)
                 terms.total.backward()
                 if cfg.optim.grad_clip > 0:
                     torch.nn.utils.clip_grad_norm_(params, cfg.optim.grad_clip)
@@ -225,6 +230,18 @@ def _add_gradient_diagnostics(state: RunState, terms, params) -> None:
             state.epoch_sums[key] = state.epoch_sums.get(key, 0.0) + v
 
 
+def _add_queue_diagnostics(state: RunState, terms, moco: MoCoDT, index: torch.Tensor, cfg: TrainConfig,
+                           tail: torch.Tensor, labels: torch.Tensor | None) -> None:
+    """Sum this step's queue / hard-negative / DCL-positive figures (the queue after the step's enqueue) into
+    the epoch's, each with its own count (a figure is NaN where its group is empty)."""
+    figures = queue_diagnostics(terms.embedding, moco.queue, moco.queue_index, moco.negative_exclusion(index),
+                                cfg.contrastive.top_k, index, tail, labels)
+    for key, v in figures.items():
+        if not math.isnan(v):
+            state.epoch_sums[key] = state.epoch_sums.get(key, 0.0) + v
+            state.epoch_sums[key + "_n"] = state.epoch_sums.get(key + "_n", 0.0) + 1.0
+
+
 def _end_epoch(state: RunState, cfg: TrainConfig, flags, model: AMDModel, train: SampleSet,
                val: SampleSet | None, info: DistInfo, device: torch.device, epochs: int,
                needs_labels: bool, tags: dict | None) -> dict:
@@ -244,6 +261,8 @@ def _end_epoch(state: RunState, cfg: TrainConfig, flags, model: AMDModel, train:
     n_diag = state.epoch_sums.get("diag_n", 0.0)
     if n_diag:
         row.update(grad_ratio=state.epoch_sums["diag_ratio"] / n_diag, grad_cos=state.epoch_sums["diag_cos"] / n_diag)
+    row.update({k: state.epoch_sums[k] / state.epoch_sums[k + "_n"] for k in QUEUE_COLUMNS
+                if state.epoch_sums.get(k + "_n")})
     if val is not None and info.is_main and ((state.epoch + 1) % cfg.val_every == 0 or last):
         row.update(validate(model, val, cfg.val_batch_size, device))
     return row
