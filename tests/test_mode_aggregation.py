@@ -82,6 +82,36 @@ def test_centres_are_a_distribution_over_weighted_means_of_the_mixture(b, k, see
     assert ((scale >= mix_scale.amin(1, keepdim=True) - 1e-9) & (scale <= mix_scale.amax(1, keepdim=True) + 1e-9)).all()
 
 
+def _lloyd_whole_batch(mix_prob, mix_loc, mix_scale, init_loc, init_scale, iterations=10):
+    """Lloyd's steps over every sample until no sample's assignment changes (the code before samples that
+    settled were left out of later steps)."""
+    k = init_loc.shape[1]
+    loc, nearest = init_loc, None
+    for _ in range(iterations):
+        dist = torch.linalg.vector_norm(mix_loc[:, :, None] - loc[:, None], dim=-1).mean(-1)
+        if nearest is not None and torch.equal(dist.argmin(2), nearest):
+            break
+        nearest = dist.argmin(2)
+        member = torch.nn.functional.one_hot(nearest, k).to(mix_prob.dtype) * mix_prob[..., None]
+        mass = member.sum(1)
+        moved = torch.einsum("bjk,bjtd->bktd", member, mix_loc) / mass.clamp_min(1e-300)[:, :, None, None]
+        loc = torch.where(mass[:, :, None, None] > 0, moved, loc)
+    scale = torch.einsum("bjk,bjtd->bktd", member, mix_scale) / mass.clamp_min(1e-300)[:, :, None, None]
+    return mass / mass.sum(1, keepdim=True), loc, torch.where(mass[:, :, None, None] > 0, scale, init_scale)
+
+
+@settings(max_examples=30, deadline=None)
+@given(b=st.integers(1, 12), k=st.integers(1, 6), iterations=st.integers(1, 10), seed=st.integers(0, 10_000))
+def test_leaving_settled_samples_out_changes_no_bit(b, k, iterations, seed):
+    g = torch.Generator().manual_seed(seed)
+    mix_prob = torch.softmax(torch.randn(b, 3 * k, generator=g, dtype=torch.float64), -1)
+    mix_loc = torch.randn(b, 3 * k, 4, 2, generator=g, dtype=torch.float64) * 5
+    mix_scale = torch.rand(b, 3 * k, 4, 2, generator=g, dtype=torch.float64) + 0.1
+    args = (mix_prob, mix_loc, mix_scale, mix_loc[:, :k], mix_scale[:, :k], iterations)
+    for got, want in zip(aggregate_modes(*args), _lloyd_whole_batch(*args)):
+        assert torch.equal(got, want)
+
+
 def test_aggregated_prediction_ranks_k_modes(tmp_path):
     from amdcli.data.samples import SampleSet
 
