@@ -26,3 +26,32 @@ def test_means_and_effects_by_hand(tmp_path):
     assert "| F full | 2 | 0.600±0.141 / 1.200±0.283 |" in text
     # difference 0.5, two standard errors 2 * sqrt(0.02 / 2 + 0.02 / 2) = 0.283: larger, so "yes"
     assert "| A base | +0.500 ± 0.283 **yes** / +1.000 ± 0.566 **yes** |" in text
+
+
+def _setting_record(tmp_path, seed, settings, value):
+    d = tmp_path / f"nuscenes-seed{seed}-table8-x"
+    (d / "report").mkdir(parents=True)
+    records = [{"model": "full", "part": "val", "horizon_s": h, "k": 10, "subset": sub, "n": 9, "minADE": value,
+                "minFDE": 2 * value, "MR": 0.5} for h in (2.0, 6.0) for sub in ("top_1pct", "top_5pct", "all")]
+    (d / "report" / "report.json").write_text(json.dumps({"inputs": [{"model": "full"}], "records": records}))
+    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed, "settings": settings}))
+
+
+def test_table8_groups_a_setting_over_its_seeds(tmp_path):
+    tool = load_example("table8_nuscenes")
+    _record(tmp_path, 0, {"full": 0.5})
+    _record(tmp_path, 1, {"full": 0.7})
+    _setting_record(tmp_path, 0, "--set loss.lambda2=0.5", 0.4)
+    _setting_record(tmp_path, 1, "--set loss.lambda2=0.5", 0.6)
+    text = tool.table(tmp_path)
+    assert "| full (lambda1 = 1, lambda2 = 0.1), Table 6 | 0, 1 | 0.600±0.141 / 1.200±0.283 |" in text
+    assert "| loss.lambda2=0.5 | 0, 1 | 0.500±0.141 / 1.000±0.283 |" in text
+
+
+def test_make_results_splices_a_section_in_place_or_before_fig4():
+    tool = load_example("make_results")
+    text = "# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Fig. 4 on nuScenes: b\n\nfig\n"
+    assert tool.splice(text, "## Table 6 on nuScenes: a\n\nnew\n") == text.replace("old", "new")
+    added = tool.splice(text, "## Table 8 on nuScenes: c\n\neight\n")
+    assert added == ("# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Table 8 on nuScenes: c\n\neight\n\n"
+                     "## Fig. 4 on nuScenes: b\n\nfig\n")

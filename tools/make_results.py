@@ -10,6 +10,10 @@ and always sit in their own, labelled column. A part that has not been run yet i
         --nuscenes /tmp/amd-results/nuscenes --out docs/results.md
     tools/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer /tmp/zoo-results
     .venv/bin/python tools/make_results.py --zoo /tmp/zoo-results --out docs/results.md --readme README.md
+    .venv/bin/python tools/make_results.py --ablations docs/ablations/univ --sections table6_nuscenes,table8_nuscenes
+
+--sections regenerates only the named sections that come from records in the repository (RECORD_SECTIONS) and
+puts them in place in --out, leaving the rest of the file as it is.
 
 Paths in the output are relative: the repository is ".", raw data under its parent "../...", and the results
 folders RESULTS/... (they live outside the repository).
@@ -75,7 +79,7 @@ class Builder(PaperTables, Narrative, ZooSections):
         sections = [self.zoo_head(), self.summary(), self.protocol(), self.shipped_models(), self.table5(),
                     self.table1(), self.table2(), self.table3(), self.table4(), self.rankings()]
         if self.abl_dir:
-            sections += [self.table6(), self.table6_nuscenes(), self.fig4_nuscenes()]
+            sections += [self.table6(), self.table6_nuscenes(), self.table8_nuscenes(), self.fig4_nuscenes()]
         return "\n".join(sections)
 
     def _result_dirs(self) -> list[Path]:
@@ -212,6 +216,22 @@ def update_readme(path: Path, block: str) -> None:
     path.write_text(text)
 
 
+RECORD_SECTIONS = ("table6_nuscenes", "table8_nuscenes", "fig4_nuscenes")
+
+
+def splice(text: str, section: str) -> str:
+    """`text` with the section under `section`'s heading replaced by `section`; a new one goes before Fig. 4."""
+    heading, body = section.split("\n", 1)[0], section.strip("\n") + "\n"
+    start = text.find(heading + "\n")
+    if start >= 0:
+        end = text.find("\n## ", start)
+        return text[:start] + body + ("" if end < 0 else text[end:])
+    anchor = text.find("\n## Fig. 4 on nuScenes")
+    if anchor < 0:
+        return text.rstrip("\n") + "\n\n" + body
+    return text[:anchor + 1] + body + text[anchor:]
+
+
 def main(argv: list[str] | None = None) -> Path:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--eth-ucy", default="/tmp/amd-results/eth-ucy", help="OUT of tools/reproduce.sh eth-ucy")
@@ -224,7 +244,10 @@ def main(argv: list[str] | None = None) -> Path:
     ap.add_argument("--paper", default=str(HERE / "paper_tables.json"))
     ap.add_argument("--out", default=str(HERE.parent / "docs" / "results.md"))
     ap.add_argument("--readme", default="", help="also update the results block of this README.md")
+    ap.add_argument("--sections", default="", help="only these comma-separated RECORD_SECTIONS, put in place in --out")
     args = ap.parse_args(argv)
+    if args.sections:
+        return write_sections(args)
     builder = Builder(args)
     text = builder.build()
     if args.readme:
@@ -233,6 +256,25 @@ def main(argv: list[str] | None = None) -> Path:
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text)
     print(f"results: {out}")
+    return out
+
+
+def write_sections(args) -> Path:
+    """Regenerate the RECORD_SECTIONS named in --sections from the records, in place in --out."""
+    names = [n.strip() for n in args.sections.split(",") if n.strip()]
+    unknown = [n for n in names if n not in RECORD_SECTIONS]
+    if unknown or not args.ablations:
+        raise SystemExit(f"--sections takes {', '.join(RECORD_SECTIONS)} with --ablations (got {args.sections!r})")
+    args.eth_ucy = args.nuscenes = args.zoo = ""
+    builder = Builder(args)
+    out = Path(args.out)
+    text = out.read_text()
+    for name in names:
+        section = getattr(builder, name)()
+        if section:
+            text = splice(text, section)
+    out.write_text(text)
+    print(f"results: {out} ({', '.join(names)})")
     return out
 
 

@@ -141,6 +141,19 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
                 "--record docs/ablations`). The paper's Table 6 at 2 s: A 1.55/2.41, E 1.45/2.02, F 1.08/1.66 on its "
                 "Top 1 %.\n\n" + table(seeds))
 
+    def table8_nuscenes(self) -> str:
+        """Table 8 on nuScenes from the records made with extra settings (tools/table8_nuscenes.py)."""
+        from table8_nuscenes import setting_records, table
+
+        root = self.abl_dir.parent if self.abl_dir else None
+        if root is None or not setting_records(root):
+            return ""
+        return ("## Table 8 on nuScenes: loss weights (minADE/minFDE over all 10 modes, val)\n\n"
+                "The paper's sensitivity table at Table 6's schedule and scoring, each setting trained as the full "
+                "model with `--set` (`tools/ablations_nuscenes.sh RAW OUT --seed S --variants full --set KEY=VALUE ... "
+                "--record docs/ablations --tag table8-...`), beside Table 6's full seeds (mean ± std); one row per "
+                "seed. The paper's best is lambda1 = 1, lambda2 = 0.1 (its defaults, and ours).\n\n" + table(root))
+
     def fig4_nuscenes(self) -> str:
         """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py, recorded in docs/figures/fig4-nuscenes.json)."""
         record = Path(__file__).resolve().parents[1] / "docs" / "figures" / "fig4-nuscenes.json"

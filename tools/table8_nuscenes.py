@@ -1,6 +1,7 @@
 """Paper Table 8 on nuScenes from the recorded runs (docs/ablations/nuscenes-seedS-table8-*/, written by
 tools/ablations_nuscenes.sh --set ... --record --tag table8-...): minADE/minFDE over all K modes on val at 2 s
-(Top 1 %, Top 5 %, All) and 6 s (All) for each setting, beside the full model's Table 6 seeds (mean ± std).
+(Top 1 %, Top 5 %, All) and 6 s (All) for each setting, mean ± std over its seeds, beside the full model's
+Table 6 seeds.
 
     .venv/bin/python tools/table8_nuscenes.py docs/ablations
 """
@@ -34,16 +35,24 @@ def setting_records(root: Path) -> list[tuple[str, int, dict]]:
 
 
 def table(root: Path) -> str:
-    lines = ["| setting | seed | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
-    full = [s["full"] for s in seed_records(root).values() if "full" in s]
+    """One row per setting: mean ± std over its seeds (the value itself for one seed)."""
+    lines = ["| setting | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
+    full = {seed: s["full"] for seed, s in seed_records(root).items() if "full" in s}
     if full:
-        cells = [f"{_mean_std([r[c]['minADE'] for r in full])} / {_mean_std([r[c]['minFDE'] for r in full])}"
-                 for c in CELLS]
-        lines.append(f"| full (lambda1 = 1, lambda2 = 0.1), Table 6 | {len(full)} seeds | " + " | ".join(cells) + " |")
+        lines.append(f"| full (lambda1 = 1, lambda2 = 0.1), Table 6 | {', '.join(map(str, sorted(full)))} | "
+                     + _cells(list(full.values())) + " |")
+    by_setting: dict[str, dict[int, dict]] = {}
     for settings, seed, rec in setting_records(root):
-        cells = [f"{rec[c]['minADE']:.3f} / {rec[c]['minFDE']:.3f}" for c in CELLS]
-        lines.append(f"| {settings} | {seed} | " + " | ".join(cells) + " |")
+        by_setting.setdefault(settings, {})[seed] = rec
+    for settings, seeds in by_setting.items():
+        lines.append(f"| {settings} | {', '.join(map(str, sorted(seeds)))} | "
+                     + _cells([seeds[k] for k in sorted(seeds)]) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _cells(records: list[dict]) -> str:
+    return " | ".join(f"{_mean_std([r[c]['minADE'] for r in records])} / {_mean_std([r[c]['minFDE'] for r in records])}"
+                      for c in CELLS)
 
 
 def main(argv: list[str] | None = None) -> None:
