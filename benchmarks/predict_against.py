@@ -55,9 +55,9 @@ def main(argv: list[str] | None = None) -> None:
         try:
             times = {"baseline": [], "this checkout": []}
             for _ in range(args.repeat):
-                times["baseline"].append(timed_predict(base, args.data, args.checkpoint, Path(tmp) / "a.parquet", extra))
-                times["this checkout"].append(timed_predict(REPO, args.data, args.checkpoint, Path(tmp) / "b.parquet",
-                                                            extra))
+                for name, tree, out in (("baseline", base, "a"), ("this checkout", REPO, "b")):
+                    times[name].append(timed_predict(tree, args.data, args.checkpoint, Path(tmp) / f"{out}.parquet",
+                                                     extra))
             same = same_predictions(Path(tmp) / "a.parquet", Path(tmp) / "b.parquet")
         finally:
             subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(base)], capture_output=True)
