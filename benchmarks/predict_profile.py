@@ -1,5 +1,6 @@
 """Where `amd predict`'s time goes on a real part: loading, each model forward pass (members x views), the mode
-aggregation, the ranking and the writing, timed apart over the same batches as `AMDPredictor.predict`.
+aggregation and the ranking, timed apart over the same batches as `AMDPredictor.predict` (writing the Parquet
+file is left out).
 
     .venv/bin/python benchmarks/predict_profile.py data/nuscenes/val --checkpoint nuscenes [--threads 2]
 """
