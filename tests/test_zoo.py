@@ -8,6 +8,7 @@ import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -599,3 +600,21 @@ def test_a_file_shipped_before_sealing_is_resealed_with_nothing_else_changed(pac
     assert {k: v for k, v in sealed.items() if k not in ("meta_sha256", "model")} == \
         {k: v for k, v in old.items() if k != "model"}
     assert get(NAME, zoo).sha256 == file_sha256(path)
+
+
+def test_train_zoo_another_seed_is_scored_and_recorded_not_shipped(tmp_path):
+    """ZOO_SEED=1: the recipe trains at seed 1 into runs/NAME-seed1, its test part is predicted and scored, nothing
+    is shipped, and ZOO_RECORD keeps the report with what made it."""
+    out = tmp_path / "out"
+    (out / "data" / "nuscenes").mkdir(parents=True)
+    (out / "data" / "nuscenes" / "manifest.json").touch()
+    (out / "data" / "nuscenes.tails").touch()
+    record = tmp_path / "seeds"
+    calls = _train_zoo_calls(tmp_path, ["-", str(tmp_path), str(out), "nuscenes"],
+                             {"NUS_MEMBERS": "", "ZOO_SEED": "1", "ZOO_RECORD": str(record), "PYTHON": sys.executable})
+    assert [line.split()[:2] for line in calls] == [["amd", "train"], ["amd", "predict"], ["amd", "evaluate"]]
+    assert "--seed 1 " in calls[0] and f"--out {out}/runs/nuscenes-seed1 " in calls[0]
+    assert f"--checkpoint {out}/runs/nuscenes-seed1/best.pt --out {out}/preds/nuscenes-seed1.parquet" in calls[1]
+    schedule = json.loads((record / "nuscenes-seed1" / "schedule.json").read_text())
+    assert schedule["recipe"] == "nuscenes" and schedule["seed"] == 1 and schedule["test_part"] == "val"
+    assert (record / "nuscenes-seed1" / "report" / "report.json").is_file()

@@ -21,6 +21,10 @@
 # docs/evaluate.md "Ranking for misses").
 # NUS_MEMBERS: the recipes of the other runs of the nuScenes ensemble (default "nuscenes-nest5 nuscenes-nest15",
 # the two nested runs the shipped ensemble joins; docs/experiments.md "Ensembles"; "" for one model).
+# ZOO_SEED: train at this seed (0 included) to measure the spread between seeds, not to ship: the runs go to
+# runs/NAME-seedS and are predicted and scored on their test part like the shipped run, and nothing is shipped;
+# with ZOO_RECORD=DIR the report is recorded as DIR/NAME-seedS/ (report/report.json, schedule.json; no absolute
+# paths), which tools/seed_spread.py reads. Without ZOO_SEED the models train at seed 0 and ship.
 # Re-running continues unfinished runs (--resume) and skips finished steps. Then commit the zoo files:
 #   git add amdcli/zoo/models
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
@@ -30,6 +34,8 @@ RAW_ETH="$1" RAW_NUS="$2" OUT="$3"; shift 3
 ONLY=("$@")
 RECIPES="${RECIPES:-$REPO/tools/recipes}" ETH_PREDICT="${ETH_PREDICT-}"
 NUS_PREDICT="${NUS_PREDICT---aggregate on --ranking miss}" NUS_MEMBERS="${NUS_MEMBERS-nuscenes-nest5 nuscenes-nest15}"
+ZOO_SEED="${ZOO_SEED-}" ZOO_RECORD="${ZOO_RECORD:-}" SUFFIX=""
+[[ -z "$ZOO_SEED" ]] || SUFFIX="-seed$ZOO_SEED"
 mkdir -p "$OUT"
 OUT="$(cd "$OUT" && pwd)"
 
@@ -52,7 +58,7 @@ trainval() { [[ "$(recipe_value "$1" val_part)" == none ]]; }
 ship() {
     local name="$1" data="$2" test="$3" ship_args="${4:-}" predict_args="${5:-}"
     wanted "$name" || return 0
-    local run="$OUT/runs/$name" pred="$OUT/preds/$name.parquet" report="$OUT/reports/$name"
+    local run="$OUT/runs/$name$SUFFIX" pred="$OUT/preds/$name$SUFFIX.parquet" report="$OUT/reports/$name$SUFFIX"
     mapfile -t extra < <(sets "${TRAIN_SET:-}")
     # a run's checkpoint records no training speed, so its own predictions leave --speed-norm out; the shipped
     # model (which records it) predicts with it, and the re-score records it
@@ -60,18 +66,22 @@ ship() {
     if [[ "$predict_args" =~ --speed-norm\ +[a-z]+ ]]; then
         speed_args="${BASH_REMATCH[0]}" run_args="${predict_args/"${BASH_REMATCH[0]}"/}"
     fi
-    train_run "$name" "$run" "$(recipe_value "$name" epochs)" "$data" --config "$RECIPES/$name.toml" --seed 0 \
-        "${extra[@]}"
+    train_run "$name" "$run" "$(recipe_value "$name" epochs)" "$data" --config "$RECIPES/$name.toml" \
+        --seed "${ZOO_SEED:-0}" "${extra[@]}"
     local checkpoints=(--checkpoint "$run/best.pt") member_args=() member
     for member in ${6:-}; do
-        train_run "$member" "$OUT/runs/$member" "$(recipe_value "$member" epochs)" "$data" \
-            --config "$RECIPES/$member.toml" --seed 0 "${extra[@]}"
-        checkpoints+=(--checkpoint "$OUT/runs/$member/best.pt")
+        train_run "$member" "$OUT/runs/$member$SUFFIX" "$(recipe_value "$member" epochs)" "$data" \
+            --config "$RECIPES/$member.toml" --seed "${ZOO_SEED:-0}" "${extra[@]}"
+        checkpoints+=(--checkpoint "$OUT/runs/$member$SUFFIX/best.pt")
         member_args+=(--member "$OUT/runs/$member")
     done
     # shellcheck disable=SC2086
     [[ -f "$pred" ]] || timed "$name predict" "$AMD" predict "$data/$test" "${checkpoints[@]}" --out "$pred" $run_args
     [[ -f "$report/report.json" ]] || timed "$name evaluate" "$AMD" evaluate "$pred" --data "$data/$test" --out "$report"
+    if [[ -n "$ZOO_SEED" ]]; then
+        [[ -z "$ZOO_RECORD" ]] || record_seed "$name" "$report/report.json" "$test"
+        return 0
+    fi
     # shellcheck disable=SC2086
     timed "$name ship" "$PYTHON" "$REPO/tools/ship_model.py" "$run" "$name" "${member_args[@]}" \
         --test-report "$report/report.json" --overwrite $ship_args $run_args
@@ -83,6 +93,20 @@ ship() {
     # shellcheck disable=SC2086
     timed "$name rescore" "$PYTHON" "$REPO/tools/ship_model.py" --rescore "$name" \
         --test-report "$shipped_report/report.json" $speed_args
+}
+
+# record_seed NAME REPORT TEST: RECORD/NAME-seedS/ with the report (paths relative to OUT) and what made it
+record_seed() {
+    local dest="$ZOO_RECORD/$1-seed$ZOO_SEED"
+    mkdir -p "$dest/report"
+    "$PYTHON" - "$OUT" "$2" "$dest" "$1" "$ZOO_SEED" "$3" "$(code_commit)" <<'PY'
+import json, sys
+out, report, dest, name, seed, test, commit = sys.argv[1:]
+open(f"{dest}/report/report.json", "w").write(open(report).read().replace(out + "/", "OUT/"))
+json.dump({"recipe": name, "seed": int(seed), "test_part": test, "commit": commit},
+          open(f"{dest}/schedule.json", "w"))
+PY
+    log "recorded $dest"
 }
 
 if [[ "$RAW_ETH" != - ]]; then

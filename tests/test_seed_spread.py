@@ -1,0 +1,34 @@
+"""tools/seed_spread.py: each recipe's test figures over its recorded seeds, mean ± std by hand."""
+
+import json
+
+from example_scripts import load_example
+
+
+def _record(root, name, seed, part, ade, fde):
+    d = root / f"{name}-seed{seed}"
+    (d / "report").mkdir(parents=True)
+    records = [{"model": "amd", "part": part, "horizon_s": h, "k": k, "subset": sub, "n": 9,
+                "minADE": ade * (h / 4.8), "minFDE": fde * (h / 4.8), "MR": 0.1 * seed}
+               for h in (2.4, 4.8) for k in (1, 5, 20) for sub in ("all", "top_1pct")]
+    (d / "report" / "report.json").write_text(json.dumps({"records": records}))
+    (d / "schedule.json").write_text(json.dumps({"recipe": name, "seed": seed, "test_part": part}))
+
+
+def test_seeds_and_their_spread(tmp_path):
+    tool = load_example("seed_spread")
+    _record(tmp_path, "eth-ucy-hotel", 1, "hotel/test", 0.12, 0.18)
+    _record(tmp_path, "eth-ucy-hotel", 2, "hotel/test", 0.14, 0.22)
+    spread = tool.seed_figures(tmp_path)
+    assert spread == {"eth-ucy-hotel": {1: [0.12, 0.18], 2: [0.14, 0.22]}}
+    text = tool.table(spread, {"eth-ucy-hotel": [0.13, 0.18]})
+    # mean 0.13, sample std sqrt(2 * 0.01**2 / 1) = 0.0141
+    assert "| eth-ucy-hotel | minADE_20 | 1, 2 | 0.1300 ± 0.0141 | 0.1200, 0.1400 | 0.1300 |" in text
+    assert "| eth-ucy-hotel | minFDE_20 | 1, 2 | 0.2000 ± 0.0283 |" in text
+
+
+def test_vehicle_figures_are_minade5_minfde1_mr5():
+    tool = load_example("seed_spread")
+    records = [{"part": "val", "subset": "all", "horizon_s": 6.0, "k": k, "minADE": k, "minFDE": 10 * k, "MR": k / 10}
+               for k in (1, 5, 10)]
+    assert tool.figures(records, "val", True) == [5, 10, 0.5]
