@@ -148,7 +148,7 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
         root = self.abl_dir.parent if self.abl_dir else None
         if root is None or not setting_records(root):
             return ""
-        return ("## Table 8 on nuScenes: loss weights (minADE/minFDE over all 10 modes, val)\n\n"
+        return ("## Table 8 on nuScenes: loss weights and momenta (minADE/minFDE over all 10 modes, val)\n\n"
                 "The paper's sensitivity table at Table 6's schedule and scoring, each setting trained as the full "
                 "model with `--set` (`tools/ablations_nuscenes.sh RAW OUT --seed S --variants full --set KEY=VALUE ... "
                 "--record docs/ablations --tag table8-...`), beside Table 6's full seeds (mean ± std); one row per "
