@@ -52,6 +52,8 @@ def test_make_results_splices_a_section_in_place_or_before_fig4():
     tool = load_example("make_results")
     text = "# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Fig. 4 on nuScenes: b\n\nfig\n"
     assert tool.splice(text, "## Table 6 on nuScenes: a\n\nnew\n") == text.replace("old", "new")
+    retitled = tool.splice(text, "## Table 6 on nuScenes: a, b\n\nnew\n")     # matched up to the colon
+    assert retitled == text.replace("a\n\nold", "a, b\n\nnew")
     added = tool.splice(text, "## Table 8 on nuScenes: c\n\neight\n")
     assert added == ("# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Table 8 on nuScenes: c\n\neight\n\n"
                      "## Fig. 4 on nuScenes: b\n\nfig\n")
