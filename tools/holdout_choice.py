@@ -13,9 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table8_nuscenes import settings_of  # noqa: E402
 
 CELLS = ((2.0, "top1"), (2.0, "top5"), (2.0, "all"), (6.0, "all"))
 LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
@@ -26,7 +30,7 @@ def holdout_records(root: Path, variant: str = "full") -> dict[str, dict[int, di
     out: dict[str, dict[int, dict]] = {}
     for path in sorted(Path(root).rglob("holdout.jsonl")):
         schedule = json.loads((path.parent / "schedule.json").read_text())
-        settings = " ".join(schedule.get("settings", "").replace("--set ", "").split())
+        settings = settings_of(schedule)
         for line in path.read_text().splitlines():
             rec = json.loads(line)
             if Path(rec["checkpoint"]).parent.name != variant:

@@ -25,6 +25,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import sys
 from pathlib import Path
 
@@ -223,18 +224,15 @@ def splice(text: str, section: str) -> str:
     """`text` with the section under `section`'s heading (matched up to its colon, so a retitled section is
     replaced too) replaced by `section`; a new one goes before Fig. 4."""
     heading, body = section.split("\n", 1)[0], section.strip("\n") + "\n"
-    start = next((m for m in _line_starts(text) if text.startswith(heading.split(":")[0] + ":", m)), -1)
-    if start >= 0:
+    found = re.search("^" + re.escape(heading.split(":")[0] + ":"), text, re.M)
+    if found:
+        start = found.start()
         end = text.find("\n## ", start)
         return text[:start] + body + ("" if end < 0 else text[end:])
     anchor = text.find("\n## Fig. 4 on nuScenes")
     if anchor < 0:
         return text.rstrip("\n") + "\n\n" + body
     return text[:anchor + 1] + body + text[anchor:]
-
-
-def _line_starts(text: str) -> list[int]:
-    return [0] + [i + 1 for i, c in enumerate(text) if c == "\n"]
 
 
 def main(argv: list[str] | None = None) -> Path:

@@ -151,8 +151,9 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
         return ("## Table 8 on nuScenes: loss weights and momenta (minADE/minFDE over all 10 modes, val)\n\n"
                 "The paper's sensitivity table at Table 6's schedule and scoring, each setting trained as the full "
                 "model with `--set` (`tools/ablations_nuscenes.sh RAW OUT --seed S --variants full --set KEY=VALUE ... "
-                "--record docs/ablations --tag table8-...`), beside Table 6's full seeds (mean ± std); one row per "
-                "seed. The paper's best is lambda1 = 1, lambda2 = 0.1 (its defaults, and ours).\n\n" + table(root))
+                "--record docs/ablations --tag table8-...`), beside Table 6's full seeds; a setting's seeds as "
+                "mean ± std. The paper's best is lambda1 = 1, lambda2 = 0.1 with momenta 0.95 / 0.99 / 0.999 (its "
+                "defaults, and ours).\n\n" + table(root))
 
     def fig4_nuscenes(self) -> str:
         """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py, recorded in docs/figures/fig4-nuscenes.json)."""

@@ -13,7 +13,12 @@ import json
 import math
 from pathlib import Path
 
-VEHICLE = ("nuscenes",)
+from amdcli.artifact.index import VEHICLE_DATASETS
+
+
+def is_vehicle(recipe: str) -> bool:
+    """Whether a recipe (named after its data set: nuscenes, nuscenes-nest5, eth-ucy-hotel) is of vehicles."""
+    return recipe.split("-")[0] in VEHICLE_DATASETS
 
 
 def figures(records: list[dict], part: str, vehicle: bool) -> list[float]:
@@ -35,7 +40,7 @@ def seed_figures(root: Path) -> dict[str, dict[int, list[float]]]:
         report = json.loads((d / "report" / "report.json").read_text())
         name = schedule["recipe"]
         out.setdefault(name, {})[int(schedule["seed"])] = figures(
-            report["records"], schedule["test_part"], name.split("-")[0] in VEHICLE)
+            report["records"], schedule["test_part"], is_vehicle(name))
     return out
 
 
@@ -50,8 +55,7 @@ def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[flo
     shipped = shipped or {}
     lines = ["| recipe | figures | seeds | mean ± std over the seeds | each seed | shipped model |", "|---" * 6 + "|"]
     for name, seeds in sorted(spread.items()):
-        vehicle = name.split("-")[0] in VEHICLE
-        labels = ("minADE_5", "minFDE_1", "MR_5") if vehicle else ("minADE_20", "minFDE_20")
+        labels = ("minADE_5", "minFDE_1", "MR_5") if is_vehicle(name) else ("minADE_20", "minFDE_20")
         for i, label in enumerate(labels):
             values = [seeds[s][i] for s in sorted(seeds)]
             ship = f"{shipped[name][i]:.4f}" if name in shipped else "-"
@@ -68,7 +72,7 @@ def shipped_figures(names: list[str]) -> dict[str, list[float]]:
     for model in list_models():
         if model.name in names and model.metrics.get("records") and model.test_parts:
             out[model.name] = figures(model.metrics["records"], model.test_parts[0],
-                                      model.name.split("-")[0] in VEHICLE)
+                                      model.is_vehicle(name))
     return out
 
 

@@ -20,6 +20,11 @@ CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
 LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
 
 
+def settings_of(schedule: dict) -> str:
+    """A record's extra `amd train` settings as KEY=VALUE words ("" for none)."""
+    return " ".join(schedule.get("settings", "").replace("--set ", "").split())
+
+
 def setting_records(root: Path) -> list[tuple[str, int, dict]]:
     """(settings, seed, {(horizon, subset): record}) of every record made with extra settings."""
     out = []
@@ -29,7 +34,7 @@ def setting_records(root: Path) -> list[tuple[str, int, dict]]:
         k = max(r["k"] for r in report["records"])
         cells = {(float(r["horizon_s"]), r["subset"]): r for r in report["records"]
                  if r["k"] == k and r["part"] == "val"}
-        settings = schedule["settings"].replace("--set ", "")
+        settings = settings_of(schedule)
         out.append((settings, int(schedule["seed"]), cells))
     return out
 
