@@ -11,10 +11,11 @@
 # report/report.json (paths relative to OUT) to RECORD/nuscenes-seedS/ (RECORD/nuscenes-seedS-NAME/ with --tag, so
 # variants run apart are recorded apart; tools/table6_nuscenes.py merges a seed's records). Each run's best.pt is
 # also scored on the scene hold-out of train (tools/holdout_tails.py, the split choices are made on), recorded as
-# holdout.jsonl beside the report. --train-only stops after training.
+# holdout.jsonl beside the report, with each run's hold-out curve (tools/holdout_curves.py) under curves/.
+# --train-only stops after training.
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-[[ $# -ge 2 ]] || { sed -n '2,11p' "$0" >&2; exit 2; }
+[[ $# -ge 2 ]] || { sed -n '2,15p' "$0" >&2; exit 2; }
 RAW="$1" OUT="$2"; shift 2
 SEED=0 EPOCHS=12 VARIANTS="base noTA noMoCo noIC noDCL full" RECORD="" TAG="" TRAIN_ONLY=0 SETTINGS=()
 while [[ $# -gt 0 ]]; do
@@ -76,5 +77,8 @@ json.dump({"dataset": "nuscenes", "seed": int(seed), "epochs": int(epochs), "var
            "settings": settings, "val_part": "train:holdout", "scored_on": "val", "commit": commit},
           open(f"{dest}/schedule.json", "w"))
 PY
+    for v in $VARIANTS; do
+        "$PYTHON" "$REPO/tools/holdout_curves.py" --record "$RUNS/$v/metrics.csv" "$dest/curves/$v.csv" > /dev/null
+    done
     log "recorded $dest"
 fi
