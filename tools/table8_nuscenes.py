@@ -20,9 +20,15 @@ CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
 LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
 
 
+TABLE6_EPOCHS = 12   # the schedule of Table 6 and Table 8 on nuScenes
+
+
 def settings_of(schedule: dict) -> str:
-    """A record's extra `amd train` settings as KEY=VALUE words ("" for none)."""
-    return " ".join(schedule.get("settings", "").replace("--set ", "").split())
+    """A record's extra `amd train` settings as KEY=VALUE words ("" for none), led by epochs=N where its schedule
+    is not Table 6's (so a longer run is never pooled with the 12-epoch ones)."""
+    words = schedule.get("settings", "").replace("--set ", "").split()
+    epochs = int(schedule.get("epochs", TABLE6_EPOCHS))
+    return " ".join(([f"epochs={epochs}"] if epochs != TABLE6_EPOCHS else []) + words)
 
 
 def setting_records(root: Path) -> list[tuple[str, int, dict]]:
