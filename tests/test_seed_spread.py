@@ -32,3 +32,14 @@ def test_vehicle_figures_are_minade5_minfde1_mr5():
     records = [{"part": "val", "subset": "all", "horizon_s": 6.0, "k": k, "minADE": k, "minFDE": 10 * k, "MR": k / 10}
                for k in (1, 5, 10)]
     assert tool.figures(records, "val", True) == [5, 10, 0.5]
+
+
+def test_shipped_figures_read_from_the_zoo():
+    """The shipped models' own test figures: K = 20 for a pedestrian model, minADE_5 / minFDE_1 / MR_5 for nuScenes
+    (the shipped nuScenes ensemble records minADE_5 1.45 and MR_5 0.52 at 6 s, README's table)."""
+    tool = load_example("seed_spread")
+    figures = tool.shipped_figures(["eth-ucy-hotel", "nuscenes", "no-such-model"])
+    assert sorted(figures) == ["eth-ucy-hotel", "nuscenes"]
+    assert len(figures["eth-ucy-hotel"]) == 2 and 0 < figures["eth-ucy-hotel"][0] < figures["eth-ucy-hotel"][1]
+    assert len(figures["nuscenes"]) == 3
+    assert round(figures["nuscenes"][0], 2) == 1.45 and round(figures["nuscenes"][2], 2) == 0.52

@@ -72,7 +72,7 @@ def shipped_figures(names: list[str]) -> dict[str, list[float]]:
     for model in list_models():
         if model.name in names and model.metrics.get("records") and model.test_parts:
             out[model.name] = figures(model.metrics["records"], model.test_parts[0],
-                                      model.is_vehicle(name))
+                                      is_vehicle(model.name))
     return out
 
 
