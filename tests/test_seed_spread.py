@@ -34,9 +34,10 @@ def test_vehicle_figures_are_minade5_minfde1_mr5():
     assert tool.figures(records, "val", True) == [5, 10, 0.5]
 
 
-def test_shipped_figures_read_from_the_zoo():
+def test_shipped_figures_read_from_the_zoo(monkeypatch):
     """The shipped models' own test figures: K = 20 for a pedestrian model, minADE_5 / minFDE_1 / MR_5 for nuScenes
     (the shipped nuScenes ensemble records minADE_5 1.45 and MR_5 0.52 at 6 s, README's table)."""
+    monkeypatch.delenv("AMD_ZOO_DIR", raising=False)                  # the models the package ships
     tool = load_example("seed_spread")
     figures = tool.shipped_figures(["eth-ucy-hotel", "nuscenes", "no-such-model"])
     assert sorted(figures) == ["eth-ucy-hotel", "nuscenes"]
