@@ -44,3 +44,18 @@ def test_shipped_figures_read_from_the_zoo(monkeypatch):
     assert len(figures["eth-ucy-hotel"]) == 2 and 0 < figures["eth-ucy-hotel"][0] < figures["eth-ucy-hotel"][1]
     assert len(figures["nuscenes"]) == 3
     assert round(figures["nuscenes"][0], 2) == 1.45 and round(figures["nuscenes"][2], 2) == 0.52
+
+
+def test_make_results_builds_the_seeds_section_before_table5(tmp_path, monkeypatch):
+    import sys
+
+    _record(tmp_path / "docs" / "seeds", "eth-ucy-hotel", 1, "hotel/test", 0.12, 0.18)
+    _record(tmp_path / "docs" / "seeds", "eth-ucy-hotel", 2, "hotel/test", 0.14, 0.22)
+    make_results = load_example("make_results")
+    monkeypatch.setattr(sys.modules["results_zoo"], "REPO", tmp_path)         # as if the records were in git
+    out = tmp_path / "results.md"
+    out.write_text("# R\n\n## Shipped models\n\ns\n\n## Table 5: x\n\nt\n")
+    make_results.main(["--ablations", str(tmp_path / "univ"), "--sections", "seeds", "--out", str(out)])
+    text = out.read_text()
+    assert text.index("## Shipped models") < text.index("## Seeds:") < text.index("## Table 5:")
+    assert "| eth-ucy-hotel | minADE_20 | 1, 2 | 0.1300 ± 0.0141 | 0.1200, 0.1400 | - |" in text

@@ -57,3 +57,34 @@ def test_make_results_splices_a_section_in_place_or_before_fig4():
     added = tool.splice(text, "## Table 8 on nuScenes: c\n\neight\n")
     assert added == ("# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Table 8 on nuScenes: c\n\neight\n\n"
                      "## Fig. 4 on nuScenes: b\n\nfig\n")
+
+
+def test_make_results_puts_a_new_section_before_the_named_heading():
+    tool = load_example("make_results")
+    text = "# R\n\n## Shipped models\n\ns\n\n## Table 5: x\n\nt\n"
+    added = tool.splice(text, "## Seeds: y\n\nseeds\n", "## Table 5:")
+    assert added == "# R\n\n## Shipped models\n\ns\n\n## Seeds: y\n\nseeds\n\n## Table 5: x\n\nt\n"
+
+
+def test_make_results_builds_the_40_epoch_section_from_its_records(tmp_path):
+    """docs/ablations/e40 records (tools/ablations_nuscenes.sh --epochs 40 --record docs/ablations/e40) give the
+    40-epoch Table 6 section, with each run's hold-out curve, placed before Table 8."""
+    curves = load_example("holdout_curves")
+    e40 = tmp_path / "e40"
+    for seed, values in ((0, {"base": 1.0, "full": 0.5}), (1, {"base": 1.2, "full": 0.7})):
+        _record(e40, seed, values)
+        for name, v in values.items():
+            metrics = tmp_path / f"{name}{seed}.csv"
+            metrics.write_text("epoch,val_min_ade,val_min_fde\n" + "".join(f"{e},{v + 1 / e},{2 * v}\n"
+                                                                            for e in range(1, 41)))
+            curves.record_curve(metrics, e40 / f"nuscenes-seed{seed}" / "curves" / f"{name}.csv")
+    out = tmp_path / "results.md"
+    out.write_text("# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Table 8 on nuScenes: b\n\neight\n")
+    load_example("make_results").main(["--ablations", str(tmp_path / "univ"), "--sections", "table6_nuscenes_e40",
+                                       "--out", str(out)])
+    text = out.read_text()
+    assert text.index("## Table 6 on nuScenes: a") < text.index("## Table 6 on nuScenes at 40 epochs:") \
+        < text.index("## Table 8 on nuScenes: b")
+    assert "| A base | 2 | 1.100±0.141 / 2.200±0.283 |" in text
+    # base's curve at epoch 40: mean of 1.0 + 1/40 and 1.2 + 1/40; its best is epoch 40 for both seeds
+    assert "| base | 0, 1 | 1.183 | 1.150 | 1.133 | 1.125 | 1.125 (40, 40) |" in text

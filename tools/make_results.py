@@ -11,6 +11,7 @@ and always sit in their own, labelled column. A part that has not been run yet i
     tools/results_from_zoo.sh ../shared/data/eth_ucy ../shared/data/nuscenes_pred_agentformer /tmp/zoo-results
     .venv/bin/python tools/make_results.py --zoo /tmp/zoo-results --out docs/results.md --readme README.md
     .venv/bin/python tools/make_results.py --ablations docs/ablations/univ --sections table6_nuscenes,table8_nuscenes
+    .venv/bin/python tools/make_results.py --ablations docs/ablations/univ --sections table6_nuscenes_e40,seeds
 
 --sections regenerates only the named sections that come from records in the repository (RECORD_SECTIONS) and
 puts them in place in --out, leaving the rest of the file as it is.
@@ -77,10 +78,11 @@ class Builder(PaperTables, Narrative, ZooSections):
         return relative_paths(self.build_zoo() if self.zoo_out else self.build_runs(), self._result_dirs())
 
     def build_zoo(self) -> str:
-        sections = [self.zoo_head(), self.summary(), self.protocol(), self.shipped_models(), self.table5(),
-                    self.table1(), self.table2(), self.table3(), self.table4(), self.rankings()]
+        sections = [self.zoo_head(), self.summary(), self.protocol(), self.shipped_models(), self.seeds(),
+                    self.table5(), self.table1(), self.table2(), self.table3(), self.table4(), self.rankings()]
         if self.abl_dir:
-            sections += [self.table6(), self.table6_nuscenes(), self.table8_nuscenes(), self.fig4_nuscenes()]
+            sections += [self.table6(), self.table6_nuscenes(), self.table6_nuscenes_e40(), self.table8_nuscenes(),
+                         self.fig4_nuscenes()]
         return "\n".join(sections)
 
     def _result_dirs(self) -> list[Path]:
@@ -217,19 +219,21 @@ def update_readme(path: Path, block: str) -> None:
     path.write_text(text)
 
 
-RECORD_SECTIONS = ("table6_nuscenes", "table8_nuscenes", "fig4_nuscenes")
+RECORD_SECTIONS = ("table6_nuscenes", "table6_nuscenes_e40", "table8_nuscenes", "fig4_nuscenes", "seeds")
+# where a record section that docs/results.md does not hold yet goes: before this heading (default Fig. 4's)
+NEW_SECTION_BEFORE = {"seeds": "## Table 5:", "table6_nuscenes_e40": "## Table 8 on nuScenes"}
 
 
-def splice(text: str, section: str) -> str:
+def splice(text: str, section: str, before: str = "## Fig. 4 on nuScenes") -> str:
     """`text` with the section under `section`'s heading (matched up to its colon, so a retitled section is
-    replaced too) replaced by `section`; a new one goes before Fig. 4."""
+    replaced too) replaced by `section`; a new one goes before the heading `before`, else at the end."""
     heading, body = section.split("\n", 1)[0], section.strip("\n") + "\n"
     found = re.search("^" + re.escape(heading.split(":")[0] + ":"), text, re.M)
     if found:
         start = found.start()
         end = text.find("\n## ", start)
         return text[:start] + body + ("" if end < 0 else text[end:])
-    anchor = text.find("\n## Fig. 4 on nuScenes")
+    anchor = text.find("\n" + before)
     if anchor < 0:
         return text.rstrip("\n") + "\n\n" + body
     return text[:anchor + 1] + body + text[anchor:]
@@ -275,7 +279,7 @@ def write_sections(args) -> Path:
     for name in names:
         section = getattr(builder, name)()
         if section:
-            text = splice(text, section)
+            text = splice(text, section, NEW_SECTION_BEFORE.get(name, "## Fig. 4 on nuScenes"))
     out.write_text(text)
     print(f"results: {out} ({', '.join(names)})")
     return out

@@ -141,6 +141,40 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
                 "--record docs/ablations`). The paper's Table 6 at 2 s: A 1.55/2.41, E 1.45/2.02, F 1.08/1.66 on its "
                 "Top 1 %.\n\n" + table(seeds))
 
+    def table6_nuscenes_e40(self) -> str:
+        """Table 6's base and full on nuScenes at 40 epochs (docs/ablations/e40), with their hold-out curves."""
+        from holdout_curves import curves, table as curve_table
+        from table6_nuscenes import seed_records, table
+
+        root = self.abl_dir.parent / "e40" if self.abl_dir else None
+        seeds = seed_records(root) if root is not None and root.is_dir() else {}
+        if not seeds:
+            return ""
+        return ("## Table 6 on nuScenes at 40 epochs: base and full (minADE/minFDE over all 10 modes, val)\n\n"
+                "As Table 6 above, for 40 epochs instead of 12: the hold-out curve flattens near 40 (docs/experiments.md "
+                "\"Schedules\"), so this asks whether the full model's lead over the base lasts or only comes sooner. "
+                "Recorded in docs/ablations/e40/nuscenes-seedS-V (`tools/ablations_nuscenes.sh RAW OUT --seed S "
+                "--epochs 40 --variants V --record docs/ablations/e40 --tag V`); the differences need two seeds of "
+                "each.\n\n" + table(seeds) + "\nHold-out minADE_10 by epoch, mean over the seeds, and the best epoch "
+                "of each seed (`.venv/bin/python tools/holdout_curves.py docs/ablations/e40`):\n\n"
+                + curve_table(curves(root), [12, 20, 30, 40]) + "\n")
+
+    def seeds(self) -> str:
+        """The spread of each shipped recipe over seeds, on its test part (docs/seeds, tools/seed_spread.py)."""
+        from seed_spread import seed_figures, shipped_figures, table
+
+        root = REPO / "docs" / "seeds"
+        spread = seed_figures(root) if root.is_dir() else {}
+        if not spread:
+            return ""
+        return ("## Seeds: the spread of each shipped recipe (test)\n\n"
+                "Each recipe trained again at other seeds (`ZOO_SEED=S ZOO_RECORD=docs/seeds tools/train_zoo.sh ...`) "
+                "and scored on its test part as the shipped run was; nothing is chosen from these runs and every "
+                "model ships from seed 0 (docs/shipped-models.md \"Seeds\"). ETH/UCY: minADE_20 / minFDE_20 on all "
+                "samples; nuScenes: the single-run recipe's minADE_5 / minFDE_1 / MR_5 at 6 s beside the shipped "
+                "ensemble's. `.venv/bin/python tools/seed_spread.py docs/seeds`.\n\n"
+                + table(spread, shipped_figures(list(spread))))
+
     def table8_nuscenes(self) -> str:
         """Table 8 on nuScenes from the records made with extra settings (tools/table8_nuscenes.py)."""
         from table8_nuscenes import setting_records, table
