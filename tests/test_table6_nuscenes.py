@@ -88,3 +88,10 @@ def test_make_results_builds_the_40_epoch_section_from_its_records(tmp_path):
     assert "| A base | 2 | 1.100±0.141 / 2.200±0.283 |" in text
     # base's curve at epoch 40: mean of 1.0 + 1/40 and 1.2 + 1/40; its best is epoch 40 for both seeds
     assert "| base | 0, 1 | 1.183 | 1.150 | 1.133 | 1.125 | 1.125 (40, 40) |" in text
+
+
+def test_no_difference_block_before_two_seeds(tmp_path):
+    tool = load_example("table6_nuscenes")
+    _record(tmp_path, 0, {"base": 1.0, "full": 0.5})
+    text = tool.table(tool.seed_records(tmp_path))
+    assert "| A base | 1 | 1.000 / 2.000 |" in text and "Difference from the full model" not in text

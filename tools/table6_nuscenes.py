@@ -56,10 +56,7 @@ def table(seeds: dict[int, dict[str, dict]]) -> str:
         cells = [f"{_mean_std([r[c]['minADE'] for r in runs])} / {_mean_std([r[c]['minFDE'] for r in runs])}"
                  for c in CELLS]
         lines.append(f"| {letter} {ab} | {len(runs)} | " + " | ".join(cells) + " |")
-    lines += ["", "Difference from the full model (variant minus full, m; positive: the removed part helps), ± two "
-              "standard errors (Welch); **yes** where it exceeds them:", "",
-              "| variant | Δ Top 1 % minADE / minFDE @ 2 s | Δ Top 5 % @ 2 s | Δ All @ 2 s | Δ All @ 6 s |",
-              "|---|---|---|---|---|"]
+    effects = []
     full = [s["full"] for s in seeds.values() if "full" in s]
     for letter, ab in ORDER[:-1]:
         runs = [s[ab] for s in seeds.values() if ab in s]
@@ -72,7 +69,12 @@ def table(seeds: dict[int, dict[str, dict]]) -> str:
                 d, se2 = seed_effect([r[c][metric] for r in runs], [r[c][metric] for r in full])
                 pair.append(f"{d:+.3f} ± {se2:.3f}{' **yes**' if abs(d) > se2 else ''}")
             cells.append(" / ".join(pair))
-        lines.append(f"| {letter} {ab} | " + " | ".join(cells) + " |")
+        effects.append(f"| {letter} {ab} | " + " | ".join(cells) + " |")
+    if effects:                               # a difference needs two seeds of the variant and of full
+        lines += ["", "Difference from the full model (variant minus full, m; positive: the removed part helps), ± two "
+                  "standard errors (Welch); **yes** where it exceeds them:", "",
+                  "| variant | Δ Top 1 % minADE / minFDE @ 2 s | Δ Top 5 % @ 2 s | Δ All @ 2 s | Δ All @ 6 s |",
+                  "|---|---|---|---|---|", *effects]
     return "\n".join(lines) + "\n"
 
 
