@@ -36,8 +36,8 @@ def predict(
     mirror: Annotated[Optional[str], typer.Option(rich_help_panel="Research", help="auto (default), on or off: also predict each scene "
                                                   "mirrored (y -> -y) and rank the modes by coverage of both "
                                                   "predictions; auto = on for a model trained on mirrored scenes, "
-                                                  "with the coverage ranking or the aggregation. off is about "
-                                                  "1.6x faster and a little less accurate (docs/benchmarks.md).")] = None,
+                                                  "with the coverage ranking or the aggregation. off is "
+                                                  "1.5-1.8x faster and a little less accurate (docs/benchmarks.md).")] = None,
     aggregate: Annotated[Optional[str], typer.Option(rich_help_panel="Research", help="auto (default), on or off: the K modes predicted are "
                                                      "the 2K of the scene and its mirror image merged by "
                                                      "k-means (needs the mirror); auto = what the shipped "
