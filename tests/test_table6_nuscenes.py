@@ -5,7 +5,7 @@ import json
 from example_scripts import load_example
 
 
-def _record(tmp_path, seed, values):
+def _record(tmp_path, seed, values, epochs=12):
     d = tmp_path / f"nuscenes-seed{seed}"
     (d / "report").mkdir(parents=True)
     inputs = [{"model": name, "meta": {"ablation": name}} for name in values]
@@ -14,7 +14,7 @@ def _record(tmp_path, seed, values):
                for name, v in values.items() for h in (2.0, 6.0)
                for sub in ("top_1pct", "top_2pct", "top_3pct", "top_5pct", "all")]
     (d / "report" / "report.json").write_text(json.dumps({"inputs": inputs, "records": records}))
-    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed}))
+    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed, "epochs": epochs}))
 
 
 def test_means_and_effects_by_hand(tmp_path):
@@ -72,7 +72,7 @@ def test_make_results_builds_the_40_epoch_section_from_its_records(tmp_path):
     curves = load_example("holdout_curves")
     e40 = tmp_path / "e40"
     for seed, values in ((0, {"base": 1.0, "full": 0.5}), (1, {"base": 1.2, "full": 0.7})):
-        _record(e40, seed, values)
+        _record(e40, seed, values, epochs=40)
         for name, v in values.items():
             metrics = tmp_path / f"{name}{seed}.csv"
             metrics.write_text("epoch,val_min_ade,val_min_fde\n" + "".join(f"{e},{v + 1 / e},{2 * v}\n"
@@ -95,3 +95,12 @@ def test_no_difference_block_before_two_seeds(tmp_path):
     _record(tmp_path, 0, {"base": 1.0, "full": 0.5})
     text = tool.table(tool.seed_records(tmp_path))
     assert "| A base | 1 | 1.000 / 2.000 |" in text and "Difference from the full model" not in text
+
+
+def test_a_record_at_another_schedule_is_left_out_where_one_is_named(tmp_path):
+    tool = load_example("table6_nuscenes")
+    _record(tmp_path, 0, {"full": 0.5})
+    _record(tmp_path / "x", 1, {"full": 0.9}, epochs=40)
+    (tmp_path / "x" / "nuscenes-seed1").rename(tmp_path / "nuscenes-seed1-e40")
+    assert sorted(tool.seed_records(tmp_path)) == [0, 1]
+    assert sorted(tool.seed_records(tmp_path, 12)) == [0] and sorted(tool.seed_records(tmp_path, 40)) == [1]

@@ -221,10 +221,11 @@ def update_readme(path: Path, block: str) -> None:
 
 RECORD_SECTIONS = ("table6_nuscenes", "table6_nuscenes_e40", "table8_nuscenes", "fig4_nuscenes", "seeds")
 # where a record section that docs/results.md does not hold yet goes: before this heading (default Fig. 4's)
+FIG4 = "## Fig. 4 on nuScenes"
 NEW_SECTION_BEFORE = {"seeds": "## Table 5:", "table6_nuscenes_e40": "## Table 8 on nuScenes"}
 
 
-def splice(text: str, section: str, before: str = "## Fig. 4 on nuScenes") -> str:
+def splice(text: str, section: str, before: str = FIG4) -> str:
     """`text` with the section under `section`'s heading (matched up to its colon, so a retitled section is
     replaced too) replaced by `section`; a new one goes before the heading `before`, else at the end."""
     heading, body = section.split("\n", 1)[0], section.strip("\n") + "\n"
@@ -279,7 +280,7 @@ def write_sections(args) -> Path:
     for name in names:
         section = getattr(builder, name)()
         if section:
-            text = splice(text, section, NEW_SECTION_BEFORE.get(name, "## Fig. 4 on nuScenes"))
+            text = splice(text, section, NEW_SECTION_BEFORE.get(name, FIG4))
     out.write_text(text)
     print(f"results: {out} ({', '.join(names)})")
     return out

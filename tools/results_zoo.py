@@ -126,10 +126,10 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
 
     def table6_nuscenes(self) -> str:
         """Table 6 on nuScenes from the recorded seeds beside the univ ablations (tools/table6_nuscenes.py)."""
-        from table6_nuscenes import seed_records, table
+        from table6_nuscenes import TABLE6_EPOCHS, seed_records, table
 
         root = self.abl_dir.parent if self.abl_dir else None
-        seeds = seed_records(root) if root is not None else {}
+        seeds = seed_records(root, TABLE6_EPOCHS) if root is not None else {}
         if not seeds:
             return ""
         sched = read_json(next(root.glob("nuscenes-seed*")) / "schedule.json")
@@ -147,7 +147,7 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
         from table6_nuscenes import seed_records, table
 
         root = self.abl_dir.parent / "e40" if self.abl_dir else None
-        seeds = seed_records(root) if root is not None and root.is_dir() else {}
+        seeds = seed_records(root, 40) if root is not None and root.is_dir() else {}
         if not seeds:
             return ""
         return ("## Table 6 on nuScenes at 40 epochs: base and full (minADE/minFDE over all 10 modes, val)\n\n"

@@ -21,14 +21,18 @@ CELLS = ((2.0, "top_1pct"), (2.0, "top_2pct"), (2.0, "top_3pct"), (2.0, "top_5pc
 LABELS = ("Top 1 % @ 2 s", "Top 2 % @ 2 s", "Top 3 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
 
 
-def seed_records(root: Path) -> dict[int, dict[str, dict]]:
+TABLE6_EPOCHS = 12   # the schedule of Table 6 and Table 8 on nuScenes
+
+
+def seed_records(root: Path, epochs: int | None = None) -> dict[int, dict[str, dict]]:
     """{seed: {ablation: {(horizon, subset): record}}} of every nuscenes-seedS[-TAG] record under `root` (a seed's
-    records merged; one recorded with extra settings belongs to another table and is skipped)."""
+    records merged; one recorded with extra settings belongs to another table and is skipped, and so is one at
+    another schedule than `epochs` where given)."""
     out = {}
     for d in sorted(Path(root).glob("nuscenes-seed*")):
         report = json.loads((d / "report" / "report.json").read_text())
         schedule = json.loads((d / "schedule.json").read_text())
-        if schedule.get("settings"):
+        if schedule.get("settings") or (epochs is not None and int(schedule.get("epochs", TABLE6_EPOCHS)) != epochs):
             continue
         seed = schedule["seed"]
         names = {i["model"]: (i.get("meta") or {}).get("ablation") or "full" for i in report["inputs"]}

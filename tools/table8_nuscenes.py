@@ -14,13 +14,10 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-from table6_nuscenes import _mean_std, seed_records  # noqa: E402
+from table6_nuscenes import TABLE6_EPOCHS, _mean_std, seed_records  # noqa: E402
 
 CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
 LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
-
-
-TABLE6_EPOCHS = 12   # the schedule of Table 6 and Table 8 on nuScenes
 
 
 def settings_of(schedule: dict) -> str:
@@ -48,7 +45,7 @@ def setting_records(root: Path) -> list[tuple[str, int, dict]]:
 def table(root: Path) -> str:
     """One row per setting: mean ± std over its seeds (the value itself for one seed)."""
     lines = ["| setting | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
-    full = {seed: s["full"] for seed, s in seed_records(root).items() if "full" in s}
+    full = {seed: s["full"] for seed, s in seed_records(root, TABLE6_EPOCHS).items() if "full" in s}
     if full:
         lines.append(f"| full (lambda1 = 1, lambda2 = 0.1), Table 6 | {', '.join(map(str, sorted(full)))} | "
                      + _cells(list(full.values())) + " |")
