@@ -34,15 +34,19 @@ def seed_records(root: Path, epochs: int | None = None) -> dict[int, dict[str, d
         schedule = json.loads((d / "schedule.json").read_text())
         if schedule.get("settings") or (epochs is not None and int(schedule.get("epochs", TABLE6_EPOCHS)) != epochs):
             continue
-        seed = schedule["seed"]
-        names = {i["model"]: (i.get("meta") or {}).get("ablation") or "full" for i in report["inputs"]}
-        k = max(r["k"] for r in report["records"])
-        by = {}
-        for r in report["records"]:
-            if r["k"] == k and r["part"] == "val" and r["model"] in names:
-                by.setdefault(names[r["model"]], {})[(float(r["horizon_s"]), r["subset"])] = r
-        out.setdefault(seed, {}).update(by)
+        out.setdefault(schedule["seed"], {}).update(val_cells(report))
     return out
+
+
+def val_cells(report: dict) -> dict[str, dict]:
+    """{ablation: {(horizon, subset): record}} of one `amd evaluate` report: val, all K modes."""
+    names = {i["model"]: (i.get("meta") or {}).get("ablation") or "full" for i in report["inputs"]}
+    k = max(r["k"] for r in report["records"])
+    by: dict[str, dict] = {}
+    for r in report["records"]:
+        if r["k"] == k and r["part"] == "val" and r["model"] in names:
+            by.setdefault(names[r["model"]], {})[(float(r["horizon_s"]), r["subset"])] = r
+    return by
 
 
 def _mean_std(xs: list[float]) -> str:

@@ -1,0 +1,60 @@
+"""tools/base_lr.py: the lr chosen on the hold-out, then the Table 6 rule against full, by hand."""
+
+import json
+
+from example_scripts import load_example
+
+SUBSETS = ("top_1pct", "top_2pct", "top_3pct", "top_5pct", "all")
+
+
+def _record(d, seed, values, settings="", holdout6=None):
+    """A record of `values` ({ablation: val minADE}, minFDE twice it), with the base's hold-out at 6 s if given."""
+    (d / "report").mkdir(parents=True)
+    inputs = [{"model": name, "meta": {"ablation": name}} for name in values]
+    records = [{"model": name, "part": "val", "horizon_s": h, "k": 10, "subset": sub, "n": 9, "minADE": v,
+                "minFDE": 2 * v, "MR": 0.5} for name, v in values.items() for h in (2.0, 6.0) for sub in SUBSETS]
+    (d / "report" / "report.json").write_text(json.dumps({"inputs": inputs, "records": records}))
+    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed, "epochs": 12,
+                                                 "settings": settings}))
+    if holdout6 is not None:
+        lines = [json.dumps({"checkpoint": f"OUT/seed{seed}/base/best.pt", "horizon_s": h, "k": 10,
+                             "top1": [1.0, 2.0, 29], "top5": [0.8, 1.6, 146], "all": [a, 2 * a, 2937]})
+                 for h, a in ((2.0, 0.4), (6.0, holdout6))]
+        (d / "holdout.jsonl").write_text("\n".join(lines) + "\n")
+
+
+def test_lr_chosen_on_the_holdout_then_the_rule(tmp_path):
+    tool = load_example("base_lr")
+    t6, lr = tmp_path / "t6", tmp_path / "lr"
+    _record(t6 / "nuscenes-seed0", 0, {"base": 1.5, "full": 1.30})
+    _record(t6 / "nuscenes-seed1", 1, {"base": 1.6, "full": 1.34})
+    _record(lr / "nuscenes-seed0-lr1e-3", 0, {"base": 1.4}, "--set optim.lr=1e-3", holdout6=1.30)
+    _record(lr / "nuscenes-seed0-lr2e-3", 0, {"base": 1.35}, "--set optim.lr=2e-3", holdout6=1.20)
+    text = tool.report(lr, t6)
+    assert "Chosen on the hold-out: optim.lr=2e-3" in text          # 1.20 < 1.30 at 6 s
+    assert "| base, optim.lr=1e-3 | 1 | 1.400 / 2.800 |" in text
+    assert "| full, Table 6 (lr 4e-3) | 2 | 1.320 / 2.640 |" in text
+    assert "has 1 val seed(s)" in text
+    # a second seed of the chosen lr: base 1.35, 1.45 (mean 1.40) against full 1.30, 1.34 (mean 1.32)
+    _record(lr / "nuscenes-seed1-lr2e-3", 1, {"base": 1.45}, "--set optim.lr=2e-3")
+    base = tool.base_val_records(lr)["optim.lr=2e-3"]
+    full = [s["full"] for s in tool.seed_records(t6, 12).values()]
+    wins, why = tool.verdict(base, full)
+    # minADE: difference 0.08, two standard errors 2 * sqrt(0.005 / 2 + 0.0008 / 2) = 0.108: not beyond
+    assert not wins and why[0].startswith("Top 1 % minADE at 2 s: +0.080 not beyond two standard errors (0.108)")
+    assert "full does not beat it" in tool.report(lr, t6)
+
+
+def test_the_rule_passes_and_fails_on_all(tmp_path):
+    tool = load_example("base_lr")
+
+    def cells(top1, all_):
+        return {(h, s): {"minADE": (top1 if s == "top_1pct" else all_), "minFDE": 2 * (top1 if s == "top_1pct" else all_)}
+                for h in (2.0, 6.0) for s in ("top_1pct", "all")}
+
+    base = [cells(1.50, 1.00), cells(1.52, 1.01)]
+    assert tool.verdict(base, [cells(1.30, 1.00), cells(1.31, 1.01)]) == (True, [])
+    wins, why = tool.verdict(base, [cells(1.30, 1.20), cells(1.31, 1.21)])     # full much worse on All
+    assert not wins and all(w.startswith("All") for w in why) and len(why) == 4
+    wins, why = tool.verdict(base, [cells(1.47, 1.00), cells(1.48, 1.01)])     # beyond 2 SE but under 5 %
+    assert not wins and "less than 5 %" in why[0]

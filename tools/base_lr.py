@@ -1,0 +1,101 @@
+"""The base (Table 6's A) at its own peak lr against the full model (docs/experiments.md, "The base at its own
+peak lr"): the lr is chosen on the scene hold-out of train (lowest All minADE_10 at 6 s of seed 0's best.pt, the
+criterion best.pt is kept by), then that lr's val seeds are held to the Table 6 rule against full's recorded
+12-epoch seeds: full beats it on val's Top 1 % at 2 s, on minADE and minFDE, by more than two standard errors of
+the difference (Welch) and by at least 5 %, and is not worse on All (at 2 s and 6 s) by more than two standard
+errors.
+
+    .venv/bin/python tools/base_lr.py docs/ablations/base-lr docs/ablations
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from holdout_choice import holdout_records, table as holdout_table  # noqa: E402
+from results_inputs import seed_effect  # noqa: E402
+from table6_nuscenes import TABLE6_EPOCHS, seed_records, val_cells  # noqa: E402
+from table8_nuscenes import settings_of  # noqa: E402
+
+CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
+LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
+
+
+def chosen_lr(holdout: dict[str, dict[int, dict]]) -> str:
+    """The setting whose seed-0 run has the lowest hold-out All minADE_10 at 6 s."""
+    at_seed0 = {name: seeds[0][(6.0, "all")][0] for name, seeds in holdout.items() if 0 in seeds}
+    return min(at_seed0, key=at_seed0.get)
+
+
+def base_val_records(root: Path) -> dict[str, list[dict]]:
+    """{settings: [the base's val cells, one per seed]} of the records under `root`."""
+    out: dict[str, list[dict]] = {}
+    for d in sorted(Path(root).glob("nuscenes-seed*")):
+        cells = val_cells(json.loads((d / "report" / "report.json").read_text())).get("base")
+        if cells:
+            out.setdefault(settings_of(json.loads((d / "schedule.json").read_text())), []).append(cells)
+    return out
+
+
+def _cell(runs: list[dict], c: tuple[float, str]) -> str:
+    return " / ".join(f"{sum(r[c][m] for r in runs) / len(runs):.3f}" for m in ("minADE", "minFDE"))
+
+
+def verdict(base: list[dict], full: list[dict]) -> tuple[bool, list[str]]:
+    """The rule on the seeds of each: (full beats the base, the reasons it does not)."""
+    why = []
+    for m in ("minADE", "minFDE"):
+        b, f = [r[(2.0, "top_1pct")][m] for r in base], [r[(2.0, "top_1pct")][m] for r in full]
+        d, se2 = seed_effect(b, f)
+        if not d > se2:
+            why.append(f"Top 1 % {m} at 2 s: {d:+.3f} not beyond two standard errors ({se2:.3f})")
+        elif d < 0.05 * sum(b) / len(b):
+            why.append(f"Top 1 % {m} at 2 s: {d:+.3f} is less than 5 %")
+        for h in (2.0, 6.0):
+            d, se2 = seed_effect([r[(h, "all")][m] for r in base], [r[(h, "all")][m] for r in full])
+            if d < -se2:
+                why.append(f"All {m} at {h:g} s: full is worse by {-d:.3f} (two standard errors {se2:.3f})")
+    return not why, why
+
+
+def report(lr_root: Path, table6_root: Path) -> str:
+    holdout = holdout_records(lr_root, "base")
+    if not holdout:
+        raise SystemExit(f"no hold-out records of the base under {lr_root}")
+    best = chosen_lr(holdout)
+    lines = ["Hold-out (scene hold-out of train), the base's best.pt, minADE_10 / minFDE_10:", "",
+             holdout_table(holdout, sorted(holdout)), f"Chosen on the hold-out: {best}", "",
+             "Val, minADE_10 / minFDE_10, means over the seeds:", "",
+             "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
+    table6 = seed_records(table6_root, TABLE6_EPOCHS)
+    full = [s["full"] for s in table6.values() if "full" in s]
+    rows = {f"base, {name}": runs for name, runs in sorted(base_val_records(lr_root).items())}
+    rows["base, Table 6 (lr 4e-3)"] = [s["base"] for s in table6.values() if "base" in s]
+    rows["full, Table 6 (lr 4e-3)"] = full
+    for name, runs in rows.items():
+        if runs:
+            lines.append(f"| {name} | {len(runs)} | " + " | ".join(_cell(runs, c) for c in CELLS) + " |")
+    chosen = base_val_records(lr_root).get(best, [])
+    if len(chosen) >= 2 and len(full) >= 2:
+        wins, why = verdict(chosen, full)
+        lines += ["", f"full against the base at {best} ({len(chosen)} seeds): " +
+                  ("full beats it by the rule" if wins else "full does not beat it: " + "; ".join(why))]
+    else:
+        lines += ["", f"the base at {best} has {len(chosen)} val seed(s); the rule needs at least two"]
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("lr_root", type=Path, help="the base-at-each-lr records (docs/ablations/base-lr)")
+    ap.add_argument("table6_root", type=Path, help="Table 6's records (docs/ablations)")
+    args = ap.parse_args(argv)
+    print(report(args.lr_root, args.table6_root))
+
+
+if __name__ == "__main__":
+    main()
