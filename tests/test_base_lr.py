@@ -34,15 +34,21 @@ def test_lr_chosen_on_the_holdout_then_the_rule(tmp_path):
     assert "Chosen on the hold-out: optim.lr=2e-3" in text          # 1.20 < 1.30 at 6 s
     assert "| base, optim.lr=1e-3 | 1 | 1.400 / 2.800 |" in text
     assert "| full, Table 6 (lr 4e-3) | 2 | 1.320 / 2.640 |" in text
-    assert "has 1 val seed(s)" in text
+    assert "has 1 val seed(s) and full, Table 6 (lr 4e-3) 2" in text
     # a second seed of the chosen lr: base 1.35, 1.45 (mean 1.40) against full 1.30, 1.34 (mean 1.32)
     _record(lr / "nuscenes-seed1-lr2e-3", 1, {"base": 1.45}, "--set optim.lr=2e-3")
-    base = tool.base_val_records(lr)["optim.lr=2e-3"]
+    base = tool.val_records(lr)["optim.lr=2e-3"]
     full = [s["full"] for s in tool.seed_records(t6, 12).values()]
     wins, why = tool.verdict(base, full)
     # minADE: difference 0.08, two standard errors 2 * sqrt(0.005 / 2 + 0.0008 / 2) = 0.108: not beyond
     assert not wins and why[0].startswith("Top 1 % minADE at 2 s: +0.080 not beyond two standard errors (0.108)")
     assert "full does not beat it" in tool.report(lr, t6)
+    # full at the base's lr, recorded beside it, and named with --full
+    _record(lr / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.0}, "--set optim.lr=2e-3")
+    _record(lr / "nuscenes-seed1-full-lr2e-3", 1, {"full": 1.1}, "--set optim.lr=2e-3")
+    text = tool.report(lr, t6, "optim.lr=2e-3")
+    assert "| full, optim.lr=2e-3 | 2 | 1.050 / 2.100 |" in text
+    assert "full, optim.lr=2e-3 (2 seeds) against the base at optim.lr=2e-3 (2 seeds): full beats it" in text
 
 
 def test_the_rule_passes_and_fails_on_all(tmp_path):

@@ -3,9 +3,10 @@ peak lr"): the lr is chosen on the scene hold-out of train (lowest All minADE_10
 criterion best.pt is kept by), then that lr's val seeds are held to the Table 6 rule against full's recorded
 12-epoch seeds: full beats it on val's Top 1 % at 2 s, on minADE and minFDE, by more than two standard errors of
 the difference (Welch) and by at least 5 %, and is not worse on All (at 2 s and 6 s) by more than two standard
-errors.
+errors. The full model is Table 6's (its 4e-3 seeds) unless --full names the setting of a full run recorded beside
+the base's (when that lr won full's own hold-out check).
 
-    .venv/bin/python tools/base_lr.py docs/ablations/base-lr docs/ablations
+    .venv/bin/python tools/base_lr.py docs/ablations/base-lr docs/ablations [--full optim.lr=2e-3]
 """
 
 from __future__ import annotations
@@ -31,11 +32,11 @@ def chosen_lr(holdout: dict[str, dict[int, dict]]) -> str:
     return min(at_seed0, key=at_seed0.get)
 
 
-def base_val_records(root: Path) -> dict[str, list[dict]]:
-    """{settings: [the base's val cells, one per seed]} of the records under `root`."""
+def val_records(root: Path, variant: str = "base") -> dict[str, list[dict]]:
+    """{settings: [`variant`'s val cells, one per seed]} of the records under `root`."""
     out: dict[str, list[dict]] = {}
     for d in sorted(Path(root).glob("nuscenes-seed*")):
-        cells = val_cells(json.loads((d / "report" / "report.json").read_text())).get("base")
+        cells = val_cells(json.loads((d / "report" / "report.json").read_text())).get(variant)
         if cells:
             out.setdefault(settings_of(json.loads((d / "schedule.json").read_text())), []).append(cells)
     return out
@@ -62,7 +63,7 @@ def verdict(base: list[dict], full: list[dict]) -> tuple[bool, list[str]]:
     return not why, why
 
 
-def report(lr_root: Path, table6_root: Path) -> str:
+def report(lr_root: Path, table6_root: Path, full_setting: str = "") -> str:
     holdout = holdout_records(lr_root, "base")
     if not holdout:
         raise SystemExit(f"no hold-out records of the base under {lr_root}")
@@ -72,20 +73,24 @@ def report(lr_root: Path, table6_root: Path) -> str:
              "Val, minADE_10 / minFDE_10, means over the seeds:", "",
              "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
     table6 = seed_records(table6_root, TABLE6_EPOCHS)
-    full = [s["full"] for s in table6.values() if "full" in s]
-    rows = {f"base, {name}": runs for name, runs in sorted(base_val_records(lr_root).items())}
+    fulls = {f"full, {name}": runs for name, runs in sorted(val_records(lr_root, "full").items())}
+    fulls["full, Table 6 (lr 4e-3)"] = [s["full"] for s in table6.values() if "full" in s]
+    full_name = f"full, {full_setting}" if full_setting else "full, Table 6 (lr 4e-3)"
+    full = fulls.get(full_name, [])
+    rows = {f"base, {name}": runs for name, runs in sorted(val_records(lr_root).items())}
     rows["base, Table 6 (lr 4e-3)"] = [s["base"] for s in table6.values() if "base" in s]
-    rows["full, Table 6 (lr 4e-3)"] = full
+    rows.update(fulls)
     for name, runs in rows.items():
         if runs:
             lines.append(f"| {name} | {len(runs)} | " + " | ".join(_cell(runs, c) for c in CELLS) + " |")
-    chosen = base_val_records(lr_root).get(best, [])
+    chosen = val_records(lr_root).get(best, [])
     if len(chosen) >= 2 and len(full) >= 2:
         wins, why = verdict(chosen, full)
-        lines += ["", f"full against the base at {best} ({len(chosen)} seeds): " +
+        lines += ["", f"{full_name} ({len(full)} seeds) against the base at {best} ({len(chosen)} seeds): " +
                   ("full beats it by the rule" if wins else "full does not beat it: " + "; ".join(why))]
     else:
-        lines += ["", f"the base at {best} has {len(chosen)} val seed(s); the rule needs at least two"]
+        lines += ["", f"the base at {best} has {len(chosen)} val seed(s) and {full_name} {len(full)}; the rule needs "
+                  "at least two of each"]
     return "\n".join(lines) + "\n"
 
 
@@ -93,8 +98,9 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("lr_root", type=Path, help="the base-at-each-lr records (docs/ablations/base-lr)")
     ap.add_argument("table6_root", type=Path, help="Table 6's records (docs/ablations)")
+    ap.add_argument("--full", default="", help="the full run's settings as recorded ('' = Table 6's 4e-3 seeds)")
     args = ap.parse_args(argv)
-    print(report(args.lr_root, args.table6_root))
+    print(report(args.lr_root, args.table6_root, args.full))
 
 
 if __name__ == "__main__":
