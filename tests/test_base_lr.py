@@ -64,3 +64,18 @@ def test_the_rule_passes_and_fails_on_all(tmp_path):
     assert not wins and all(w.startswith("All") for w in why) and len(why) == 4
     wins, why = tool.verdict(base, [cells(1.47, 1.00), cells(1.48, 1.01)])     # beyond 2 SE but under 5 %
     assert not wins and "less than 5 %" in why[0]
+
+
+def test_make_results_builds_the_own_lr_section_from_its_records(tmp_path):
+    """docs/ablations/base-lr records give docs/results.md's own-lr section, placed before the 40-epoch one."""
+    _record(tmp_path / "nuscenes-seed0", 0, {"base": 1.5, "full": 1.30})
+    _record(tmp_path / "base-lr" / "nuscenes-seed0-lr2e-3", 0, {"base": 1.35}, "--set optim.lr=2e-3", holdout6=1.2)
+    _record(tmp_path / "base-lr" / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.25}, "--set optim.lr=2e-3")
+    out = tmp_path / "results.md"
+    out.write_text("# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Table 6 on nuScenes at 40 epochs: b\n\nforty\n")
+    load_example("make_results").main(["--ablations", str(tmp_path / "univ"), "--sections", "table6_nuscenes_lr",
+                                       "--out", str(out)])
+    text = out.read_text()
+    assert text.index("## Table 6 on nuScenes: a") < text.index("## Table 6 on nuScenes at each model's own lr:") \
+        < text.index("## Table 6 on nuScenes at 40 epochs: b")
+    assert "| full, optim.lr=2e-3 | 1 | 1.250 / 2.500 |" in text and "Chosen on the hold-out: optim.lr=2e-3." in text

@@ -69,7 +69,12 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "") -> str:
         raise SystemExit(f"no hold-out records of the base under {lr_root}")
     best = chosen_lr(holdout)
     lines = ["Hold-out (scene hold-out of train), the base's best.pt, minADE_10 / minFDE_10:", "",
-             holdout_table(holdout, sorted(holdout)), f"Chosen on the hold-out: {best}", "",
+             holdout_table(holdout, sorted(holdout)), f"Chosen on the hold-out: {best}.", ""]
+    full_holdout = holdout_records(lr_root, "full")
+    if full_holdout:
+        lines += ["The full model's best.pt at the lr recorded here:", "",
+                  holdout_table(full_holdout, sorted(full_holdout))]
+    lines += [
              "Val, minADE_10 / minFDE_10, means over the seeds:", "",
              "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
     table6 = seed_records(table6_root, TABLE6_EPOCHS)

@@ -17,6 +17,8 @@ from amdcli.zoo.retrain import retrain_commands
 
 REPO = Path(__file__).resolve().parents[1]
 
+# the full model's setting in its own-lr comparison: its seed-0 hold-out at 2e-3 beat its 4e-3 (docs/experiments.md)
+FULL_AT_OWN_LR = "optim.lr=2e-3"
 RAW = {"eth-ucy": "../shared/data/eth_ucy", "nuscenes": "../shared/data/nuscenes_pred_agentformer"}
 
 
@@ -158,6 +160,24 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
                 "each.\n\n" + table(seeds) + "\nHold-out minADE_10 by epoch, mean over the seeds, and the best epoch "
                 "of each seed (`.venv/bin/python tools/holdout_curves.py docs/ablations/e40`):\n\n"
                 + curve_table(curves(root), [12, 20, 30, 40]) + "\n")
+
+    def table6_nuscenes_lr(self) -> str:
+        """Table 6's base and full on nuScenes, each at the peak lr its own hold-out chose (docs/ablations/base-lr)."""
+        from base_lr import report
+
+        root = self.abl_dir.parent / "base-lr" if self.abl_dir else None
+        if root is None or not root.is_dir():
+            return ""
+        return ("## Table 6 on nuScenes at each model's own lr: base and full (12 epochs, val)\n\n"
+                "Every Table 6 run above trains at the peak lr of 4e-3, chosen on the full model at 5 epochs. Here "
+                "the base and the full model each get the lr (1e-3, 2e-3 or 4e-3) that their own seed-0 run scores "
+                "best at on the scene hold-out of train, then 3 seeds at it, scored on val as Table 6 is "
+                "(docs/experiments.md, \"The base at its own peak lr\"; `tools/ablations_nuscenes.sh RAW OUT --seed S "
+                "--variants V --set optim.lr=L --record docs/ablations/base-lr --tag TAG`, then `.venv/bin/python "
+                f"tools/base_lr.py docs/ablations/base-lr docs/ablations --full {FULL_AT_OWN_LR}`). The full model's 4e-3 "
+                "run at seed 0 scores 1.145 on the hold-out's All minADE_10 at 6 s (docs/experiments.md, screen 1), so "
+                "the full model is compared at 2e-3 where its seed 0 scores lower.\n\n"
+                + report(root, self.abl_dir.parent, FULL_AT_OWN_LR) + "\n")
 
     def seeds(self) -> str:
         """The spread of each shipped recipe over seeds, on its test part (docs/seeds, tools/seed_spread.py)."""
