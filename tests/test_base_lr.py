@@ -42,7 +42,8 @@ def test_lr_chosen_on_the_holdout_then_the_rule(tmp_path):
     wins, why = tool.verdict(base, full)
     # minADE: difference 0.08, two standard errors 2 * sqrt(0.005 / 2 + 0.0008 / 2) = 0.108: not beyond
     assert not wins and why[0].startswith("Top 1 % minADE at 2 s: +0.080 not beyond two standard errors (0.108)")
-    assert "full does not beat it" in tool.report(lr, t6)
+    text = tool.report(lr, t6)
+    assert "full does not beat it" in text and "| +0.080 ± 0.108 / +0.160 ± 0.215 |" in text
     # full at the base's lr, recorded beside it, and named with --full
     _record(lr / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.0}, "--set optim.lr=2e-3")
     _record(lr / "nuscenes-seed1-full-lr2e-3", 1, {"full": 1.1}, "--set optim.lr=2e-3")

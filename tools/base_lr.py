@@ -46,6 +46,11 @@ def _cell(runs: list[dict], c: tuple[float, str]) -> str:
     return " / ".join(f"{sum(r[c][m] for r in runs) / len(runs):.3f}" for m in ("minADE", "minFDE"))
 
 
+def _effect(base: list[dict], full: list[dict], c: tuple[float, str]) -> str:
+    pairs = [seed_effect([r[c][m] for r in base], [r[c][m] for r in full]) for m in ("minADE", "minFDE")]
+    return " / ".join(f"{d:+.3f} ± {se2:.3f}" for d, se2 in pairs)
+
+
 def verdict(base: list[dict], full: list[dict]) -> tuple[bool, list[str]]:
     """The rule on the seeds of each: (full beats the base, the reasons it does not)."""
     why = []
@@ -74,9 +79,8 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "") -> str:
     if full_holdout:
         lines += ["The full model's best.pt at the lr recorded here:", "",
                   holdout_table(full_holdout, sorted(full_holdout))]
-    lines += [
-             "Val, minADE_10 / minFDE_10, means over the seeds:", "",
-             "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
+    lines += ["Val, minADE_10 / minFDE_10, means over the seeds:", "",
+              "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
     table6 = seed_records(table6_root, TABLE6_EPOCHS)
     fulls = {f"full, {name}": runs for name, runs in sorted(val_records(lr_root, "full").items())}
     fulls["full, Table 6 (lr 4e-3)"] = [s["full"] for s in table6.values() if "full" in s]
@@ -91,6 +95,9 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "") -> str:
     chosen = val_records(lr_root).get(best, [])
     if len(chosen) >= 2 and len(full) >= 2:
         wins, why = verdict(chosen, full)
+        lines += ["", f"The base at {best} minus {full_name}, m (positive: full is better), ± two standard errors "
+                  "(Welch):", "", "| " + " | ".join(LABELS) + " |", "|---" * len(LABELS) + "|",
+                  "| " + " | ".join(_effect(chosen, full, c) for c in CELLS) + " |"]
         lines += ["", f"{full_name} ({len(full)} seeds) against the base at {best} ({len(chosen)} seeds): " +
                   ("full beats it by the rule" if wins else "full does not beat it: " + "; ".join(why))]
     else:
