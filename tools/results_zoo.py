@@ -137,7 +137,9 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
         sched = read_json(next(root.glob("nuscenes-seed*")) / "schedule.json")
         return ("## Table 6 on nuScenes: ablations (minADE/minFDE over all 10 modes, val)\n\n"
                 f"Each variant trained from scratch on nuScenes train less its scene hold-out for {sched['epochs']} "
-                "epochs (best.pt on the hold-out), one process of one thread, scored once on val by `amd evaluate` at "
+                "epochs (best.pt on the hold-out), one process of one thread, every variant at the nuScenes default peak lr "
+                "of 4e-3 (chosen on the full model; the next section gives the base and the full model each their own), "
+                "scored once on val by `amd evaluate` at "
                 "2 s and 6 s, the Top 1-5 % by the Kalman FDE at 2 s; a cell is mean±std over the seeds recorded "
                 "in docs/ablations/nuscenes-seedS (`tools/ablations_nuscenes.sh RAW OUT --seed S --variants V "
                 "--record docs/ablations`). The paper's Table 6 at 2 s: A 1.55/2.41, E 1.45/2.02, F 1.08/1.66 on its "
