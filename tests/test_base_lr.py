@@ -56,8 +56,8 @@ def test_the_rule_passes_and_fails_on_all(tmp_path):
     tool = load_example("base_lr")
 
     def cells(top1, all_):
-        return {(h, s): {"minADE": (top1 if s == "top_1pct" else all_), "minFDE": 2 * (top1 if s == "top_1pct" else all_)}
-                for h in (2.0, 6.0) for s in ("top_1pct", "all")}
+        value = {"top_1pct": top1, "all": all_}
+        return {(h, s): {"minADE": value[s], "minFDE": 2 * value[s]} for h in (2.0, 6.0) for s in value}
 
     base = [cells(1.50, 1.00), cells(1.52, 1.01)]
     assert tool.verdict(base, [cells(1.30, 1.00), cells(1.31, 1.01)]) == (True, [])

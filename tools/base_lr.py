@@ -42,6 +42,11 @@ def val_records(root: Path, variant: str = "base") -> dict[str, list[dict]]:
     return out
 
 
+def _seed0(holdout: dict[str, dict[int, dict]]) -> dict[str, dict[int, dict]]:
+    """Each setting's seed-0 run alone (what the choice reads)."""
+    return {name: {0: seeds[0]} for name, seeds in holdout.items() if 0 in seeds}
+
+
 def _cell(runs: list[dict], c: tuple[float, str]) -> str:
     return " / ".join(f"{sum(r[c][m] for r in runs) / len(runs):.3f}" for m in ("minADE", "minFDE"))
 
@@ -73,11 +78,11 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "") -> str:
     if not holdout:
         raise SystemExit(f"no hold-out records of the base under {lr_root}")
     best = chosen_lr(holdout)
-    lines = ["Hold-out (scene hold-out of train), the base's best.pt, minADE_10 / minFDE_10:", "",
-             holdout_table(holdout, sorted(holdout)), f"Chosen on the hold-out: {best}.", ""]
-    full_holdout = holdout_records(lr_root, "full")
+    lines = ["Hold-out (scene hold-out of train), the base's best.pt at seed 0, minADE_10 / minFDE_10:", "",
+             holdout_table(_seed0(holdout), sorted(holdout)), f"Chosen on the hold-out: {best}.", ""]
+    full_holdout = _seed0(holdout_records(lr_root, "full"))
     if full_holdout:
-        lines += ["The full model's best.pt at the lr recorded here:", "",
+        lines += ["The full model's best.pt at seed 0 at the lr recorded here:", "",
                   holdout_table(full_holdout, sorted(full_holdout))]
     lines += ["Val, minADE_10 / minFDE_10, means over the seeds:", "",
               "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]

@@ -137,13 +137,12 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
         sched = read_json(next(root.glob("nuscenes-seed*")) / "schedule.json")
         return ("## Table 6 on nuScenes: ablations (minADE/minFDE over all 10 modes, val)\n\n"
                 f"Each variant trained from scratch on nuScenes train less its scene hold-out for {sched['epochs']} "
-                "epochs (best.pt on the hold-out), one process of one thread, every variant at the nuScenes default peak lr "
-                "of 4e-3 (chosen on the full model; the next section gives the base and the full model each their own), "
-                "scored once on val by `amd evaluate` at "
-                "2 s and 6 s, the Top 1-5 % by the Kalman FDE at 2 s; a cell is mean±std over the seeds recorded "
-                "in docs/ablations/nuscenes-seedS (`tools/ablations_nuscenes.sh RAW OUT --seed S --variants V "
-                "--record docs/ablations`). The paper's Table 6 at 2 s: A 1.55/2.41, E 1.45/2.02, F 1.08/1.66 on its "
-                "Top 1 %.\n\n" + table(seeds))
+                "epochs (best.pt on the hold-out), one process of one thread, every variant at the nuScenes default "
+                "peak lr of 4e-3 (chosen on the full model; the next section gives the base and the full model each "
+                "their own), scored once on val by `amd evaluate` at 2 s and 6 s, the Top 1-5 % by the Kalman FDE at "
+                "2 s; a cell is mean±std over the seeds recorded in docs/ablations/nuscenes-seedS "
+                "(`tools/ablations_nuscenes.sh RAW OUT --seed S --variants V --record docs/ablations`). The paper's "
+                "Table 6 at 2 s: A 1.55/2.41, E 1.45/2.02, F 1.08/1.66 on its Top 1 %.\n\n" + table(seeds))
 
     def table6_nuscenes_e40(self) -> str:
         """Table 6's base and full on nuScenes at 40 epochs (docs/ablations/e40), with their hold-out curves."""
@@ -176,9 +175,9 @@ headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 
                 "best at on the scene hold-out of train, then 3 seeds at it, scored on val as Table 6 is "
                 "(docs/experiments.md, \"The base at its own peak lr\"; `tools/ablations_nuscenes.sh RAW OUT --seed S "
                 "--variants V --set optim.lr=L --record docs/ablations/base-lr --tag TAG`, then `.venv/bin/python "
-                f"tools/base_lr.py docs/ablations/base-lr docs/ablations --full {FULL_AT_OWN_LR}`). The full model's 4e-3 "
-                "run at seed 0 scores 1.145 on the hold-out's All minADE_10 at 6 s (docs/experiments.md, screen 1), so "
-                "the full model is compared at 2e-3 where its seed 0 scores lower.\n\n"
+                f"tools/base_lr.py docs/ablations/base-lr docs/ablations --full {FULL_AT_OWN_LR}`). The full "
+                "model's 4e-3 run at seed 0 scores 1.145 on the hold-out's All minADE_10 at 6 s (docs/experiments.md, "
+                "screen 1), so the full model is compared at 2e-3, where its seed 0 scores lower.\n\n"
                 + report(root, self.abl_dir.parent, FULL_AT_OWN_LR) + "\n")
 
     def seeds(self) -> str:
