@@ -4,9 +4,11 @@ criterion best.pt is kept by), then that lr's val seeds are held to the Table 6 
 12-epoch seeds: full beats it on val's Top 1 % at 2 s, on minADE and minFDE, by more than two standard errors of
 the difference (Welch) and by at least 5 %, and is not worse on All (at 2 s and 6 s) by more than two standard
 errors. The full model is Table 6's (its 4e-3 seeds) unless --full names the setting of a full run recorded beside
-the base's (when that lr won full's own hold-out check).
+the base's (when that lr won full's own hold-out check). --epochs reads another schedule's records, where Table 6's
+own base (4e-3) with a hold-out record is a candidate too.
 
     .venv/bin/python tools/base_lr.py docs/ablations/base-lr docs/ablations [--full optim.lr=2e-3]
+    .venv/bin/python tools/base_lr.py docs/ablations/e40-lr docs/ablations/e40 --epochs 40 [--full optim.lr=2e-3]
 """
 
 from __future__ import annotations
@@ -42,6 +44,22 @@ def val_records(root: Path, variant: str = "base") -> dict[str, list[dict]]:
     return out
 
 
+TABLE6_RUN = "Table 6 (lr 4e-3)"
+
+
+def at_schedule(records: dict[str, object], epochs: int) -> dict[str, object]:
+    """The entries of `records` (keyed by settings_of) at `epochs`, keyed by their other settings."""
+    lead = "" if epochs == TABLE6_EPOCHS else f"epochs={epochs}"
+    out = {}
+    for name, value in records.items():
+        first, _, rest = name.partition(" ")
+        if lead and first == lead:
+            out[rest] = value
+        elif not lead and not first.startswith("epochs="):
+            out[name] = value
+    return out
+
+
 def _seed0(holdout: dict[str, dict[int, dict]]) -> dict[str, dict[int, dict]]:
     """Each setting's seed-0 run alone (what the choice reads)."""
     return {name: {0: seeds[0]} for name, seeds in holdout.items() if 0 in seeds}
@@ -73,31 +91,35 @@ def verdict(base: list[dict], full: list[dict]) -> tuple[bool, list[str]]:
     return not why, why
 
 
-def report(lr_root: Path, table6_root: Path, full_setting: str = "") -> str:
-    holdout = holdout_records(lr_root, "base")
+def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int = TABLE6_EPOCHS) -> str:
+    holdout = at_schedule(holdout_records(lr_root, "base"), epochs)
     if not holdout:
-        raise SystemExit(f"no hold-out records of the base under {lr_root}")
+        raise SystemExit(f"no hold-out records of the base at {epochs} epochs under {lr_root}")
+    own = at_schedule(holdout_records(table6_root, "base"), epochs).get("")
+    if own:
+        holdout[TABLE6_RUN] = own
     best = chosen_lr(holdout)
     lines = ["Hold-out (scene hold-out of train), the base's best.pt at seed 0, minADE_10 / minFDE_10:", "",
              holdout_table(_seed0(holdout), sorted(holdout)), f"Chosen on the hold-out: {best}.", ""]
-    full_holdout = _seed0(holdout_records(lr_root, "full"))
+    full_holdout = _seed0(at_schedule(holdout_records(lr_root, "full"), epochs))
     if full_holdout:
         lines += ["The full model's best.pt at seed 0 at the lr recorded here:", "",
                   holdout_table(full_holdout, sorted(full_holdout))]
     lines += ["Val, minADE_10 / minFDE_10, means over the seeds:", "",
               "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
-    table6 = seed_records(table6_root, TABLE6_EPOCHS)
-    fulls = {f"full, {name}": runs for name, runs in sorted(val_records(lr_root, "full").items())}
-    fulls["full, Table 6 (lr 4e-3)"] = [s["full"] for s in table6.values() if "full" in s]
-    full_name = f"full, {full_setting}" if full_setting else "full, Table 6 (lr 4e-3)"
+    table6 = seed_records(table6_root, epochs)
+    fulls = {f"full, {name}": runs for name, runs in sorted(at_schedule(val_records(lr_root, "full"), epochs).items())}
+    fulls[f"full, {TABLE6_RUN}"] = [s["full"] for s in table6.values() if "full" in s]
+    full_name = f"full, {full_setting or TABLE6_RUN}"
     full = fulls.get(full_name, [])
-    rows = {f"base, {name}": runs for name, runs in sorted(val_records(lr_root).items())}
-    rows["base, Table 6 (lr 4e-3)"] = [s["base"] for s in table6.values() if "base" in s]
+    bases = dict(sorted(at_schedule(val_records(lr_root), epochs).items()))
+    bases[TABLE6_RUN] = [s["base"] for s in table6.values() if "base" in s]
+    rows = {f"base, {name}": runs for name, runs in bases.items()}
     rows.update(fulls)
     for name, runs in rows.items():
         if runs:
             lines.append(f"| {name} | {len(runs)} | " + " | ".join(_cell(runs, c) for c in CELLS) + " |")
-    chosen = val_records(lr_root).get(best, [])
+    chosen = bases.get(best, [])
     if len(chosen) >= 2 and len(full) >= 2:
         wins, why = verdict(chosen, full)
         lines += ["", f"The base at {best} minus {full_name}, m (positive: full is better), ± two standard errors "
@@ -116,8 +138,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("lr_root", type=Path, help="the base-at-each-lr records (docs/ablations/base-lr)")
     ap.add_argument("table6_root", type=Path, help="Table 6's records (docs/ablations)")
     ap.add_argument("--full", default="", help="the full run's settings as recorded ('' = Table 6's 4e-3 seeds)")
+    ap.add_argument("--epochs", type=int, default=TABLE6_EPOCHS, help=f"the schedule (default {TABLE6_EPOCHS})")
     args = ap.parse_args(argv)
-    print(report(args.lr_root, args.table6_root, args.full))
+    print(report(args.lr_root, args.table6_root, args.full, args.epochs))
 
 
 if __name__ == "__main__":
