@@ -2,7 +2,7 @@
 
 import json
 
-from example_scripts import load_example
+from example_scripts import load_example, regenerate_section
 
 SUBSETS = ("top_1pct", "top_2pct", "top_3pct", "top_5pct", "all")
 
@@ -72,11 +72,8 @@ def test_make_results_builds_the_own_lr_section_from_its_records(tmp_path):
     _record(tmp_path / "nuscenes-seed0", 0, {"base": 1.5, "full": 1.30})
     _record(tmp_path / "base-lr" / "nuscenes-seed0-lr2e-3", 0, {"base": 1.35}, "--set optim.lr=2e-3", holdout6=1.2)
     _record(tmp_path / "base-lr" / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.25}, "--set optim.lr=2e-3")
-    out = tmp_path / "results.md"
-    out.write_text("# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Table 6 on nuScenes at 40 epochs: b\n\nforty\n")
-    load_example("make_results").main(["--ablations", str(tmp_path / "univ"), "--sections", "table6_nuscenes_lr",
-                                       "--out", str(out)])
-    text = out.read_text()
+    text = regenerate_section(tmp_path, "table6_nuscenes_lr", "## Table 6 on nuScenes: a",
+                              "## Table 6 on nuScenes at 40 epochs: b")
     assert text.index("## Table 6 on nuScenes: a") < text.index("## Table 6 on nuScenes at each model's own lr:") \
         < text.index("## Table 6 on nuScenes at 40 epochs: b")
     assert "| full, optim.lr=2e-3 | 1 | 1.250 / 2.500 |" in text and "Chosen on the hold-out: optim.lr=2e-3." in text

@@ -2,7 +2,7 @@
 
 import json
 
-from example_scripts import load_example
+from example_scripts import load_example, regenerate_section
 
 
 def _record(tmp_path, seed, values, epochs=12):
@@ -78,11 +78,7 @@ def test_make_results_builds_the_40_epoch_section_from_its_records(tmp_path):
             metrics.write_text("epoch,val_min_ade,val_min_fde\n" + "".join(f"{e},{v + 1 / e},{2 * v}\n"
                                                                             for e in range(1, 41)))
             curves.record_curve(metrics, e40 / f"nuscenes-seed{seed}" / "curves" / f"{name}.csv")
-    out = tmp_path / "results.md"
-    out.write_text("# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Table 8 on nuScenes: b\n\neight\n")
-    load_example("make_results").main(["--ablations", str(tmp_path / "univ"), "--sections", "table6_nuscenes_e40",
-                                       "--out", str(out)])
-    text = out.read_text()
+    text = regenerate_section(tmp_path, "table6_nuscenes_e40", "## Table 6 on nuScenes: a", "## Table 8 on nuScenes: b")
     assert text.index("## Table 6 on nuScenes: a") < text.index("## Table 6 on nuScenes at 40 epochs:") \
         < text.index("## Table 8 on nuScenes: b")
     assert "| A base | 2 | 1.100±0.141 / 2.200±0.283 |" in text
