@@ -100,3 +100,13 @@ def test_a_record_at_another_schedule_is_left_out_where_one_is_named(tmp_path):
     (tmp_path / "x" / "nuscenes-seed1").rename(tmp_path / "nuscenes-seed1-e40")
     assert sorted(tool.seed_records(tmp_path)) == [0, 1]
     assert sorted(tool.seed_records(tmp_path, 12)) == [0] and sorted(tool.seed_records(tmp_path, 40)) == [1]
+
+
+def test_one_seed_alone(tmp_path, capsys):
+    tool = load_example("table6_nuscenes")
+    _record(tmp_path, 0, {"full": 0.5})
+    _record(tmp_path / "x", 1, {"full": 0.9})
+    (tmp_path / "x" / "nuscenes-seed1").rename(tmp_path / "nuscenes-seed1-full")
+    tool.main([str(tmp_path), "--seed", "1"])
+    out = capsys.readouterr().out
+    assert "| F full | 1 | 0.900 / 1.800 |" in out and "0.500" not in out

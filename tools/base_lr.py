@@ -14,18 +14,16 @@ own base (4e-3) with a hold-out record is a candidate too.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from holdout_choice import holdout_records, table as holdout_table  # noqa: E402
 from results_inputs import seed_effect  # noqa: E402
-from table6_nuscenes import TABLE6_EPOCHS, seed_records, val_cells  # noqa: E402
-from table8_nuscenes import settings_of  # noqa: E402
+from table6_nuscenes import TABLE6_EPOCHS, seed_records  # noqa: E402
+from table8_nuscenes import CELLS, LABELS, setting_records  # noqa: E402
 
-CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
-LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
+TABLE6_RUN = "Table 6 (lr 4e-3)"    # the recorded runs without extra settings
 
 
 def chosen_lr(holdout: dict[str, dict[int, dict]]) -> str:
@@ -37,14 +35,9 @@ def chosen_lr(holdout: dict[str, dict[int, dict]]) -> str:
 def val_records(root: Path, variant: str = "base") -> dict[str, list[dict]]:
     """{settings: [`variant`'s val cells, one per seed]} of the records under `root`."""
     out: dict[str, list[dict]] = {}
-    for d in sorted(Path(root).glob("nuscenes-seed*")):
-        cells = val_cells(json.loads((d / "report" / "report.json").read_text())).get(variant)
-        if cells:
-            out.setdefault(settings_of(json.loads((d / "schedule.json").read_text())), []).append(cells)
+    for settings, _, cells in setting_records(root, "nuscenes-seed*", variant):
+        out.setdefault(settings, []).append(cells)
     return out
-
-
-TABLE6_RUN = "Table 6 (lr 4e-3)"
 
 
 def at_schedule(records: dict[str, object], epochs: int) -> dict[str, object]:

@@ -2,7 +2,9 @@
 tools/ablations_nuscenes.sh --record): minADE/minFDE over all K modes on val at 2 s (Top 1-5 %, All) and 6 s (All),
 mean ± std over the seeds, and each variant's difference from the full model with two standard errors (Welch).
 
-    .venv/bin/python tools/table6_nuscenes.py docs/ablations [--out docs/ablations/nuscenes-table6.md]
+    .venv/bin/python tools/table6_nuscenes.py docs/ablations [--seed S] [--out docs/ablations/nuscenes-table6.md]
+
+--seed gives one seed's figures alone.
 """
 
 from __future__ import annotations
@@ -30,10 +32,10 @@ def seed_records(root: Path, epochs: int | None = None) -> dict[int, dict[str, d
     another schedule than `epochs` where given)."""
     out = {}
     for d in sorted(Path(root).glob("nuscenes-seed*")):
-        report = json.loads((d / "report" / "report.json").read_text())
         schedule = json.loads((d / "schedule.json").read_text())
         if schedule.get("settings") or (epochs is not None and int(schedule.get("epochs", TABLE6_EPOCHS)) != epochs):
             continue
+        report = json.loads((d / "report" / "report.json").read_text())
         out.setdefault(schedule["seed"], {}).update(val_cells(report))
     return out
 
@@ -90,8 +92,12 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("root", type=Path, help="the folder holding nuscenes-seedS/ records (docs/ablations)")
     ap.add_argument("--out", type=Path, default=None, help="also write the table here (Markdown)")
+    ap.add_argument("--seed", type=int, default=None, help="only this seed's records")
     args = ap.parse_args(argv)
-    text = table(seed_records(args.root))
+    seeds = seed_records(args.root)
+    if args.seed is not None:
+        seeds = {args.seed: seeds[args.seed]} if args.seed in seeds else {}
+    text = table(seeds)
     print(text)
     if args.out:
         args.out.write_text(text)

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-from table6_nuscenes import TABLE6_EPOCHS, _mean_std, seed_records  # noqa: E402
+from table6_nuscenes import TABLE6_EPOCHS, _mean_std, seed_records, val_cells  # noqa: E402
 
 CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
 LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
@@ -28,17 +28,15 @@ def settings_of(schedule: dict) -> str:
     return " ".join(([f"epochs={epochs}"] if epochs != TABLE6_EPOCHS else []) + words)
 
 
-def setting_records(root: Path) -> list[tuple[str, int, dict]]:
-    """(settings, seed, {(horizon, subset): record}) of every record made with extra settings."""
+def setting_records(root: Path, pattern: str = "nuscenes-seed*-table8-*",
+                    variant: str = "full") -> list[tuple[str, int, dict]]:
+    """(settings, seed, {(horizon, subset): record}) of `variant` in every record under `root` named `pattern`."""
     out = []
-    for d in sorted(Path(root).glob("nuscenes-seed*-table8-*")):
-        schedule = json.loads((d / "schedule.json").read_text())
-        report = json.loads((d / "report" / "report.json").read_text())
-        k = max(r["k"] for r in report["records"])
-        cells = {(float(r["horizon_s"]), r["subset"]): r for r in report["records"]
-                 if r["k"] == k and r["part"] == "val"}
-        settings = settings_of(schedule)
-        out.append((settings, int(schedule["seed"]), cells))
+    for d in sorted(Path(root).glob(pattern)):
+        cells = val_cells(json.loads((d / "report" / "report.json").read_text())).get(variant)
+        if cells:
+            schedule = json.loads((d / "schedule.json").read_text())
+            out.append((settings_of(schedule), int(schedule["seed"]), cells))
     return out
 
 
