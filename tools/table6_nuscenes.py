@@ -81,8 +81,8 @@ def table(seeds: dict[int, dict[str, dict]]) -> str:
             cells.append(" / ".join(pair))
         effects.append(f"| {letter} {ab} | " + " | ".join(cells) + " |")
     if effects:                               # a difference needs two seeds of the variant and of full
-        lines += ["", "Difference from the full model (variant minus full, m; positive: the removed part helps), ± two "
-                  "standard errors (Welch); **yes** where it exceeds them:", "",
+        lines += ["", "Difference from the full model (variant minus full, m; positive: the removed part helps), "
+                  "± two standard errors (Welch); **yes** where it exceeds them:", "",
                   "| variant | Δ Top 1 % minADE / minFDE @ 2 s | Δ Top 5 % @ 2 s | Δ All @ 2 s | Δ All @ 6 s |",
                   "|---|---|---|---|---|", *effects]
     return "\n".join(lines) + "\n"
