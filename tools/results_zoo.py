@@ -121,9 +121,11 @@ Under this protocol the choices made after test figures were read are dropped:
 Which data chose what: the ETH/UCY leave-one-out models train on the other scenes' train and val files for a
 fixed schedule (no checkpoint is chosen); their recipes were chosen on val parts and on scenes held out of the
 eth split. The nuScenes members chose best.pt on the scene hold-out of train; the ensemble, the aggregation and
-the ranking were chosen on that hold-out; val was read after. Still open: the miss ranking's cost of a miss
-(20 m) came from a rule that bounded the hold-out minADE_5 by a figure an earlier issue named, and every
-headline figure is one seed (the spread between seeds reaches 10 % of minFDE_20 on hotel).
+the ranking were chosen on that hold-out; val was read after. The miss ranking's cost of a miss (20 m), first
+set by a rule that bounded the hold-out minADE_5 by a figure an earlier issue named, was decided again by a
+criterion that names no figure (the ranking nearest the ideal point of minADE_5, minFDE_1 and MR_5 on the
+hold-out, docs/experiments.md "The nuScenes ranking"); it kept 20 m. Still open: every headline figure is one
+seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below as it lands).
 """
 
     def table6_nuscenes(self) -> str:
