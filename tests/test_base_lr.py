@@ -7,8 +7,8 @@ from example_scripts import load_example, regenerate_section
 SUBSETS = ("top_1pct", "top_2pct", "top_3pct", "top_5pct", "all")
 
 
-def _record(d, seed, values, settings="", holdout6=None, epochs=12):
-    """A record of `values` ({ablation: val minADE}, minFDE twice it), with the base's hold-out at 6 s if given."""
+def _record(d, seed, values, settings="", holdout6=None, epochs=12, variant="base"):
+    """A record of `values` ({ablation: val minADE}, minFDE twice it), with `variant`'s hold-out at 6 s if given."""
     (d / "report").mkdir(parents=True)
     inputs = [{"model": name, "meta": {"ablation": name}} for name in values]
     records = [{"model": name, "part": "val", "horizon_s": h, "k": 10, "subset": sub, "n": 9, "minADE": v,
@@ -17,7 +17,7 @@ def _record(d, seed, values, settings="", holdout6=None, epochs=12):
     (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed, "epochs": epochs,
                                                  "settings": settings}))
     if holdout6 is not None:
-        lines = [json.dumps({"checkpoint": f"OUT/seed{seed}/base/best.pt", "horizon_s": h, "k": 10,
+        lines = [json.dumps({"checkpoint": f"OUT/seed{seed}/{variant}/best.pt", "horizon_s": h, "k": 10,
                              "top1": [1.0, 2.0, 29], "top5": [0.8, 1.6, 146], "all": [a, 2 * a, 2937]})
                  for h, a in ((2.0, 0.4), (6.0, holdout6))]
         (d / "holdout.jsonl").write_text("\n".join(lines) + "\n")
@@ -85,12 +85,15 @@ def test_another_schedule_counts_table6s_own_base_as_a_candidate(tmp_path):
     tool = load_example("base_lr")
     e40, lr = tmp_path / "e40", tmp_path / "e40-lr"
     _record(e40 / "nuscenes-seed0-base", 0, {"base": 1.7}, holdout6=1.44, epochs=40)
-    _record(e40 / "nuscenes-seed0-full", 0, {"full": 1.25}, epochs=40)
+    _record(e40 / "nuscenes-seed0-full", 0, {"full": 1.25}, holdout6=1.10, epochs=40, variant="full")
     _record(lr / "nuscenes-seed0-base-lr2e-3", 0, {"base": 1.3}, "--set optim.lr=2e-3", holdout6=1.10, epochs=40)
+    _record(lr / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.2}, "--set optim.lr=2e-3", holdout6=1.15, epochs=40,
+            variant="full")
     _record(lr / "nuscenes-seed0-old", 0, {"base": 9.0}, "--set optim.lr=1e-3", holdout6=0.5)     # 12 epochs
     text = tool.report(lr, e40, epochs=40)
     assert "Chosen on the hold-out: optim.lr=2e-3." in text and "optim.lr=1e-3" not in text
     assert "| Table 6 (lr 4e-3) | 0 |" in text and "| base, Table 6 (lr 4e-3) | 1 | 1.700 / 3.400 |" in text
     assert "| full, Table 6 (lr 4e-3) | 1 | 1.250 / 2.500 |" in text
+    assert "Chosen on the hold-out for the full model: Table 6 (lr 4e-3)." in text      # 1.10 < 1.15
     assert tool.at_schedule({"epochs=40 optim.lr=2e-3": 1, "optim.lr=1e-3": 2, "epochs=40": 3}, 40) == \
         {"optim.lr=2e-3": 1, "": 3}

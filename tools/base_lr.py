@@ -95,9 +95,15 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int
     lines = ["Hold-out (scene hold-out of train), the base's best.pt at seed 0, minADE_10 / minFDE_10:", "",
              holdout_table(_seed0(holdout), sorted(holdout)), f"Chosen on the hold-out: {best}.", ""]
     full_holdout = _seed0(at_schedule(holdout_records(lr_root, "full"), epochs))
+    own_full = _seed0(at_schedule(holdout_records(table6_root, "full"), epochs)).get("")
     if full_holdout:
+        if own_full:
+            full_holdout[TABLE6_RUN] = own_full
         lines += ["The full model's best.pt at seed 0 at the lr recorded here:", "",
                   holdout_table(full_holdout, sorted(full_holdout))]
+        if own_full:
+            lines.append(f"Chosen on the hold-out for the full model: {chosen_lr(full_holdout)}.")
+        lines.append("")
     lines += ["Val, minADE_10 / minFDE_10, means over the seeds:", "",
               "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
     table6 = seed_records(table6_root, epochs)
