@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from example_scripts import load_example, regenerate_section
 
 SUBSETS = ("top_1pct", "top_2pct", "top_3pct", "top_5pct", "all")
@@ -97,3 +99,26 @@ def test_another_schedule_counts_table6s_own_base_as_a_candidate(tmp_path):
     assert "Chosen on the hold-out for the full model: Table 6 (lr 4e-3)." in text      # 1.10 < 1.15
     assert tool.at_schedule({"epochs=40 optim.lr=2e-3": 1, "optim.lr=1e-3": 2, "epochs=40": 3}, 40) == \
         {"optim.lr=2e-3": 1, "": 3}
+
+
+def test_make_results_builds_the_40_epoch_own_lr_section_with_the_full_models_choice(tmp_path):
+    """docs/ablations/e40-lr gives its section after the 40-epoch one; the full model's lr is the one its own
+    seed-0 hold-out prefers, here its 4e-3 record (1.05 < 1.15), so the rule is held against that."""
+    tool = load_example("base_lr")
+    e40, lr = tmp_path / "e40", tmp_path / "e40-lr"
+    _record(e40 / "nuscenes-seed0-base", 0, {"base": 1.7}, holdout6=1.44, epochs=40)
+    _record(e40 / "nuscenes-seed0-full", 0, {"full": 1.25}, holdout6=1.05, epochs=40, variant="full")
+    _record(lr / "nuscenes-seed0-base-lr2e-3", 0, {"base": 1.3}, "--set optim.lr=2e-3", holdout6=1.10, epochs=40)
+    _record(lr / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.2}, "--set optim.lr=2e-3", holdout6=1.15, epochs=40,
+            variant="full")
+    assert tool.chosen_full(lr, e40, 40) == ""
+    with pytest.raises(SystemExit, match="no hold-out record of the full model"):
+        tool.chosen_full(lr, tmp_path / "none", 40)
+    _record(lr / "nuscenes-seed1-full-lr2e-3", 1, {"full": 1.1}, "--set optim.lr=2e-3", epochs=40)
+    text = regenerate_section(tmp_path, "table6_nuscenes_e40_lr", "## Table 6 on nuScenes at 40 epochs: a",
+                              "## Table 8 on nuScenes: b")
+    assert text.index("## Table 6 on nuScenes at 40 epochs: a") \
+        < text.index("## Table 6 on nuScenes at 40 epochs, each at its own lr:") < text.index("## Table 8")
+    assert "--epochs 40`)." in text and "--full" not in text           # full is compared at its 4e-3 record
+    assert "the base at optim.lr=2e-3 has 1 val seed(s) and full, Table 6 (lr 4e-3) 1" in text
+    assert "Hold-out minADE_10 by epoch at 2e-3" in text

@@ -53,6 +53,25 @@ def at_schedule(records: dict[str, object], epochs: int) -> dict[str, object]:
     return out
 
 
+def full_holdout(lr_root: Path, table6_root: Path, epochs: int) -> dict[str, dict[int, dict]]:
+    """The full model's seed-0 hold-out records by setting: those beside the base's, and its own schedule's
+    (TABLE6_RUN) where that record has a hold-out (the 12-epoch Table 6 runs have none)."""
+    out = _seed0(at_schedule(holdout_records(lr_root, "full"), epochs))
+    own = _seed0(at_schedule(holdout_records(table6_root, "full"), epochs)).get("")
+    if out and own:
+        out[TABLE6_RUN] = own
+    return out
+
+
+def chosen_full(lr_root: Path, table6_root: Path, epochs: int) -> str:
+    """The full model's setting by its own hold-out ('' = its Table 6 runs), where both candidates have one."""
+    holdout = full_holdout(lr_root, table6_root, epochs)
+    if TABLE6_RUN not in holdout:
+        raise SystemExit(f"no hold-out record of the full model's own {epochs}-epoch runs under {table6_root}")
+    best = chosen_lr(holdout)
+    return "" if best == TABLE6_RUN else best
+
+
 def _seed0(holdout: dict[str, dict[int, dict]]) -> dict[str, dict[int, dict]]:
     """Each setting's seed-0 run alone (what the choice reads)."""
     return {name: {0: seeds[0]} for name, seeds in holdout.items() if 0 in seeds}
@@ -94,15 +113,12 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int
     best = chosen_lr(holdout)
     lines = ["Hold-out (scene hold-out of train), the base's best.pt at seed 0, minADE_10 / minFDE_10:", "",
              holdout_table(_seed0(holdout), sorted(holdout)), f"Chosen on the hold-out: {best}.", ""]
-    full_holdout = _seed0(at_schedule(holdout_records(lr_root, "full"), epochs))
-    own_full = _seed0(at_schedule(holdout_records(table6_root, "full"), epochs)).get("")
-    if full_holdout:
-        if own_full:
-            full_holdout[TABLE6_RUN] = own_full
-        lines += ["The full model's best.pt at seed 0 at the lr recorded here:", "",
-                  holdout_table(full_holdout, sorted(full_holdout))]
-        if own_full:
-            lines.append(f"Chosen on the hold-out for the full model: {chosen_lr(full_holdout)}.")
+    fulls_holdout = full_holdout(lr_root, table6_root, epochs)
+    if fulls_holdout:
+        lines += ["The full model's best.pt at seed 0, at each lr recorded:", "",
+                  holdout_table(fulls_holdout, sorted(fulls_holdout))]
+        if TABLE6_RUN in fulls_holdout:
+            lines.append(f"Chosen on the hold-out for the full model: {chosen_lr(fulls_holdout)}.")
         lines.append("")
     lines += ["Val, minADE_10 / minFDE_10, means over the seeds:", "",
               "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]

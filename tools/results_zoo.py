@@ -182,6 +182,27 @@ seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below
                 "screen 1), so the full model is compared at 2e-3, where its seed 0 scores lower.\n\n"
                 + report(root, self.abl_dir.parent, FULL_AT_OWN_LR) + "\n")
 
+    def table6_nuscenes_e40_lr(self) -> str:
+        """Base and full at 40 epochs, each at the lr its own seed-0 hold-out chose (docs/ablations/e40-lr)."""
+        from base_lr import chosen_full, report
+        from holdout_curves import curves, table as curve_table
+
+        root = self.abl_dir.parent / "e40-lr" if self.abl_dir else None
+        if root is None or not root.is_dir():
+            return ""
+        e40 = root.parent / "e40"
+        full = chosen_full(root, e40, 40)
+        return ("## Table 6 on nuScenes at 40 epochs, each at its own lr: base and full (val)\n\n"
+                "As the 12-epoch comparison above, at 40 epochs: each model trains at the lr of {2e-3, 4e-3} whose "
+                "seed-0 run scores lower on the hold-out's All minADE_10 at 6 s (the 4e-3 runs are the 40-epoch "
+                "Table 6 records above), then 3 seeds at it (docs/experiments.md, \"Table 6 on nuScenes at 40 "
+                "epochs, each at its own lr\"; `tools/ablations_nuscenes.sh RAW OUT --seed S --epochs 40 --variants V "
+                "--set optim.lr=2e-3 --record docs/ablations/e40-lr --tag V-lr2e-3`, then `.venv/bin/python "
+                f"tools/base_lr.py docs/ablations/e40-lr docs/ablations/e40 --epochs 40{' --full ' + full if full else ''}`"
+                ").\n\n" + report(root, e40, full, 40) + "\nHold-out minADE_10 by epoch at 2e-3 "
+                "(`.venv/bin/python tools/holdout_curves.py docs/ablations/e40-lr`):\n\n"
+                + curve_table(curves(root), [12, 20, 30, 40]) + "\n")
+
     def seeds(self) -> str:
         """The spread of each shipped recipe over seeds, on its test part (docs/seeds, tools/seed_spread.py)."""
         from seed_spread import seed_figures, shipped_figures, table
