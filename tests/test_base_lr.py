@@ -81,16 +81,22 @@ def test_make_results_builds_the_own_lr_section_from_its_records(tmp_path):
     assert "| full, optim.lr=2e-3 | 1 | 1.250 / 2.500 |" in text and "Chosen on the hold-out: optim.lr=2e-3." in text
 
 
+def _e40_records(tmp_path, full_own_holdout6):
+    """40-epoch records: base and full at Table 6's lr (the full one's hold-out at 6 s given) and at 2e-3."""
+    e40, lr = tmp_path / "e40", tmp_path / "e40-lr"
+    _record(e40 / "nuscenes-seed0-base", 0, {"base": 1.7}, holdout6=1.44, epochs=40)
+    _record(e40 / "nuscenes-seed0-full", 0, {"full": 1.25}, holdout6=full_own_holdout6, epochs=40, variant="full")
+    _record(lr / "nuscenes-seed0-base-lr2e-3", 0, {"base": 1.3}, "--set optim.lr=2e-3", holdout6=1.10, epochs=40)
+    _record(lr / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.2}, "--set optim.lr=2e-3", holdout6=1.15, epochs=40,
+            variant="full")
+    return e40, lr
+
+
 def test_another_schedule_counts_table6s_own_base_as_a_candidate(tmp_path):
     """At 40 epochs the recorded 4e-3 base (no extra settings) competes with the lr runs on the hold-out; a 12-epoch
     record beside them is left out."""
     tool = load_example("base_lr")
-    e40, lr = tmp_path / "e40", tmp_path / "e40-lr"
-    _record(e40 / "nuscenes-seed0-base", 0, {"base": 1.7}, holdout6=1.44, epochs=40)
-    _record(e40 / "nuscenes-seed0-full", 0, {"full": 1.25}, holdout6=1.10, epochs=40, variant="full")
-    _record(lr / "nuscenes-seed0-base-lr2e-3", 0, {"base": 1.3}, "--set optim.lr=2e-3", holdout6=1.10, epochs=40)
-    _record(lr / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.2}, "--set optim.lr=2e-3", holdout6=1.15, epochs=40,
-            variant="full")
+    e40, lr = _e40_records(tmp_path, 1.10)
     _record(lr / "nuscenes-seed0-old", 0, {"base": 9.0}, "--set optim.lr=1e-3", holdout6=0.5)     # 12 epochs
     text = tool.report(lr, e40, epochs=40)
     assert "Chosen on the hold-out: optim.lr=2e-3." in text and "optim.lr=1e-3" not in text
@@ -105,12 +111,7 @@ def test_make_results_builds_the_40_epoch_own_lr_section_with_the_full_models_ch
     """docs/ablations/e40-lr gives its section after the 40-epoch one; the full model's lr is the one its own
     seed-0 hold-out prefers, here its 4e-3 record (1.05 < 1.15), so the rule is held against that."""
     tool = load_example("base_lr")
-    e40, lr = tmp_path / "e40", tmp_path / "e40-lr"
-    _record(e40 / "nuscenes-seed0-base", 0, {"base": 1.7}, holdout6=1.44, epochs=40)
-    _record(e40 / "nuscenes-seed0-full", 0, {"full": 1.25}, holdout6=1.05, epochs=40, variant="full")
-    _record(lr / "nuscenes-seed0-base-lr2e-3", 0, {"base": 1.3}, "--set optim.lr=2e-3", holdout6=1.10, epochs=40)
-    _record(lr / "nuscenes-seed0-full-lr2e-3", 0, {"full": 1.2}, "--set optim.lr=2e-3", holdout6=1.15, epochs=40,
-            variant="full")
+    e40, lr = _e40_records(tmp_path, 1.05)
     assert tool.chosen_full(lr, e40, 40) == ""
     with pytest.raises(SystemExit, match="no hold-out record of the full model"):
         tool.chosen_full(lr, tmp_path / "none", 40)
