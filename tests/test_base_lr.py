@@ -103,6 +103,9 @@ def test_another_schedule_counts_table6s_own_base_as_a_candidate(tmp_path):
     assert "| Table 6 (lr 4e-3) | 0 |" in text and "| base, Table 6 (lr 4e-3) | 1 | 1.700 / 3.400 |" in text
     assert "| full, Table 6 (lr 4e-3) | 1 | 1.250 / 2.500 |" in text
     assert "Chosen on the hold-out for the full model: Table 6 (lr 4e-3)." in text      # 1.10 < 1.15
+    one = tool.report(lr, e40, epochs=40, seed=0)
+    assert "| base, optim.lr=2e-3 | 1 | 1.300 / 2.600 |" in one and "| full, optim.lr=2e-3 | 1 | 1.200 / 2.400 |" in one
+    assert "| full, optim.lr=2e-3 |" not in tool.report(lr, e40, epochs=40, seed=1)
     assert tool.at_schedule({"epochs=40 optim.lr=2e-3": 1, "optim.lr=1e-3": 2, "epochs=40": 3}, 40) == \
         {"optim.lr=2e-3": 1, "": 3}
 

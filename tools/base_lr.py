@@ -8,7 +8,7 @@ the base's (when that lr won full's own hold-out check). --epochs reads another 
 own base (4e-3) with a hold-out record is a candidate too.
 
     .venv/bin/python tools/base_lr.py docs/ablations/base-lr docs/ablations [--full optim.lr=2e-3]
-    .venv/bin/python tools/base_lr.py docs/ablations/e40-lr docs/ablations/e40 --epochs 40 [--full optim.lr=2e-3]
+    .venv/bin/python tools/base_lr.py docs/ablations/e40-lr docs/ablations/e40 --epochs 40 [--full optim.lr=2e-3] [--seed S]
 """
 
 from __future__ import annotations
@@ -32,11 +32,12 @@ def chosen_lr(holdout: dict[str, dict[int, dict]]) -> str:
     return min(at_seed0, key=at_seed0.get)
 
 
-def val_records(root: Path, variant: str = "base") -> dict[str, list[dict]]:
-    """{settings: [`variant`'s val cells, one per seed]} of the records under `root`."""
+def val_records(root: Path, variant: str = "base", seed: int | None = None) -> dict[str, list[dict]]:
+    """{settings: [`variant`'s val cells, one per seed]} of the records under `root` (of `seed` alone if given)."""
     out: dict[str, list[dict]] = {}
-    for settings, _, cells in setting_records(root, "nuscenes-seed*", variant):
-        out.setdefault(settings, []).append(cells)
+    for settings, s, cells in setting_records(root, "nuscenes-seed*", variant):
+        if seed is None or s == seed:
+            out.setdefault(settings, []).append(cells)
     return out
 
 
@@ -103,7 +104,9 @@ def verdict(base: list[dict], full: list[dict]) -> tuple[bool, list[str]]:
     return not why, why
 
 
-def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int = TABLE6_EPOCHS) -> str:
+def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int = TABLE6_EPOCHS,
+           seed: int | None = None) -> str:
+    """The hold-out choices, then the val table and the rule (val of `seed` alone if given: one seed's figures)."""
     holdout = at_schedule(holdout_records(lr_root, "base"), epochs)
     if not holdout:
         raise SystemExit(f"no hold-out records of the base at {epochs} epochs under {lr_root}")
@@ -122,12 +125,13 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int
         lines.append("")
     lines += ["Val, minADE_10 / minFDE_10, means over the seeds:", "",
               "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
-    table6 = seed_records(table6_root, epochs)
-    fulls = {f"full, {name}": runs for name, runs in sorted(at_schedule(val_records(lr_root, "full"), epochs).items())}
+    table6 = {s: v for s, v in seed_records(table6_root, epochs).items() if seed is None or s == seed}
+    fulls = {f"full, {name}": runs
+             for name, runs in sorted(at_schedule(val_records(lr_root, "full", seed), epochs).items())}
     fulls[f"full, {TABLE6_RUN}"] = [s["full"] for s in table6.values() if "full" in s]
     full_name = f"full, {full_setting or TABLE6_RUN}"
     full = fulls.get(full_name, [])
-    bases = dict(sorted(at_schedule(val_records(lr_root), epochs).items()))
+    bases = dict(sorted(at_schedule(val_records(lr_root, seed=seed), epochs).items()))
     bases[TABLE6_RUN] = [s["base"] for s in table6.values() if "base" in s]
     rows = {f"base, {name}": runs for name, runs in bases.items()}
     rows.update(fulls)
@@ -154,8 +158,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("table6_root", type=Path, help="Table 6's records (docs/ablations)")
     ap.add_argument("--full", default="", help="the full run's settings as recorded ('' = Table 6's 4e-3 seeds)")
     ap.add_argument("--epochs", type=int, default=TABLE6_EPOCHS, help=f"the schedule (default {TABLE6_EPOCHS})")
+    ap.add_argument("--seed", type=int, default=None, help="val figures of this seed alone")
     args = ap.parse_args(argv)
-    print(report(args.lr_root, args.table6_root, args.full, args.epochs))
+    print(report(args.lr_root, args.table6_root, args.full, args.epochs, args.seed))
 
 
 if __name__ == "__main__":
