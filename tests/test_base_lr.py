@@ -126,3 +126,23 @@ def test_make_results_builds_the_40_epoch_own_lr_section_with_the_full_models_ch
     assert "--epochs 40`)." in text and "--full" not in text           # full is compared at its 4e-3 record
     assert "the base at optim.lr=2e-3 has 1 val seed(s) and full, Table 6 (lr 4e-3) 1" in text
     assert "Hold-out minADE_10 by epoch at 2e-3" in text
+    assert "The other variants at the same lr" not in text          # base and full alone so far
+
+
+def test_the_40_epoch_own_lr_section_grows_the_other_variants_once_recorded(tmp_path):
+    """A variant beyond base and full at 2e-3 and 40 epochs adds Table 6 at that lr: noTA 1.4, 1.3 against full
+    1.2, 1.1 differs by 0.2, two standard errors 2 * sqrt(0.005 / 2 + 0.005 / 2) = 0.141; a 12-epoch or 4e-3 record
+    stays out."""
+    tool = load_example("table6_nuscenes")
+    e40, lr = _e40_records(tmp_path, 1.05)
+    _record(lr / "nuscenes-seed1-full-lr2e-3", 1, {"full": 1.1}, "--set optim.lr=2e-3", epochs=40)
+    for seed, v in ((0, 1.4), (1, 1.3)):
+        _record(lr / f"nuscenes-seed{seed}-noTA-lr2e-3", seed, {"noTA": v}, "--set optim.lr=2e-3", epochs=40)
+    _record(lr / "nuscenes-seed2-noTA-12", 2, {"noTA": 9.0}, "--set optim.lr=2e-3")
+    _record(lr / "nuscenes-seed2-noTA-4e-3", 2, {"noTA": 9.0}, epochs=40)
+    assert sorted(tool.seed_records(lr, 40, "optim.lr=2e-3")) == [0, 1]
+    text = regenerate_section(tmp_path, "table6_nuscenes_e40_lr", "## Table 6 on nuScenes at 40 epochs: a",
+                              "## Table 8 on nuScenes: b")
+    assert "tools/table6_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3" in text
+    assert "| B noTA | 2 | 1.350±0.071 / 2.700±0.141 |" in text
+    assert "| B noTA | +0.200 ± 0.141 **yes** / +0.400 ± 0.283 **yes** |" in text

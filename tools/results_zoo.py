@@ -201,7 +201,20 @@ seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below
                 f"tools/base_lr.py docs/ablations/e40-lr docs/ablations/e40 --epochs 40{' --full ' + full if full else ''}`"
                 ").\n\n" + report(root, e40, full, 40) + "\nHold-out minADE_10 by epoch at 2e-3 "
                 "(`.venv/bin/python tools/holdout_curves.py docs/ablations/e40-lr`):\n\n"
-                + curve_table(curves(root), [12, 20, 30, 40]) + "\n")
+                + curve_table(curves(root), [12, 20, 30, 40]) + "\n" + self._e40_lr_variants(root))
+
+    @staticmethod
+    def _e40_lr_variants(root: Path) -> str:
+        """All of Table 6's variants at 40 epochs and 2e-3, once one beyond base and full is recorded."""
+        from table6_nuscenes import seed_records, table
+
+        seeds = seed_records(root, 40, "optim.lr=2e-3")
+        if not {name for s in seeds.values() for name in s} - {"base", "full"}:
+            return ""
+        return ("\nThe other variants at the same lr and schedule (docs/experiments.md, plan for the other four "
+                "variants at 40 epochs; a component acts where removing it makes the Top 1 % at 2 s worse by more "
+                "than two standard errors on minADE and minFDE), `.venv/bin/python tools/table6_nuscenes.py "
+                "docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3`:\n\n" + table(seeds))
 
     def seeds(self) -> str:
         """The spread of each shipped recipe over seeds, on its test part (docs/seeds, tools/seed_spread.py)."""

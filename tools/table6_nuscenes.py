@@ -3,8 +3,10 @@ tools/ablations_nuscenes.sh --record): minADE/minFDE over all K modes on val at 
 mean ± std over the seeds, and each variant's difference from the full model with two standard errors (Welch).
 
     .venv/bin/python tools/table6_nuscenes.py docs/ablations [--seed S] [--out docs/ablations/nuscenes-table6.md]
+    .venv/bin/python tools/table6_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3
 
---seed gives one seed's figures alone.
+--seed gives one seed's figures alone; --epochs and --settings read the records of another schedule and of the
+extra `amd train` settings every variant shared (as KEY=VALUE words).
 """
 
 from __future__ import annotations
@@ -26,14 +28,15 @@ LABELS = ("Top 1 % @ 2 s", "Top 2 % @ 2 s", "Top 3 % @ 2 s", "Top 5 % @ 2 s", "A
 TABLE6_EPOCHS = 12   # the schedule of Table 6 and Table 8 on nuScenes
 
 
-def seed_records(root: Path, epochs: int | None = None) -> dict[int, dict[str, dict]]:
+def seed_records(root: Path, epochs: int | None = None, settings: str = "") -> dict[int, dict[str, dict]]:
     """{seed: {ablation: {(horizon, subset): record}}} of every nuscenes-seedS[-TAG] record under `root` (a seed's
-    records merged; one recorded with extra settings belongs to another table and is skipped, and so is one at
-    another schedule than `epochs` where given)."""
+    records merged; one recorded with other extra settings than `settings` belongs to another table and is
+    skipped, and so is one at another schedule than `epochs` where given)."""
     out = {}
     for d in sorted(Path(root).glob("nuscenes-seed*")):
         schedule = json.loads((d / "schedule.json").read_text())
-        if schedule.get("settings") or (epochs is not None and int(schedule.get("epochs", TABLE6_EPOCHS)) != epochs):
+        if (schedule.get("settings", "").replace("--set ", "").split() != settings.split()
+                or (epochs is not None and int(schedule.get("epochs", TABLE6_EPOCHS)) != epochs)):
             continue
         report = json.loads((d / "report" / "report.json").read_text())
         out.setdefault(schedule["seed"], {}).update(val_cells(report))
@@ -93,8 +96,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("root", type=Path, help="the folder holding nuscenes-seedS/ records (docs/ablations)")
     ap.add_argument("--out", type=Path, default=None, help="also write the table here (Markdown)")
     ap.add_argument("--seed", type=int, default=None, help="only this seed's records")
+    ap.add_argument("--epochs", type=int, default=None, help="only the records of this schedule")
+    ap.add_argument("--settings", default="", help="only the records with these extra settings ('' = none)")
     args = ap.parse_args(argv)
-    seeds = seed_records(args.root)
+    seeds = seed_records(args.root, args.epochs, args.settings)
     if args.seed is not None:
         seeds = {args.seed: seeds[args.seed]} if args.seed in seeds else {}
     text = table(seeds)
