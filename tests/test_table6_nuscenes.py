@@ -5,8 +5,8 @@ import json
 from example_scripts import load_example, regenerate_section
 
 
-def _record(tmp_path, seed, values, epochs=12):
-    d = tmp_path / f"nuscenes-seed{seed}"
+def _record(tmp_path, seed, values, epochs=12, settings="", tag=""):
+    d = tmp_path / f"nuscenes-seed{seed}{tag}"
     (d / "report").mkdir(parents=True)
     inputs = [{"model": name, "meta": {"ablation": name}} for name in values]
     records = [{"model": name, "part": "val", "horizon_s": h, "k": 10, "subset": sub, "n": 9, "minADE": v,
@@ -14,7 +14,8 @@ def _record(tmp_path, seed, values, epochs=12):
                for name, v in values.items() for h in (2.0, 6.0)
                for sub in ("top_1pct", "top_2pct", "top_3pct", "top_5pct", "all")]
     (d / "report" / "report.json").write_text(json.dumps({"inputs": inputs, "records": records}))
-    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed, "epochs": epochs}))
+    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed, "epochs": epochs,
+                                                 "settings": settings}))
 
 
 def test_means_and_effects_by_hand(tmp_path):
@@ -28,13 +29,14 @@ def test_means_and_effects_by_hand(tmp_path):
     assert "| A base | +0.500 ± 0.283 **yes** / +1.000 ± 0.566 **yes** |" in text
 
 
-def _setting_record(tmp_path, seed, settings, value):
-    d = tmp_path / f"nuscenes-seed{seed}-table8-x"
+def _setting_record(tmp_path, seed, settings, value, epochs=12, tag="x"):
+    d = tmp_path / f"nuscenes-seed{seed}-table8-{tag}"
     (d / "report").mkdir(parents=True)
     records = [{"model": "full", "part": "val", "horizon_s": h, "k": 10, "subset": sub, "n": 9, "minADE": value,
                 "minFDE": 2 * value, "MR": 0.5} for h in (2.0, 6.0) for sub in ("top_1pct", "top_5pct", "all")]
     (d / "report" / "report.json").write_text(json.dumps({"inputs": [{"model": "full"}], "records": records}))
-    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed, "settings": settings}))
+    (d / "schedule.json").write_text(json.dumps({"dataset": "nuscenes", "seed": seed, "settings": settings,
+                                                 "epochs": epochs}))
 
 
 def test_table8_groups_a_setting_over_its_seeds(tmp_path):
@@ -46,6 +48,22 @@ def test_table8_groups_a_setting_over_its_seeds(tmp_path):
     text = tool.table(tmp_path)
     assert "| full (lambda1 = 1, lambda2 = 0.1), Table 6 | 0, 1 | 0.600±0.141 / 1.200±0.283 |" in text
     assert "| loss.lambda2=0.5 | 0, 1 | 0.500±0.141 / 1.000±0.283 |" in text
+
+
+def test_table8_at_another_schedule_and_shared_lr(tmp_path):
+    """--epochs 40 --settings optim.lr=2e-3: full and the cells of that schedule and lr, a cell named by what it
+    sets beyond them; the 12-epoch records stay out, and out of the 12-epoch table the 40-epoch ones."""
+    tool = load_example("table8_nuscenes")
+    _record(tmp_path, 0, {"full": 0.5})
+    _setting_record(tmp_path, 0, "--set loss.lambda2=0.5", 0.4)
+    for seed, v in ((0, 0.3), (1, 0.5)):
+        _record(tmp_path, seed, {"full": v}, epochs=40, settings="--set optim.lr=2e-3", tag="-full-lr2e-3")
+    _setting_record(tmp_path, 0, "--set loss.lambda2=0.5 --set optim.lr=2e-3", 0.2, epochs=40, tag="y")
+    text = tool.table(tmp_path, 40, "optim.lr=2e-3")
+    assert "| full (lambda1 = 1, lambda2 = 0.1), Table 6 | 0, 1 | 0.400±0.141 / 0.800±0.283 |" in text
+    assert "| loss.lambda2=0.5 | 0 | 0.200 / 0.400 |" in text and len(text.strip().split("\n")) == 4
+    twelve = tool.table(tmp_path)
+    assert "| loss.lambda2=0.5 | 0 | 0.400 / 0.800 |" in twelve and "0.200" not in twelve
 
 
 def test_make_results_splices_a_section_in_place_or_before_fig4():

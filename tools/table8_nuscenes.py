@@ -4,6 +4,10 @@ tools/ablations_nuscenes.sh --set ... --record --tag table8-...): minADE/minFDE 
 Table 6 seeds.
 
     .venv/bin/python tools/table8_nuscenes.py docs/ablations
+    .venv/bin/python tools/table8_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3
+
+--epochs and --settings read the records of another schedule and of the extra `amd train` settings that full and
+every cell share (as KEY=VALUE words); a cell is named by its settings beyond those.
 """
 
 from __future__ import annotations
@@ -40,20 +44,34 @@ def setting_records(root: Path, pattern: str = "nuscenes-seed*-table8-*",
     return out
 
 
-def table(root: Path) -> str:
+def table(root: Path, epochs: int = TABLE6_EPOCHS, settings: str = "") -> str:
     """One row per setting: mean ± std over its seeds (the value itself for one seed)."""
     lines = ["| setting | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
-    full = {seed: s["full"] for seed, s in seed_records(root, TABLE6_EPOCHS).items() if "full" in s}
+    full = {seed: s["full"] for seed, s in seed_records(root, epochs, settings).items() if "full" in s}
     if full:
         lines.append(f"| full (lambda1 = 1, lambda2 = 0.1), Table 6 | {', '.join(map(str, sorted(full)))} | "
                      + _cells(list(full.values())) + " |")
     by_setting: dict[str, dict[int, dict]] = {}
-    for settings, seed, rec in setting_records(root):
-        by_setting.setdefault(settings, {})[seed] = rec
-    for settings, seeds in by_setting.items():
-        lines.append(f"| {settings} | {', '.join(map(str, sorted(seeds)))} | "
+    for words, seed, rec in setting_records(root):
+        cell = _cell_name(words, epochs, settings)
+        if cell:
+            by_setting.setdefault(cell, {})[seed] = rec
+    for cell, seeds in by_setting.items():
+        lines.append(f"| {cell} | {', '.join(map(str, sorted(seeds)))} | "
                      + _cells([seeds[k] for k in sorted(seeds)]) + " |")
     return "\n".join(lines) + "\n"
+
+
+def _cell_name(words: str, epochs: int, shared: str) -> str:
+    """A record's settings beyond `epochs` and the `shared` ones ("" where it is not of that schedule and setting)."""
+    lead = [f"epochs={epochs}"] if epochs != TABLE6_EPOCHS else []
+    have = words.split()
+    if have[:len(lead)] != lead or (not lead and have and have[0].startswith("epochs=")):
+        return ""
+    rest = have[len(lead):]
+    if not set(shared.split()) <= set(rest):
+        return ""
+    return " ".join(w for w in rest if w not in shared.split())
 
 
 def _cells(records: list[dict]) -> str:
@@ -64,7 +82,10 @@ def _cells(records: list[dict]) -> str:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("root", type=Path, help="the folder holding nuscenes-seedS-table8-* records (docs/ablations)")
-    print(table(ap.parse_args(argv).root))
+    ap.add_argument("--epochs", type=int, default=TABLE6_EPOCHS, help="only the records of this schedule")
+    ap.add_argument("--settings", default="", help="the extra settings full and every cell share ('' = none)")
+    args = ap.parse_args(argv)
+    print(table(args.root, args.epochs, args.settings))
 
 
 if __name__ == "__main__":
