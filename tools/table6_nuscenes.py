@@ -35,12 +35,17 @@ def seed_records(root: Path, epochs: int | None = None, settings: str = "") -> d
     out = {}
     for d in sorted(Path(root).glob("nuscenes-seed*")):
         schedule = json.loads((d / "schedule.json").read_text())
-        if (schedule.get("settings", "").replace("--set ", "").split() != settings.split()
+        if (sorted(setting_words(schedule)) != sorted(settings.split())
                 or (epochs is not None and int(schedule.get("epochs", TABLE6_EPOCHS)) != epochs)):
             continue
         report = json.loads((d / "report" / "report.json").read_text())
         out.setdefault(schedule["seed"], {}).update(val_cells(report))
     return out
+
+
+def setting_words(schedule: dict) -> list[str]:
+    """A record's extra `amd train` settings as KEY=VALUE words (schedule.json's "--set K=V ...")."""
+    return schedule.get("settings", "").replace("--set ", "").split()
 
 
 def val_cells(report: dict) -> dict[str, dict]:

@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-from table6_nuscenes import TABLE6_EPOCHS, _mean_std, seed_records, val_cells  # noqa: E402
+from table6_nuscenes import TABLE6_EPOCHS, _mean_std, seed_records, setting_words, val_cells  # noqa: E402
 
 CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
 LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
@@ -27,7 +27,7 @@ LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
 def settings_of(schedule: dict) -> str:
     """A record's extra `amd train` settings as KEY=VALUE words ("" for none), led by epochs=N where its schedule
     is not Table 6's (so a longer run is never pooled with the 12-epoch ones)."""
-    words = schedule.get("settings", "").replace("--set ", "").split()
+    words = setting_words(schedule)
     epochs = int(schedule.get("epochs", TABLE6_EPOCHS))
     return " ".join(([f"epochs={epochs}"] if epochs != TABLE6_EPOCHS else []) + words)
 
