@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from holdout_choice import holdout_records, table as holdout_table  # noqa: E402
 from results_inputs import seed_effect  # noqa: E402
 from table6_nuscenes import TABLE6_EPOCHS, seed_records  # noqa: E402
-from table8_nuscenes import CELLS, LABELS, setting_records  # noqa: E402
+from table8_nuscenes import CELLS, LABELS, at_schedule, setting_records  # noqa: E402
 
 TABLE6_RUN = "Table 6 (lr 4e-3)"    # the recorded runs without extra settings
 
@@ -38,19 +38,6 @@ def val_records(root: Path, variant: str = "base", seed: int | None = None) -> d
     for settings, s, cells in setting_records(root, "nuscenes-seed*", variant):
         if seed is None or s == seed:
             out.setdefault(settings, []).append(cells)
-    return out
-
-
-def at_schedule(records: dict[str, object], epochs: int) -> dict[str, object]:
-    """The entries of `records` (keyed by settings_of) at `epochs`, keyed by their other settings."""
-    lead = "" if epochs == TABLE6_EPOCHS else f"epochs={epochs}"
-    out = {}
-    for name, value in records.items():
-        first, _, rest = name.partition(" ")
-        if lead and first == lead:
-            out[rest] = value
-        elif not lead and not first.startswith("epochs="):
-            out[name] = value
     return out
 
 
@@ -121,8 +108,7 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int
         lines += ["The full model's best.pt at seed 0, at each lr recorded:", "",
                   holdout_table(fulls_holdout, sorted(fulls_holdout))]
         if TABLE6_RUN in fulls_holdout:
-            lines.append(f"Chosen on the hold-out for the full model: {chosen_lr(fulls_holdout)}.")
-        lines.append("")
+            lines += [f"Chosen on the hold-out for the full model: {chosen_lr(fulls_holdout)}.", ""]
     lines += ["Val, minADE_10 / minFDE_10, means over the seeds:", "",
               "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
     table6 = {s: v for s, v in seed_records(table6_root, epochs).items() if seed is None or s == seed}

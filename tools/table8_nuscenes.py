@@ -32,6 +32,19 @@ def settings_of(schedule: dict) -> str:
     return " ".join(([f"epochs={epochs}"] if epochs != TABLE6_EPOCHS else []) + words)
 
 
+def at_schedule(records: dict[str, object], epochs: int) -> dict[str, object]:
+    """The entries of `records` (keyed by settings_of) at `epochs`, keyed by their other settings."""
+    lead = "" if epochs == TABLE6_EPOCHS else f"epochs={epochs}"
+    out = {}
+    for name, value in records.items():
+        first, _, rest = name.partition(" ")
+        if lead and first == lead:
+            out[rest] = value
+        elif not lead and not first.startswith("epochs="):
+            out[name] = value
+    return out
+
+
 def setting_records(root: Path, pattern: str = "nuscenes-seed*-table8-*",
                     variant: str = "full") -> list[tuple[str, int, dict]]:
     """(settings, seed, {(horizon, subset): record}) of `variant` in every record under `root` named `pattern`."""
@@ -51,27 +64,23 @@ def table(root: Path, epochs: int = TABLE6_EPOCHS, settings: str = "") -> str:
     if full:
         lines.append(f"| full (lambda1 = 1, lambda2 = 0.1), Table 6 | {', '.join(map(str, sorted(full)))} | "
                      + _cells(list(full.values())) + " |")
+    named: dict[str, dict[int, dict]] = {}
+    for name, seed, rec in setting_records(root):
+        named.setdefault(name, {})[seed] = rec
     by_setting: dict[str, dict[int, dict]] = {}
-    for words, seed, rec in setting_records(root):
-        cell = _cell_name(words, epochs, settings)
-        if cell:
-            by_setting.setdefault(cell, {})[seed] = rec
+    for name, seeds in at_schedule(named, epochs).items():
+        if cell := _beyond(name, settings):
+            by_setting.setdefault(cell, {}).update(seeds)
     for cell, seeds in by_setting.items():
         lines.append(f"| {cell} | {', '.join(map(str, sorted(seeds)))} | "
                      + _cells([seeds[k] for k in sorted(seeds)]) + " |")
     return "\n".join(lines) + "\n"
 
 
-def _cell_name(words: str, epochs: int, shared: str) -> str:
-    """A record's settings beyond `epochs` and the `shared` ones ("" where it is not of that schedule and setting)."""
-    lead = [f"epochs={epochs}"] if epochs != TABLE6_EPOCHS else []
-    have = words.split()
-    if have[:len(lead)] != lead or (not lead and have and have[0].startswith("epochs=")):
-        return ""
-    rest = have[len(lead):]
-    if not set(shared.split()) <= set(rest):
-        return ""
-    return " ".join(w for w in rest if w not in shared.split())
+def _beyond(name: str, shared: str) -> str:
+    """A cell's settings beyond the `shared` ones ("" where it lacks one of them, or sets nothing more)."""
+    words, common = name.split(), shared.split()
+    return " ".join(w for w in words if w not in common) if set(common) <= set(words) else ""
 
 
 def _cells(records: list[dict]) -> str:
