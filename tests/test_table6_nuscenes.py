@@ -128,3 +128,16 @@ def test_one_seed_alone(tmp_path, capsys):
     tool.main([str(tmp_path), "--seed", "1"])
     out = capsys.readouterr().out
     assert "| F full | 1 | 0.900 / 1.800 |" in out and "0.500" not in out
+
+
+def test_make_results_adds_table8_at_40_epochs_once_a_cell_is_recorded(tmp_path):
+    """docs/ablations/e40-lr gives Table 8's 40-epoch section after the 12-epoch one, and only with a cell."""
+    lr = tmp_path / "e40-lr"
+    _record(lr, 0, {"full": 0.3}, epochs=40, settings="--set optim.lr=2e-3", tag="-full-lr2e-3")
+    before, after = "## Table 8 on nuScenes: a", "## Fig. 4 on nuScenes: b"
+    assert "40 epochs and 2e-3" not in regenerate_section(tmp_path, "table8_nuscenes_e40_lr", before, after)
+    _setting_record(lr, 0, "--set optim.lr=2e-3 --set loss.lambda1=0.5", 0.2, epochs=40, tag="y")
+    text = regenerate_section(tmp_path, "table8_nuscenes_e40_lr", before, after)
+    assert text.index(before) < text.index("## Table 8 on nuScenes at 40 epochs and 2e-3:") < text.index(after)
+    assert "| full (lambda1 = 1, lambda2 = 0.1), Table 6 | 0 | 0.300 / 0.600 |" in text
+    assert "| loss.lambda1=0.5 | 0 | 0.200 / 0.400 |" in text

@@ -246,6 +246,22 @@ seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below
                 "mean ± std. The paper's best is lambda1 = 1, lambda2 = 0.1 with momenta 0.95 / 0.99 / 0.999 (its "
                 "defaults, and ours).\n\n" + table(root))
 
+    def table8_nuscenes_e40_lr(self) -> str:
+        """Table 8 at Table 6's 40-epoch schedule and lr (docs/ablations/e40-lr), once a cell is recorded."""
+        from table8_nuscenes import table
+
+        root = self.abl_dir.parent / "e40-lr" if self.abl_dir else None
+        rows = table(root, 40, "optim.lr=2e-3") if root is not None and root.is_dir() else ""
+        if len(rows.strip().split("\n")) <= 3:                     # header, rule and full alone: no cell yet
+            return ""
+        return ("## Table 8 on nuScenes at 40 epochs and 2e-3: loss weights and momenta (val)\n\n"
+                "As Table 8 above, at the schedule and lr of the 40-epoch Table 6 (docs/experiments.md, plan for "
+                "Table 8 at 40 epochs): each cell the full model with its `--set`, seed 0, beside full's seeds "
+                "(`tools/ablations_nuscenes.sh RAW OUT --seed 0 --epochs 40 --variants full --set optim.lr=2e-3 --set "
+                "KEY=VALUE ... --record docs/ablations/e40-lr --tag table8-...`, then `.venv/bin/python "
+                "tools/table8_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3`). One seed a "
+                "cell, as in the paper: read it against full's spread between seeds.\n\n" + rows)
+
     def fig4_nuscenes(self) -> str:
         """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py, recorded in docs/figures/fig4-nuscenes.json)."""
         record = Path(__file__).resolve().parents[1] / "docs" / "figures" / "fig4-nuscenes.json"
