@@ -4,7 +4,8 @@
     .venv/bin/python tools/holdout_curves.py docs/ablations/e40 [--at 12,20,30,40]
 
 `--record` keeps a run's per-epoch hold-out minADE_10 / minFDE_10 (metrics.csv's `val_min_ade`, `val_min_fde`)
-as a small CSV beside its record (tools/ablations_nuscenes.sh does this for each variant). Without it, the
+and the run's component diagnostics (DIAGNOSTICS, where metrics.csv has them; tools/diagnostics_nuscenes.py reads
+them) as a small CSV beside its record (tools/ablations_nuscenes.sh does this for each variant). Without it, the
 curves under ROOT (ROOT/**/curves/VARIANT.csv, the seed from the record's schedule.json) are tabulated: each
 variant's hold-out minADE_10 at the chosen epochs and at its best epoch, as the mean over its seeds.
 """
@@ -18,30 +19,46 @@ import os
 from pathlib import Path
 
 COLUMNS = ("epoch", "val_min_ade", "val_min_fde")
+# metrics.csv's losses and component diagnostics (docs/data-format.md), kept where the run logged them
+DIAGNOSTICS = ("moco", "dcl", "moco_chance", "dcl_chance", "label_max_share", "label_min_share", "label_entropy",
+               "label_nmi_top1", "label_nmi_top5", "label_nmi_state", "label_small_share", "label_small_top1",
+               "label_small_top5", "grad_ratio", "grad_cos", "queue_top5", "hard_top5_tail", "hard_top5_head",
+               "dcl_pos_tail", "dcl_pos_head")
 
 
 def record_curve(metrics: Path, dest: Path) -> int:
     """Write the validated epochs of `metrics` (a run's metrics.csv) to `dest` -> the number of epochs kept."""
     with open(metrics, newline="") as f:
-        rows = [r for r in csv.DictReader(f) if r.get("val_min_ade")]
+        reader = csv.DictReader(f)
+        rows = [r for r in reader if r.get("val_min_ade")]
+    columns = COLUMNS + tuple(c for c in DIAGNOSTICS if c in (reader.fieldnames or ()))
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = dest.with_name(dest.name + ".tmp")
     with open(tmp, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(COLUMNS)
-        w.writerows([r[c] for c in COLUMNS] for r in rows)
+        w.writerow(columns)
+        w.writerows([r[c] for c in columns] for r in rows)
     os.replace(tmp, dest)
     return len(rows)
 
 
-def curves(root: Path) -> dict[str, dict[int, dict[int, float]]]:
-    """{variant: {seed: {epoch: hold-out minADE_10}}} of every recorded curve under `root`."""
-    out: dict[str, dict[int, dict[int, float]]] = {}
+def recorded(root: Path) -> dict[str, dict[int, list[dict]]]:
+    """{variant: {seed: the rows of its recorded curve}} under `root`; Table 8's cells (records tagged table8, read
+    by tools/table8_nuscenes.py) are not their variant's seeds and stay out."""
+    out: dict[str, dict[int, list[dict]]] = {}
     for path in sorted(Path(root).rglob("curves/*.csv")):
+        if "-table8-" in path.parent.parent.name:
+            continue
         seed = int(json.loads((path.parent.parent / "schedule.json").read_text())["seed"])
         with open(path, newline="") as f:
-            out.setdefault(path.stem, {})[seed] = {int(r["epoch"]): float(r["val_min_ade"]) for r in csv.DictReader(f)}
+            out.setdefault(path.stem, {})[seed] = list(csv.DictReader(f))
     return out
+
+
+def curves(root: Path) -> dict[str, dict[int, dict[int, float]]]:
+    """{variant: {seed: {epoch: hold-out minADE_10}}} of every recorded curve under `root`."""
+    return {variant: {seed: {int(r["epoch"]): float(r["val_min_ade"]) for r in rows} for seed, rows in seeds.items()}
+            for variant, seeds in recorded(root).items()}
 
 
 def table(data: dict[str, dict[int, dict[int, float]]], at: list[int]) -> str:

@@ -185,6 +185,7 @@ seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below
     def table6_nuscenes_e40_lr(self) -> str:
         """Base and full at 40 epochs, each at the lr its own seed-0 hold-out chose (docs/ablations/e40-lr)."""
         from base_lr import chosen_full, report
+        from diagnostics_nuscenes import table as diagnostics_table
         from holdout_curves import curves, table as curve_table
 
         root = self.abl_dir.parent / "e40-lr" if self.abl_dir else None
@@ -201,7 +202,10 @@ seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below
                 f"tools/base_lr.py docs/ablations/e40-lr docs/ablations/e40 --epochs 40{' --full ' + full if full else ''}`"
                 ").\n\n" + report(root, e40, full, 40) + "\nHold-out minADE_10 by epoch at 2e-3 "
                 "(`.venv/bin/python tools/holdout_curves.py docs/ablations/e40-lr`):\n\n"
-                + curve_table(curves(root), [12, 20, 30, 40]) + "\n" + self._e40_lr_variants(root))
+                + curve_table(curves(root), [12, 20, 30, 40]) + "\n" + self._e40_lr_variants(root)
+                + "\nWhat the components did, from each run's metrics.csv (docs/data-format.md defines each column), "
+                "mean over the seeds at epochs 12 and 40 (`.venv/bin/python tools/diagnostics_nuscenes.py "
+                "docs/ablations/e40-lr`):\n\n" + diagnostics_table(root, [12, 40]))
 
     @staticmethod
     def _e40_lr_variants(root: Path) -> str:
