@@ -5,12 +5,23 @@ from __future__ import annotations
 from typing import Annotated
 
 import typer
+from typer.core import TyperGroup
 
 from amdcli import __version__
 from amdcli.commands import cluster, demo, evaluate, info, label_tail, models, predict, preprocess, train
 
+# pipeline order for `amd --help` (Typer would list the `preprocess` group after every plain command)
+ORDER = ("preprocess", "label-tail", "train", "cluster", "predict", "evaluate", "demo", "models", "info")
+
+
+class _PipelineOrder(TyperGroup):
+    def list_commands(self, ctx) -> list[str]:
+        return sorted(self.commands, key=lambda name: ORDER.index(name) if name in ORDER else len(ORDER))
+
+
 app = typer.Typer(
     name="amd",
+    cls=_PipelineOrder,
     help="AMD long-tail trajectory prediction: preprocess -> label-tail -> train / cluster -> predict -> evaluate.",
     no_args_is_help=True,
     add_completion=True,

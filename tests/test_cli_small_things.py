@@ -24,6 +24,14 @@ def test_version_and_completion():
     assert "--install-completion" in res.output and "--show-completion" in res.output
 
 
+def test_help_lists_the_commands_in_pipeline_order():
+    res = runner.invoke(app, ["--help"], env={"COLUMNS": "120"})
+    found = [line.split()[1] for line in res.output.splitlines()
+             if len(line.split()) > 1 and line.split()[1] in ("preprocess", "label-tail", "train", "cluster",
+                                                              "predict", "evaluate")]
+    assert found == ["preprocess", "label-tail", "train", "cluster", "predict", "evaluate"]
+
+
 def test_flags_have_no_bool_type_but_show_their_default():
     res = runner.invoke(app, ["label-tail", "--help"], env={"COLUMNS": "120"})
     assert res.exit_code == 0
