@@ -35,3 +35,25 @@ def test_seed_means_and_the_rule(tmp_path):
     wins, why = tool.verdict(inc, cha)
     assert not wins and len(why) == 2                    # the other way round: worse on Top 5 % and Top 1 %
     assert "| defaults | 0, 1 | 1.000 / 2.000 | 0.710 / 1.420 |" in tool.table(records, ["", "loss.lambda2=0.5"])
+
+
+def test_make_results_builds_the_40_epoch_screens_section(tmp_path):
+    """docs/ablations/e40-screens: each reading's seed against full's 40-epoch seeds at 2e-3, with the rule's
+    verdict; 12-epoch records and Table 8 cells stay out of both."""
+    from example_scripts import regenerate_section
+    lr = "--set optim.lr=2e-3"
+    _record(tmp_path / "e40-lr", "nuscenes-seed0-full-lr2e-3", 0, lr, 0.70, epochs=40)
+    _record(tmp_path / "e40-lr", "nuscenes-seed1-full-lr2e-3", 1, lr, 0.74, epochs=40)
+    _record(tmp_path, "nuscenes-seed0", 0, "", 0.10)                                   # 12 epochs
+    before, after = "## Table 8 on nuScenes: a", "## Fig. 4 on nuScenes: b"
+    assert "hold-out screens" not in regenerate_section(tmp_path, "screens_nuscenes_e40", before, after)
+    _record(tmp_path / "e40-screens", "nuscenes-seed0-lab-lr2e-3", 0, lr + " --set loss.lambda2=0.5", 0.71,
+            top1=0.9, epochs=40)
+    _record(tmp_path / "e40-screens", "nuscenes-seed0-ta-lr2e-3", 0, lr + " --set contrastive.augment.query_p=0.5",
+            0.60, top1=1.1, epochs=40)
+    text = regenerate_section(tmp_path, "screens_nuscenes_e40", before, after)
+    assert text.index(before) < text.index("## The two readings at 40 epochs and 2e-3:") < text.index(after)
+    assert "| epochs=40 optim.lr=2e-3 | 0, 1 | 1.000 / 2.000 | 0.720 / 1.440 |" in text
+    # lab: Top 5 % 0.71 < 0.72 on both figures, Top 1 % 0.9 < 1.0: passes; ta: Top 1 % 1.1 above on both
+    assert "- loss.lambda2=0.5: passes the screen" in text
+    assert "- contrastive.augment.query_p=0.5: does not pass: lower on no Top 1 % figure at 2 s" in text

@@ -83,7 +83,7 @@ class Builder(PaperTables, Narrative, ZooSections):
         if self.abl_dir:
             sections += [self.table6(), self.table6_nuscenes(), self.table6_nuscenes_lr(), self.table6_nuscenes_e40(),
                          self.table6_nuscenes_e40_lr(), self.table8_nuscenes(), self.table8_nuscenes_e40_lr(),
-                         self.fig4_nuscenes()]
+                         self.screens_nuscenes_e40(), self.fig4_nuscenes()]
         return "\n".join(sections)
 
     def _result_dirs(self) -> list[Path]:
@@ -221,7 +221,8 @@ def update_readme(path: Path, block: str) -> None:
 
 
 RECORD_SECTIONS = ("table6_nuscenes", "table6_nuscenes_lr", "table6_nuscenes_e40", "table6_nuscenes_e40_lr",
-                   "table8_nuscenes", "table8_nuscenes_e40_lr", "fig4_nuscenes", "seeds")
+                   "table8_nuscenes", "table8_nuscenes_e40_lr", "screens_nuscenes_e40", "fig4_nuscenes",
+                   "seeds")
 # where a record section that docs/results.md does not hold yet goes: before this heading (default Fig. 4's)
 FIG4 = "## Fig. 4 on nuScenes"
 NEW_SECTION_BEFORE = {"seeds": "## Table 5:", "table6_nuscenes_e40": "## Table 8 on nuScenes",

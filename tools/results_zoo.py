@@ -266,6 +266,31 @@ seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below
                 "tools/table8_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3`). One seed a "
                 "cell, as in the paper: read it against full's spread between seeds.\n\n" + rows)
 
+    def screens_nuscenes_e40(self) -> str:
+        """The two readings screened at 40 epochs and 2e-3 on the hold-out (docs/ablations/e40-screens)."""
+        from holdout_choice import holdout_records, seed_means, table, verdict
+        from table8_nuscenes import settings_of
+
+        root = self.abl_dir.parent if self.abl_dir else None
+        screens = sorted((root / "e40-screens").glob("nuscenes-seed*")) if root is not None else []
+        if not screens:
+            return ""
+        incumbent = "epochs=40 optim.lr=2e-3"
+        records = holdout_records(root)
+        names = sorted({settings_of(json.loads((d / "schedule.json").read_text())) for d in screens})
+        lines = []
+        for name in names:
+            wins, why = verdict(seed_means(records[name]), seed_means(records[incumbent]))
+            lines.append(f"- {name[len(incumbent) + 1:]}: " + ("passes the screen" if wins else
+                                                               "does not pass: " + "; ".join(why)))
+        return ("## The two readings at 40 epochs and 2e-3: hold-out screens (minADE_10 / minFDE_10)\n\n"
+                "Each reading of the paper (docs/model.md \"Two views\", \"Pseudo-labels\") trained as the full model "
+                "at Table 6's 40-epoch schedule and lr, seed 0, and judged on the scene hold-out of train against "
+                "full's seeds by the screens' rule written before the runs (docs/experiments.md, \"The two readings "
+                "at 40 epochs\"; `.venv/bin/python tools/holdout_choice.py docs/ablations --incumbent "
+                f"\"{incumbent}\" --challenger \"{incumbent} SETTINGS\"`).\n\n"
+                + table(records, [incumbent] + names) + "\n" + "\n".join(lines) + "\n")
+
     def fig4_nuscenes(self) -> str:
         """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py, recorded in docs/figures/fig4-nuscenes.json)."""
         record = Path(__file__).resolve().parents[1] / "docs" / "figures" / "fig4-nuscenes.json"
