@@ -35,12 +35,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from results_inputs import NOT_RUN, Report, pair, ppair, read_json, table, val
 from results_tables import PaperTables
 from results_text import Narrative
+from results_nuscenes_ablations import NuscenesAblationSections
 from results_zoo import ZooSections
 
 HERE = Path(__file__).resolve().parent
 
 
-class Builder(PaperTables, Narrative, ZooSections):
+class Builder(PaperTables, Narrative, ZooSections, NuscenesAblationSections):
     """docs/results.md from the run folders: the tables (PaperTables) and the text (Narrative); with --zoo
     from the shipped models' predictions (ZooSections: head and model list)."""
 
