@@ -39,7 +39,7 @@ def test_seed_means_and_the_rule(tmp_path):
 
 def test_make_results_builds_the_40_epoch_screens_section(tmp_path):
     """docs/ablations/e40-screens: each reading's seed against full's 40-epoch seeds at 2e-3, with the rule's
-    verdict; 12-epoch records and Table 8 cells stay out of both."""
+    verdict; a 12-epoch record stays out."""
     from example_scripts import regenerate_section
     lr = "--set optim.lr=2e-3"
     _record(tmp_path / "e40-lr", "nuscenes-seed0-full-lr2e-3", 0, lr, 0.70, epochs=40)

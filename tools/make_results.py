@@ -43,7 +43,8 @@ HERE = Path(__file__).resolve().parent
 
 class Builder(PaperTables, Narrative, ZooSections, NuscenesAblationSections):
     """docs/results.md from the run folders: the tables (PaperTables) and the text (Narrative); with --zoo
-    from the shipped models' predictions (ZooSections: head and model list)."""
+    from the shipped models' predictions (ZooSections: head and model list); the nuScenes ablation sections from
+    the records in git (NuscenesAblationSections)."""
 
     def __init__(self, args):
         self.paper = json.loads(Path(args.paper).read_text())
