@@ -76,3 +76,15 @@ def test_motion_pseudo_labels_from_the_start_and_the_diagnostics_in_metrics(eth_
         assert r["moco_chance"] == pytest.approx(math.log(17)) and r["dcl_chance"] == pytest.approx(math.log(127))
         assert r["grad_ratio"] > 0 and -1 <= r["grad_cos"] <= 1
         assert 0 <= r["queue_top5"] <= 1 and 0 <= r["hard_top5_head"] <= 1 and r["dcl_pos_head"] > 0
+
+
+@pytest.mark.real_data
+@pytest.mark.parametrize("ablation", ["noDCL", "base"])
+def test_without_dcl_the_label_settings_do_not_reach_the_weights(eth_root, tmp_path, ablation):
+    """Without L_dcl the pseudo-labels feed only the diagnostics, so the label source and lambda2 leave the trained
+    weights identical (what lets Table 6's base and noDCL records stand when those defaults change)."""
+    runs = {}
+    for name, extra in (("today", []), ("lab", ['contrastive.label_source="motion+embedding"', "loss.lambda2=0.5"])):
+        cfg = resolve_train_config(None, TINY + ["epochs=2", f'ablation="{ablation}"', *extra])
+        runs[name] = fit(eth_root, tmp_path / name, cfg, quiet=True).weights_hash
+    assert runs["today"] == runs["lab"]
