@@ -42,12 +42,14 @@ def _mean(rows: list[dict], column: str) -> float | None:
 
 
 def table(root: Path, at: list[int]) -> str:
-    """Markdown: one row per (variant, epoch of `at` every seed reached), each figure the mean over the seeds."""
+    """Markdown: one row per (variant, epoch of `at` every seed reached), each figure the mean over the seeds; a
+    variant recorded at other settings than the rest is named with them."""
     lines = ["| variant | epoch | seeds | " + " | ".join(f[0] for f in FIGURES) + " |",
              "|---" * (3 + len(FIGURES)) + "|"]
-    data = recorded(root)
-    for _, variant in ORDER:
-        seeds = data.get(variant, {})
+    data = recorded(root, named=True)
+    rank = {variant: i for i, (_, variant) in enumerate(ORDER)}
+    for name in sorted(data, key=lambda n: (rank.get(n.split()[0], len(rank)), n)):
+        seeds = data[name]
         for epoch in at:
             rows = [r for curve in seeds.values() for r in curve if int(r["epoch"]) == epoch]
             if not seeds or len(rows) != len(seeds):
@@ -60,7 +62,7 @@ def table(root: Path, at: list[int]) -> str:
                 else:
                     cells.append("" if None in means else " / ".join(f"{m:.{decimals}f}" for m in means))
             if any(c not in ("", "off") for c in cells):           # the base trains no contrastive part
-                lines.append(f"| {variant} | {epoch} | {', '.join(map(str, sorted(seeds)))} | " + " | ".join(cells)
+                lines.append(f"| {name} | {epoch} | {', '.join(map(str, sorted(seeds)))} | " + " | ".join(cells)
                              + " |")
     return "\n".join(lines) + "\n"
 

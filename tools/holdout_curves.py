@@ -16,7 +16,11 @@ import argparse
 import csv
 import json
 import os
+import sys
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table6_nuscenes import setting_words  # noqa: E402
 
 COLUMNS = ("epoch", "val_min_ade", "val_min_fde")
 # metrics.csv's losses and component diagnostics (docs/data-format.md), kept where the run logged them
@@ -42,16 +46,20 @@ def record_curve(metrics: Path, dest: Path) -> int:
     return len(rows)
 
 
-def recorded(root: Path) -> dict[str, dict[int, list[dict]]]:
+def recorded(root: Path, named: bool = False) -> dict[str, dict[int, list[dict]]]:
     """{variant: {seed: the rows of its recorded curve}} under `root`; Table 8's cells (records tagged table8, read
-    by tools/table8_nuscenes.py) are not their variant's seeds and stay out."""
+    by tools/table8_nuscenes.py) are not their variant's seeds and stay out. With `named`, a record whose settings
+    differ from the others' is its own entry, "VARIANT KEY=VALUE ..." with the settings not every record shares
+    (the screens of docs/ablations/e40-screens are each the full model at other settings)."""
+    paths = [p for p in sorted(Path(root).rglob("curves/*.csv")) if "-table8-" not in p.parent.parent.name]
+    schedules = [json.loads((p.parent.parent / "schedule.json").read_text()) for p in paths]
+    words = [set(setting_words(s)) for s in schedules]
+    common = set.intersection(*words) if words else set()
     out: dict[str, dict[int, list[dict]]] = {}
-    for path in sorted(Path(root).rglob("curves/*.csv")):
-        if "-table8-" in path.parent.parent.name:
-            continue
-        seed = int(json.loads((path.parent.parent / "schedule.json").read_text())["seed"])
+    for path, schedule, own in zip(paths, schedules, words):
+        name = " ".join([path.stem, *sorted(own - common)]) if named else path.stem
         with open(path, newline="") as f:
-            out.setdefault(path.stem, {})[seed] = list(csv.DictReader(f))
+            out.setdefault(name, {})[int(schedule["seed"])] = list(csv.DictReader(f))
     return out
 
 
