@@ -10,13 +10,19 @@ from typer.core import TyperGroup
 from amdcli import __version__
 from amdcli.commands import cluster, demo, evaluate, info, label_tail, models, predict, preprocess, train
 
-# pipeline order for `amd --help` (Typer would list the `preprocess` group after every plain command)
-ORDER = ("preprocess", "label-tail", "train", "cluster", "predict", "evaluate", "demo", "models", "info")
+# Stage registration, in pipeline order: each entry is one working command (see amdcli/commands/); a Typer app
+# is a command group (preprocess's data sets)
+STAGES = {"preprocess": preprocess.app, "label-tail": label_tail.label_tail, "train": train.train,
+          "cluster": cluster.cluster, "predict": predict.predict, "evaluate": evaluate.evaluate, "demo": demo.demo,
+          "models": models.models, "info": info.info}
 
 
 class _PipelineOrder(TyperGroup):
+    """`amd --help` lists STAGES in their order (Typer would put the preprocess group after every command)."""
+
     def list_commands(self, ctx) -> list[str]:
-        return sorted(self.commands, key=lambda name: ORDER.index(name) if name in ORDER else len(ORDER))
+        order = list(STAGES)
+        return sorted(self.commands, key=lambda name: order.index(name) if name in order else len(order))
 
 
 app = typer.Typer(
@@ -61,16 +67,11 @@ def _root(
     """AMD (ICCV 2025) as a command-line tool. Run `amd demo` for the whole pipeline on a built-in example."""
 
 
-# Stage registration, in pipeline order: each line adds one working command (see amdcli/commands/).
-app.add_typer(preprocess.app, name="preprocess")
-app.command("label-tail")(label_tail.label_tail)
-app.command("train")(train.train)
-app.command("cluster")(cluster.cluster)
-app.command("predict")(predict.predict)
-app.command("evaluate")(evaluate.evaluate)
-app.command("demo")(demo.demo)
-app.command("models")(models.models)
-app.command("info")(info.info)
+for _name, _stage in STAGES.items():
+    if isinstance(_stage, typer.Typer):
+        app.add_typer(_stage, name=_name)
+    else:
+        app.command(_name)(_stage)
 
 
 def main() -> None:

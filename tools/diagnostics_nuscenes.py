@@ -52,7 +52,7 @@ def table(root: Path, at: list[int]) -> str:
         seeds = data[name]
         for epoch in at:
             rows = [r for curve in seeds.values() for r in curve if int(r["epoch"]) == epoch]
-            if not seeds or len(rows) != len(seeds):
+            if len(rows) != len(seeds):
                 continue
             cells = []
             for _, columns, decimals in FIGURES:

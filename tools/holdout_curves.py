@@ -21,13 +21,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from table6_nuscenes import setting_words  # noqa: E402
+from table8_nuscenes import TABLE8_RECORDS  # noqa: E402
+
+from amdcli.contrastive.diagnostics import DIAG_COLUMNS, LABEL_COLUMNS  # noqa: E402
 
 COLUMNS = ("epoch", "val_min_ade", "val_min_fde")
-# metrics.csv's losses and component diagnostics (docs/data-format.md), kept where the run logged them
-DIAGNOSTICS = ("moco", "dcl", "moco_chance", "dcl_chance", "label_max_share", "label_min_share", "label_entropy",
-               "label_nmi_top1", "label_nmi_top5", "label_nmi_state", "label_small_share", "label_small_top1",
-               "label_small_top5", "grad_ratio", "grad_cos", "queue_top5", "hard_top5_tail", "hard_top5_head",
-               "dcl_pos_tail", "dcl_pos_head")
+# metrics.csv's contrastive losses and component diagnostics (docs/data-format.md), kept where the run logged them
+DIAGNOSTICS = ("moco", "dcl", *LABEL_COLUMNS, *DIAG_COLUMNS)
 
 
 def record_curve(metrics: Path, dest: Path) -> int:
@@ -51,7 +51,7 @@ def recorded(root: Path, named: bool = False) -> dict[str, dict[int, list[dict]]
     by tools/table8_nuscenes.py) are not their variant's seeds and stay out. With `named`, a record whose settings
     differ from the others' is its own entry, "VARIANT KEY=VALUE ..." with the settings not every record shares
     (the screens of docs/ablations/e40-screens are each the full model at other settings)."""
-    paths = [p for p in sorted(Path(root).rglob("curves/*.csv")) if "-table8-" not in p.parent.parent.name]
+    paths = [p for p in sorted(Path(root).rglob("curves/*.csv")) if not p.parent.parent.match(TABLE8_RECORDS)]
     schedules = [json.loads((p.parent.parent / "schedule.json").read_text()) for p in paths]
     words = [set(setting_words(s)) for s in schedules]
     common = set.intersection(*words) if words else set()

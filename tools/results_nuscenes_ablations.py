@@ -125,11 +125,10 @@ class NuscenesAblationSections:
 
     def table8_nuscenes_e40_lr(self) -> str:
         """Table 8 at Table 6's 40-epoch schedule and lr (docs/ablations/e40-lr), once a cell is recorded."""
-        from table8_nuscenes import table
+        from table8_nuscenes import cells, table
 
         root = self.abl_dir.parent / "e40-lr" if self.abl_dir else None
-        rows = table(root, 40, "optim.lr=2e-3") if root is not None and root.is_dir() else ""
-        if len(rows.strip().split("\n")) <= 3:                     # header, rule and full alone: no cell yet
+        if root is None or not root.is_dir() or not cells(root, 40, "optim.lr=2e-3"):
             return ""
         return ("## Table 8 on nuScenes at 40 epochs and 2e-3: loss weights and momenta (val)\n\n"
                 "As Table 8 above, at the schedule and lr of the 40-epoch Table 6 (docs/experiments.md, plan for "
@@ -137,25 +136,25 @@ class NuscenesAblationSections:
                 "(`tools/ablations_nuscenes.sh RAW OUT --seed 0 --epochs 40 --variants full --set optim.lr=2e-3 --set "
                 "KEY=VALUE ... --record docs/ablations/e40-lr --tag table8-...`, then `.venv/bin/python "
                 "tools/table8_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3`). One seed a "
-                "cell, as in the paper: read it against full's spread between seeds.\n\n" + rows)
+                "cell, as in the paper: read it against full's spread between seeds.\n\n"
+                + table(root, 40, "optim.lr=2e-3"))
 
     def screens_nuscenes_e40(self) -> str:
         """The two readings screened at 40 epochs and 2e-3 on the hold-out (docs/ablations/e40-screens)."""
         from holdout_choice import holdout_records, seed_means, table, verdict
-        from table8_nuscenes import settings_of
+        from table8_nuscenes import beyond
 
         root = self.abl_dir.parent if self.abl_dir else None
-        screens = sorted((root / "e40-screens").glob("nuscenes-seed*")) if root is not None else []
-        if not screens:
+        names = sorted(holdout_records(root / "e40-screens")) if root is not None else []
+        if not names:
             return ""
         incumbent = "epochs=40 optim.lr=2e-3"
         records = holdout_records(root)
-        names = sorted({settings_of(json.loads((d / "schedule.json").read_text())) for d in screens})
         lines = []
         for name in names:
             wins, why = verdict(seed_means(records[name]), seed_means(records[incumbent]))
-            lines.append(f"- {name[len(incumbent) + 1:]}: " + ("passes the screen" if wins else
-                                                               "does not pass: " + "; ".join(why)))
+            lines.append(f"- {beyond(name, incumbent)}: " + ("passes the screen" if wins else
+                                                             "does not pass: " + "; ".join(why)))
         return ("## The two readings at 40 epochs and 2e-3: hold-out screens (minADE_10 / minFDE_10)\n\n"
                 "Each reading of the paper (docs/model.md \"Two views\", \"Pseudo-labels\") trained as the full model "
                 "at Table 6's 40-epoch schedule and lr, seed 0, and judged on the scene hold-out of train against "

@@ -20,6 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
 from table6_nuscenes import TABLE6_EPOCHS, _mean_std, seed_records, setting_words, val_cells  # noqa: E402
 
+TABLE8_RECORDS = "nuscenes-seed*-table8-*"   # Table 8's cells (tools/ablations_nuscenes.sh --tag table8-...)
 CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
 LABELS = ("Top 1 % @ 2 s", "Top 5 % @ 2 s", "All @ 2 s", "All @ 6 s")
 
@@ -45,7 +46,7 @@ def at_schedule(records: dict[str, object], epochs: int) -> dict[str, object]:
     return out
 
 
-def setting_records(root: Path, pattern: str = "nuscenes-seed*-table8-*",
+def setting_records(root: Path, pattern: str = TABLE8_RECORDS,
                     variant: str = "full") -> list[tuple[str, int, dict]]:
     """(settings, seed, {(horizon, subset): record}) of `variant` in every record under `root` named `pattern`."""
     out = []
@@ -64,20 +65,26 @@ def table(root: Path, epochs: int = TABLE6_EPOCHS, settings: str = "") -> str:
     if full:
         lines.append(f"| full (lambda1 = 1, lambda2 = 0.1), Table 6 | {', '.join(map(str, sorted(full)))} | "
                      + _cells(list(full.values())) + " |")
-    named: dict[str, dict[int, dict]] = {}
-    for name, seed, rec in setting_records(root):
-        named.setdefault(name, {})[seed] = rec
-    by_setting: dict[str, dict[int, dict]] = {}
-    for name, seeds in at_schedule(named, epochs).items():
-        if cell := _beyond(name, settings):
-            by_setting.setdefault(cell, {}).update(seeds)
-    for cell, seeds in by_setting.items():
+    for cell, seeds in cells(root, epochs, settings).items():
         lines.append(f"| {cell} | {', '.join(map(str, sorted(seeds)))} | "
                      + _cells([seeds[k] for k in sorted(seeds)]) + " |")
     return "\n".join(lines) + "\n"
 
 
-def _beyond(name: str, shared: str) -> str:
+def cells(root: Path, epochs: int = TABLE6_EPOCHS, settings: str = "") -> dict[str, dict[int, dict]]:
+    """{cell: {seed: record}} of the Table 8 cells under `root` at `epochs` that share `settings`, a cell named by
+    what it sets beyond them."""
+    named: dict[str, dict[int, dict]] = {}
+    for name, seed, rec in setting_records(root):
+        named.setdefault(name, {})[seed] = rec
+    by_setting: dict[str, dict[int, dict]] = {}
+    for name, seeds in at_schedule(named, epochs).items():
+        if cell := beyond(name, settings):
+            by_setting.setdefault(cell, {}).update(seeds)
+    return by_setting
+
+
+def beyond(name: str, shared: str) -> str:
     """A cell's settings beyond the `shared` ones ("" where it lacks one of them, or sets nothing more)."""
     words, common = name.split(), shared.split()
     return " ".join(w for w in words if w not in common) if set(common) <= set(words) else ""
