@@ -35,6 +35,10 @@ def test_seed_means_and_the_rule(tmp_path):
     wins, why = tool.verdict(inc, cha)
     assert not wins and len(why) == 2                    # the other way round: worse on Top 5 % and Top 1 %
     assert "| defaults | 0, 1 | 1.000 / 2.000 | 0.710 / 1.420 |" in tool.table(records, ["", "loss.lambda2=0.5"])
+    each = tool.table(records, [""], each_seed=True).splitlines()
+    assert [line.split(" | ")[1:3] for line in each[2:]] == [["0, 1", "1.000 / 2.000"], ["0", "1.000 / 2.000"],
+                                                             ["1", "1.000 / 2.000"]]
+    assert "| 0 | 1.000 / 2.000 | 0.700 / 1.400 |" in each[3] and "| 1 | 1.000 / 2.000 | 0.720 / 1.440 |" in each[4]
 
 
 def test_make_results_builds_the_40_epoch_screens_section(tmp_path):

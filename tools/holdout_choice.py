@@ -62,13 +62,16 @@ def verdict(challenger: dict, incumbent: dict) -> tuple[bool, list[str]]:
     return not why, why
 
 
-def table(records: dict[str, dict[int, dict]], names: list[str]) -> str:
+def table(records: dict[str, dict[int, dict]], names: list[str], each_seed: bool = False) -> str:
+    """Each setting's seed means (and, with `each_seed`, a row per seed under them)."""
     lines = ["| setting | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
     for name in names:
         seeds = records[name]
-        means = seed_means(seeds)
-        cells = [f"{means[c][0]:.3f} / {means[c][1]:.3f}" for c in CELLS]
-        lines.append(f"| {name or 'defaults'} | {', '.join(map(str, sorted(seeds)))} | " + " | ".join(cells) + " |")
+        rows = [(", ".join(map(str, sorted(seeds))), seed_means(seeds))]
+        rows += [(str(s), seeds[s]) for s in sorted(seeds)] if each_seed else []
+        for label, cells in rows:
+            text = [f"{cells[c][0]:.3f} / {cells[c][1]:.3f}" for c in CELLS]
+            lines.append(f"| {name or 'defaults'} | {label} | " + " | ".join(text) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -79,12 +82,13 @@ def main(argv: list[str] | None = None) -> None:
                     help="its settings as recorded, KEY=VALUE separated by spaces ('' = defaults)")
     ap.add_argument("--challenger", required=True, help="its settings, as --incumbent")
     ap.add_argument("--variant", default="full", help="the ablation variant the runs trained (default full)")
+    ap.add_argument("--each-seed", action="store_true", help="also a row per seed (the verdict reads the means)")
     args = ap.parse_args(argv)
     records = holdout_records(args.root, args.variant)
     missing = [n for n in (args.incumbent, args.challenger) if n not in records]
     if missing:
         raise SystemExit(f"no hold-out records for {missing} under {args.root} (have {sorted(records)})")
-    print(table(records, [args.incumbent, args.challenger]))
+    print(table(records, [args.incumbent, args.challenger], args.each_seed))
     inc, cha = records[args.incumbent], records[args.challenger]
     if sorted(inc) != sorted(cha):
         print(f"note: the seeds differ ({sorted(inc)} against {sorted(cha)})")

@@ -157,8 +157,9 @@ class NuscenesAblationSections:
                                                              "does not pass: " + "; ".join(why)))
         return ("## The two readings at 40 epochs and 2e-3: hold-out screens (minADE_10 / minFDE_10)\n\n"
                 "Each reading of the paper (docs/model.md \"Two views\", \"Pseudo-labels\") trained as the full model "
-                "at Table 6's 40-epoch schedule and lr, seed 0, and judged on the scene hold-out of train against "
-                "full's seeds by the screens' rule written before the runs (docs/experiments.md, \"The two readings "
+                "at Table 6's 40-epoch schedule and lr, seed 0 first (one that passes there gets seeds 1 and 2), and "
+                "judged on the scene hold-out of train against full's seeds by the screens' rule on seed means, "
+                "written before the runs (docs/experiments.md, \"The two readings "
                 "at 40 epochs\"; `.venv/bin/python tools/holdout_choice.py docs/ablations --incumbent "
                 f"\"{incumbent}\" --challenger \"{incumbent} SETTINGS\"`).\n\n"
                 + table(records, [incumbent] + names) + "\n" + "\n".join(lines) + "\n")
