@@ -146,3 +146,25 @@ def test_the_40_epoch_own_lr_section_grows_the_other_variants_once_recorded(tmp_
     assert "tools/table6_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3" in text
     assert "| B noTA | 2 | 1.350±0.071 / 2.700±0.141 |" in text
     assert "| B noTA | +0.200 ± 0.141 **yes** / +0.400 ± 0.283 **yes** |" in text
+
+
+def test_the_reproduces_section_reads_each_table6_run_set_by_the_rule(tmp_path):
+    """12 epochs at 4e-3: base 1.0, 1.2 against full 0.5, 0.7 is +0.5 beyond 2 SE (0.283) and 50 %, so the target is
+    met; noMoCo at the base's figures helps (MoCo), noTA at full's neither. 40 epochs, each at its own lr (2e-3 for
+    both by their seed-0 hold-outs, 1.10 < 1.44 and 1.15 < 1.20): base 1.3, 1.2 against full 1.2, 1.1 is +0.1,
+    inside 2 SE (0.141), so not met; noIC has one seed and is not read."""
+    e40, lr = _e40_records(tmp_path, 1.20)
+    for seed, (base, full) in enumerate(((1.0, 0.5), (1.2, 0.7))):
+        _record(tmp_path / f"nuscenes-seed{seed}", seed, {"base": base, "full": full, "noMoCo": base, "noTA": full})
+    _record(lr / "nuscenes-seed1-base-lr2e-3", 1, {"base": 1.2}, "--set optim.lr=2e-3", epochs=40)
+    _record(lr / "nuscenes-seed1-full-lr2e-3", 1, {"full": 1.1}, "--set optim.lr=2e-3", epochs=40)
+    _record(lr / "nuscenes-seed0-noIC-lr2e-3", 0, {"noIC": 1.3}, "--set optim.lr=2e-3", epochs=40)
+    text = regenerate_section(tmp_path, "reproduces_nuscenes", "## Table 5: a", "## Table 6: ablations (b)")
+    assert text.index("## Table 5: a") < text.index("## AMD's components on nuScenes: what reproduces") \
+        < text.index("## Table 6: ablations")
+    assert ("| 12 epochs, both at 4e-3 (Table 6) | 2 / 2 | +0.500 ± 0.283 / +1.000 ± 0.566 | yes | helps: MoCo; "
+            "hurts: none (of TA, MoCo at 2 seeds or more) |") in text
+    assert "| 40 epochs, both at 4e-3 | 1 / 1 | needs two seeds of each | | |" in text
+    assert ("| 40 epochs, each at its own lr (base 2e-3, full 2e-3) | 2 / 2 | +0.100 ± 0.141 / +0.200 ± 0.283 | no | "
+            "no variant at 2 seeds yet |") in text
+    assert "The target is met in 1 of the 2 run sets with two seeds or more of A and F." in text

@@ -91,15 +91,41 @@ def verdict(base: list[dict], full: list[dict]) -> tuple[bool, list[str]]:
     return not why, why
 
 
-def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int = TABLE6_EPOCHS,
-           seed: int | None = None) -> str:
-    """The hold-out choices, then the val table and the rule (val of `seed` alone if given: one seed's figures)."""
+def base_holdout(lr_root: Path, table6_root: Path, epochs: int) -> dict[str, dict[int, dict]]:
+    """The base's hold-out records by setting: those at each lr, and its own schedule's (TABLE6_RUN) where recorded."""
     holdout = at_schedule(holdout_records(lr_root, "base"), epochs)
     if not holdout:
         raise SystemExit(f"no hold-out records of the base at {epochs} epochs under {lr_root}")
     own = at_schedule(holdout_records(table6_root, "base"), epochs).get("")
     if own:
         holdout[TABLE6_RUN] = own
+    return holdout
+
+
+def val_runs(lr_root: Path, table6_root: Path, epochs: int = TABLE6_EPOCHS,
+             seed: int | None = None) -> tuple[dict[str, list[dict]], dict[str, list[dict]]]:
+    """({setting: the base's val cells per seed}, {"full, setting": the full model's}), each with TABLE6_RUN."""
+    table6 = {s: v for s, v in seed_records(table6_root, epochs).items() if seed is None or s == seed}
+    fulls = {f"full, {name}": runs
+             for name, runs in sorted(at_schedule(val_records(lr_root, "full", seed), epochs).items())}
+    fulls[f"full, {TABLE6_RUN}"] = [s["full"] for s in table6.values() if "full" in s]
+    bases = dict(sorted(at_schedule(val_records(lr_root, seed=seed), epochs).items()))
+    bases[TABLE6_RUN] = [s["base"] for s in table6.values() if "base" in s]
+    return bases, fulls
+
+
+def own_lr_pair(lr_root: Path, table6_root: Path, full_setting: str = "",
+                epochs: int = TABLE6_EPOCHS) -> tuple[str, list[dict], list[dict]]:
+    """(the base's hold-out choice, its val seeds, the full model's at `full_setting`): what the rule compares."""
+    best = chosen_lr(base_holdout(lr_root, table6_root, epochs))
+    bases, fulls = val_runs(lr_root, table6_root, epochs)
+    return best, bases.get(best, []), fulls.get(f"full, {full_setting or TABLE6_RUN}", [])
+
+
+def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int = TABLE6_EPOCHS,
+           seed: int | None = None) -> str:
+    """The hold-out choices, then the val table and the rule (val of `seed` alone if given: one seed's figures)."""
+    holdout = base_holdout(lr_root, table6_root, epochs)
     best = chosen_lr(holdout)
     lines = ["Hold-out (scene hold-out of train), the base's best.pt at seed 0, minADE_10 / minFDE_10:", "",
              holdout_table(_seed0(holdout), sorted(holdout)), f"Chosen on the hold-out: {best}.", ""]
@@ -111,14 +137,9 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int
             lines += [f"Chosen on the hold-out for the full model: {chosen_lr(fulls_holdout)}.", ""]
     lines += ["Val, minADE_10 / minFDE_10, means over the seeds:", "",
               "| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
-    table6 = {s: v for s, v in seed_records(table6_root, epochs).items() if seed is None or s == seed}
-    fulls = {f"full, {name}": runs
-             for name, runs in sorted(at_schedule(val_records(lr_root, "full", seed), epochs).items())}
-    fulls[f"full, {TABLE6_RUN}"] = [s["full"] for s in table6.values() if "full" in s]
+    bases, fulls = val_runs(lr_root, table6_root, epochs, seed)
     full_name = f"full, {full_setting or TABLE6_RUN}"
     full = fulls.get(full_name, [])
-    bases = dict(sorted(at_schedule(val_records(lr_root, seed=seed), epochs).items()))
-    bases[TABLE6_RUN] = [s["base"] for s in table6.values() if "base" in s]
     rows = {f"base, {name}": runs for name, runs in bases.items()}
     rows.update(fulls)
     for name, runs in rows.items():

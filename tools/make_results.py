@@ -83,7 +83,7 @@ class Builder(PaperTables, Narrative, ZooSections, NuscenesAblationSections):
         sections = [self.zoo_head(), self.summary(), self.protocol(), self.shipped_models(), self.seeds(),
                     self.table5(), self.table1(), self.table2(), self.table3(), self.table4(), self.rankings()]
         if self.abl_dir:
-            sections += [self.table6(), self.table6_nuscenes(), self.table6_nuscenes_lr(), self.table6_nuscenes_e40(),
+            sections += [self.reproduces_nuscenes(), self.table6(), self.table6_nuscenes(), self.table6_nuscenes_lr(), self.table6_nuscenes_e40(),
                          self.table6_nuscenes_e40_lr(), self.table8_nuscenes(), self.table8_nuscenes_e40_lr(),
                          self.screens_nuscenes_e40(), self.fig4_nuscenes()]
         return "\n".join(sections)
@@ -224,10 +224,11 @@ def update_readme(path: Path, block: str) -> None:
 
 RECORD_SECTIONS = ("table6_nuscenes", "table6_nuscenes_lr", "table6_nuscenes_e40", "table6_nuscenes_e40_lr",
                    "table8_nuscenes", "table8_nuscenes_e40_lr", "screens_nuscenes_e40", "fig4_nuscenes",
-                   "seeds")
+                   "seeds", "reproduces_nuscenes")
 # where a record section that docs/results.md does not hold yet goes: before this heading (default Fig. 4's)
 FIG4 = "## Fig. 4 on nuScenes"
-NEW_SECTION_BEFORE = {"seeds": "## Table 5:", "table6_nuscenes_e40": "## Table 8 on nuScenes",
+NEW_SECTION_BEFORE = {"seeds": "## Table 5:", "reproduces_nuscenes": "## Table 6: ablations",
+                      "table6_nuscenes_e40": "## Table 8 on nuScenes",
                       "table6_nuscenes_e40_lr": "## Table 8 on nuScenes",
                       "table6_nuscenes_lr": "## Table 6 on nuScenes at 40 epochs"}
 

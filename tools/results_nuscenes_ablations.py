@@ -164,6 +164,74 @@ class NuscenesAblationSections:
                 f"\"{incumbent}\" --challenger \"{incumbent} SETTINGS\"`).\n\n"
                 + table(records, [incumbent] + names) + "\n" + "\n".join(lines) + "\n")
 
+    def reproduces_nuscenes(self) -> str:
+        """What of AMD's tail claim reproduces: each Table 6 run set on nuScenes read by Table 6's rule."""
+        from base_lr import chosen_full, own_lr_pair, verdict
+        from results_inputs import seed_effect
+        from table6_nuscenes import ORDER, TABLE6_EPOCHS, seed_records
+
+        root = self.abl_dir.parent if self.abl_dir else None
+        if root is None or not seed_records(root, TABLE6_EPOCHS):
+            return ""
+        top1 = (2.0, "top_1pct")
+
+        def lr(setting: str) -> str:          # "optim.lr=2e-3" -> "2e-3"; Table 6's own runs are at 4e-3
+            return setting.replace("optim.lr=", "") if setting.startswith("optim.lr=") else "4e-3"
+
+        def variants(seeds: dict) -> dict[str, list[dict]]:
+            return {ab: [s[ab] for s in seeds.values() if ab in s] for _, ab in ORDER}
+
+        sets = [("12 epochs, both at 4e-3 (Table 6)", variants(seed_records(root, TABLE6_EPOCHS)))]
+        if (root / "base-lr").is_dir():
+            best, base, full = own_lr_pair(root / "base-lr", root, FULL_AT_OWN_LR)
+            sets.append((f"12 epochs, each at its own lr (base {lr(best)}, full {lr(FULL_AT_OWN_LR)})",
+                         {"base": base, "full": full}))
+        if (root / "e40").is_dir():
+            sets.append(("40 epochs, both at 4e-3", variants(seed_records(root / "e40", 40))))
+        if (root / "e40-lr").is_dir():
+            setting = chosen_full(root / "e40-lr", root / "e40", 40)
+            best, base, full = own_lr_pair(root / "e40-lr", root / "e40", setting, 40)
+            runs = variants(seed_records(root / "e40-lr", 40, setting)) if setting else {}
+            runs.update(base=base, full=full)
+            sets.append((f"40 epochs, each at its own lr (base {lr(best)}, full {lr(setting)})", runs))
+        rows, met, judged = [], 0, 0
+        for name, runs in sets:
+            base, full = runs.get("base", []), runs.get("full", [])
+            if len(base) < 2 or len(full) < 2:
+                rows.append(f"| {name} | {len(base)} / {len(full)} | needs two seeds of each | | |")
+                continue
+            wins, _ = verdict(base, full)
+            met, judged = met + wins, judged + 1
+            diff = " / ".join("{:+.3f} ± {:.3f}".format(*seed_effect([r[top1][m] for r in base],
+                                                                      [r[top1][m] for r in full]))
+                              for m in ("minADE", "minFDE"))
+            acting, hurting, seeded = [], [], []
+            for _, ab in ORDER[1:-1]:
+                if len(runs.get(ab, [])) < 2:
+                    continue
+                seeded.append(ab[2:])
+                effects = [seed_effect([r[top1][m] for r in runs[ab]], [r[top1][m] for r in full])
+                           for m in ("minADE", "minFDE")]
+                acting += [ab[2:]] if all(d > se2 for d, se2 in effects) else []
+                hurting += [ab[2:]] if all(d < -se2 for d, se2 in effects) else []
+            parts = (f"helps: {', '.join(acting) or 'none'}; hurts: {', '.join(hurting) or 'none'} (of "
+                     f"{', '.join(seeded)} at 2 seeds or more)" if seeded else "no variant at 2 seeds yet"
+                     if any(runs.get(ab) for _, ab in ORDER[1:-1]) else "A and F only")
+            rows.append(f"| {name} | {len(base)} / {len(full)} | {diff} | {'yes' if wins else 'no'} | {parts} |")
+        return ("## AMD's components on nuScenes: what reproduces\n\n"
+                "The paper's claim, and the target of this project: the full model (F) below the base (A) on val's "
+                "Top 1 % at 2 s, on minADE_10 and on minFDE_10, by more than two standard errors of the difference "
+                "(Welch, over the seeds) and by at least 5 %, and not worse on All at 2 s and 6 s by more than two "
+                "standard errors (`tools/base_lr.py`'s rule). Each Table 6 run set below read by that rule; a "
+                "component (TA, MoCo, IC, DCL) helps where removing it makes that Top 1 % worse than the full model by more than two "
+                "standard errors on both figures, and hurts where it makes it better by as much. The paper: A 1.55 "
+                "/ 2.41, F 1.08 / 1.66 (A minus F +0.47 / +0.75).\n\n"
+                "| Table 6 run set | seeds A / F | A minus F, Top 1 % @ 2 s (minADE / minFDE, ± 2 SE) | target met "
+                "| single components (Top 1 % @ 2 s, beyond 2 SE) |\n|---|---|---|---|---|\n" + "\n".join(rows)
+                + f"\n\nThe target is met in {met} of the {judged} run sets with two seeds or more of A and F. Where a component acts by its diagnostics "
+                "(the motion pseudo-labels give DCL a tail to weigh) but not on the tail's figures, the screens "
+                "section below says so; docs/experiments.md holds the diagnostics and why each reading was tried.\n")
+
     def fig4_nuscenes(self) -> str:
         """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py, recorded in docs/figures/fig4-nuscenes.json)."""
         record = Path(__file__).resolve().parents[1] / "docs" / "figures" / "fig4-nuscenes.json"
