@@ -59,3 +59,26 @@ def test_make_results_builds_the_seeds_section_before_table5(tmp_path, monkeypat
     text = out.read_text()
     assert text.index("## Shipped models") < text.index("## Seeds:") < text.index("## Table 5:")
     assert "| eth-ucy-hotel | minADE_20 | 1, 2 | 0.1300 ± 0.0141 | 0.1200, 0.1400 | - |" in text
+
+
+def test_the_shipped_model_is_seed_0_unless_a_retrain_does_not_reproduce_it(tmp_path):
+    """hotel's retrain at seed 0 lands 0.003 / 0.004 from its shipped model (within 0.005 m): seed 0 is the shipped
+    model, in every pedestrian recipe, and the mean of (0.130, 0.12, 0.14) is 0.13; nuScenes' seed 0 is its own run.
+    A retrain 0.006 off fails the check: then the spread is of the retrains, and zara1 has no seed 0 yet."""
+    tool = load_example("seed_spread")
+    shipped = {"eth-ucy-hotel": [0.130, 0.180], "eth-ucy-zara1": [0.2, 0.4], "nuscenes": [1.45, 7.26, 0.52]}
+    spread = {"eth-ucy-hotel": {0: [0.133, 0.184], 1: [0.12, 0.18], 2: [0.14, 0.22]},
+              "eth-ucy-zara1": {1: [0.21, 0.41]}, "nuscenes": {0: [1.5, 7.5, 0.6]}}
+    seeds, from_shipped = tool.with_shipped_seed0(spread, shipped)
+    assert from_shipped == {"eth-ucy-hotel", "eth-ucy-zara1"}
+    assert seeds["eth-ucy-hotel"][0] == [0.130, 0.180] and seeds["eth-ucy-zara1"] == {0: [0.2, 0.4], 1: [0.21, 0.41]}
+    assert seeds["nuscenes"] == {0: [1.5, 7.5, 0.6]}
+    text = tool.report(spread, shipped)
+    assert "| eth-ucy-hotel | minADE_20 | 0 (shipped), 1, 2 | 0.1300 ± 0.0100 | 0.1300, 0.1200, 0.1400 | 0.1300 |" in text
+    assert ("- eth-ucy-hotel retrained at seed 0: minADE_20 0.1330 against 0.1300, minFDE_20 0.1840 against 0.1800 "
+            "shipped; it reproduces the shipped model within 0.005 m, so seed 0 is the shipped model") in text
+    spread["eth-ucy-hotel"][0] = [0.136, 0.180]
+    seeds, from_shipped = tool.with_shipped_seed0(spread, shipped)
+    assert not from_shipped and seeds["eth-ucy-hotel"][0] == [0.136, 0.180] and 0 not in seeds["eth-ucy-zara1"]
+    assert "it does not reproduce it within 0.005 m, so every recipe's seed 0 is retrained" in tool.report(spread,
+                                                                                                          shipped)

@@ -128,7 +128,7 @@ seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below
 
     def seeds(self) -> str:
         """The spread of each shipped recipe over seeds, on its test part (docs/seeds, tools/seed_spread.py)."""
-        from seed_spread import seed_figures, shipped_figures, table
+        from seed_spread import report, seed_figures, shipped_figures
 
         root = REPO / "docs" / "seeds"
         spread = seed_figures(root) if root.is_dir() else {}
@@ -139,8 +139,9 @@ seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below
                 "and scored on its test part as the shipped run was; nothing is chosen from these runs and every "
                 "model ships from seed 0 (docs/shipped-models.md \"Seeds\"). ETH/UCY: minADE_20 / minFDE_20 on all "
                 "samples; nuScenes: the single-run recipe's minADE_5 / minFDE_1 / MR_5 at 6 s beside the shipped "
-                "ensemble's. `.venv/bin/python tools/seed_spread.py docs/seeds`.\n\n"
-                + table(spread, shipped_figures(list(spread))))
+                "ensemble's; each shipped ETH/UCY model is its recipe's seed 0, unless a retrain at seed 0 does not "
+                "reproduce it (docs/experiments.md, \"Seeds of the shipped recipes\"). `.venv/bin/python "
+                "tools/seed_spread.py docs/seeds`.\n\n" + report(spread, shipped_figures(list(spread))))
 
     def rankings(self) -> str:
         """The trade-off between the rankings on nuScenes val (tools/mode_ranking.py --record docs/rankings)."""

@@ -1,6 +1,7 @@
 """The spread between seeds of each shipped recipe, from the records `ZOO_SEED=S ZOO_RECORD=DIR tools/train_zoo.sh`
 writes (DIR/NAME-seedS/report/report.json, schedule.json): each seed's test figures, and their mean ± std
-(sample std), beside the shipped model's own recorded figures. ETH/UCY: minADE_20 / minFDE_20 at the full horizon
+(sample std), beside the shipped model's own recorded figures; a shipped ETH/UCY model is its recipe's seed 0 (unless
+a seed-0 retrain does not reproduce it). ETH/UCY: minADE_20 / minFDE_20 at the full horizon
 on all samples of the test part; nuScenes (vehicles): minADE_5 / minFDE_1 / MR_5 at 6 s.
 
     .venv/bin/python tools/seed_spread.py docs/seeds
@@ -44,6 +45,51 @@ def seed_figures(root: Path) -> dict[str, dict[int, list[float]]]:
     return out
 
 
+REPRODUCES_M = 0.005   # a seed-0 retrain reproduces the shipped model within this (its weights are float16)
+
+
+def reproduction(spread: dict[str, dict[int, list[float]]],
+                 shipped: dict[str, list[float]]) -> dict[str, list[float]]:
+    """{recipe: |retrain - shipped| per figure} of each pedestrian recipe retrained at seed 0 (the check that the
+    code of the day trains what ships; nuScenes' seed 0 is of the single-run recipe, not of the shipped ensemble)."""
+    return {name: [abs(a - b) for a, b in zip(seeds[0], shipped[name])]
+            for name, seeds in spread.items() if 0 in seeds and name in shipped and not is_vehicle(name)}
+
+
+def with_shipped_seed0(spread: dict[str, dict[int, list[float]]],
+                       shipped: dict[str, list[float]]) -> tuple[dict[str, dict[int, list[float]]], set[str]]:
+    """Each pedestrian recipe's seeds with seed 0 the shipped model (docs/experiments.md, "Seeds of the shipped
+    recipes"), unless a retrain at seed 0 failed to reproduce its shipped model: then the spread is of the retrains
+    alone, and a recipe with no seed-0 retrain has no seed 0 yet. Also the recipes whose seed 0 is shipped."""
+    failed = any(max(d) > REPRODUCES_M for d in reproduction(spread, shipped).values())
+    out, from_shipped = {}, set()
+    for name, seeds in spread.items():
+        seeds = dict(seeds)
+        if is_vehicle(name) or name not in shipped:
+            pass
+        elif failed:
+            seeds = {s: v for s, v in seeds.items() if s != 0 or name in reproduction(spread, shipped)}
+        else:
+            seeds[0] = shipped[name]
+            from_shipped.add(name)
+        out[name] = dict(sorted(seeds.items()))
+    return out, from_shipped
+
+
+def reproduction_lines(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]) -> str:
+    """One sentence per seed-0 retrain: its figures against the shipped model's, and whether it reproduces them."""
+    lines = []
+    for name, diff in reproduction(spread, shipped).items():
+        figs = ", ".join(f"{label} {a:.4f} against {b:.4f}" for label, a, b
+                         in zip(("minADE_20", "minFDE_20"), spread[name][0], shipped[name]))
+        ok = max(diff) <= REPRODUCES_M
+        lines.append(f"- {name} retrained at seed 0: {figs} shipped; "
+                     + (f"it reproduces the shipped model within {REPRODUCES_M} m, so seed 0 is the shipped model"
+                        if ok else f"it does not reproduce it within {REPRODUCES_M} m, so every recipe's seed 0 "
+                        "is retrained and the spread is of the retrains"))
+    return "\n".join(lines) + ("\n" if lines else "")
+
+
 def _mean_std(xs: list[float]) -> str:
     m = sum(xs) / len(xs)
     if len(xs) < 2:
@@ -51,17 +97,27 @@ def _mean_std(xs: list[float]) -> str:
     return f"{m:.4f} ± {math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)):.4f}"
 
 
-def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]] | None = None) -> str:
+def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]] | None = None,
+          from_shipped: set[str] = frozenset()) -> str:
+    """One row per recipe and figure; seed 0 marked "(shipped)" for the recipes in `from_shipped`."""
     shipped = shipped or {}
     lines = ["| recipe | figures | seeds | mean ± std over the seeds | each seed | shipped model |", "|---" * 6 + "|"]
     for name, seeds in sorted(spread.items()):
         labels = ("minADE_5", "minFDE_1", "MR_5") if is_vehicle(name) else ("minADE_20", "minFDE_20")
+        names = [f"{s} (shipped)" if s == 0 and name in from_shipped else str(s) for s in sorted(seeds)]
         for i, label in enumerate(labels):
             values = [seeds[s][i] for s in sorted(seeds)]
             ship = f"{shipped[name][i]:.4f}" if name in shipped else "-"
-            lines.append(f"| {name} | {label} | {', '.join(map(str, sorted(seeds)))} | {_mean_std(values)} | "
+            lines.append(f"| {name} | {label} | {', '.join(names)} | {_mean_std(values)} | "
                          f"{', '.join(f'{v:.4f}' for v in values)} | {ship} |")
     return "\n".join(lines) + "\n"
+
+
+def report(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]) -> str:
+    """The table with each shipped ETH/UCY model as its recipe's seed 0, then the reproduction checks."""
+    seeds, from_shipped = with_shipped_seed0(spread, shipped)
+    checks = reproduction_lines(spread, shipped)
+    return table(seeds, shipped, from_shipped) + ("\n" + checks if checks else "")
 
 
 def shipped_figures(names: list[str]) -> dict[str, list[float]]:
@@ -80,7 +136,8 @@ def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("root", type=Path, help="the folder of the seed records (docs/seeds)")
     spread = seed_figures(ap.parse_args(argv).root)
-    print(table(spread, shipped_figures(list(spread))))
+    shipped = shipped_figures(list(spread))
+    print(report(spread, shipped))
 
 
 if __name__ == "__main__":
