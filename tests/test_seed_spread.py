@@ -74,7 +74,8 @@ def test_the_shipped_model_is_seed_0_unless_a_retrain_does_not_reproduce_it(tmp_
     assert seeds["eth-ucy-hotel"][0] == [0.130, 0.180] and seeds["eth-ucy-zara1"] == {0: [0.2, 0.4], 1: [0.21, 0.41]}
     assert seeds["nuscenes"] == {0: [1.5, 7.5, 0.6]}
     text = tool.report(spread, shipped)
-    assert "| eth-ucy-hotel | minADE_20 | 0 (shipped), 1, 2 | 0.1300 ± 0.0100 | 0.1300, 0.1200, 0.1400 | 0.1300 |" in text
+    assert ("| eth-ucy-hotel | minADE_20 | 0 (shipped), 1, 2 | 0.1300 ± 0.0100 | 0.1300, 0.1200, 0.1400 | 0.1300 |"
+            in text)
     assert ("- eth-ucy-hotel retrained at seed 0: minADE_20 0.1330 against 0.1300, minFDE_20 0.1840 against 0.1800 "
             "shipped; it reproduces the shipped model within 0.005 m, so seed 0 is the shipped model") in text
     spread["eth-ucy-hotel"][0] = [0.136, 0.180]

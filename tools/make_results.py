@@ -83,9 +83,9 @@ class Builder(PaperTables, Narrative, ZooSections, NuscenesAblationSections):
         sections = [self.zoo_head(), self.summary(), self.protocol(), self.shipped_models(), self.seeds(),
                     self.table5(), self.table1(), self.table2(), self.table3(), self.table4(), self.rankings()]
         if self.abl_dir:
-            sections += [self.reproduces_nuscenes(), self.table6(), self.table6_nuscenes(), self.table6_nuscenes_lr(), self.table6_nuscenes_e40(),
-                         self.table6_nuscenes_e40_lr(), self.table8_nuscenes(), self.table8_nuscenes_e40_lr(),
-                         self.screens_nuscenes_e40(), self.fig4_nuscenes()]
+            sections += [self.reproduces_nuscenes(), self.table6(), self.table6_nuscenes(), self.table6_nuscenes_lr(),
+                         self.table6_nuscenes_e40(), self.table6_nuscenes_e40_lr(), self.table8_nuscenes(),
+                         self.table8_nuscenes_e40_lr(), self.screens_nuscenes_e40(), self.fig4_nuscenes()]
         return "\n".join(sections)
 
     def _result_dirs(self) -> list[Path]:

@@ -223,14 +223,15 @@ class NuscenesAblationSections:
                 "Top 1 % at 2 s, on minADE_10 and on minFDE_10, by more than two standard errors of the difference "
                 "(Welch, over the seeds) and by at least 5 %, and not worse on All at 2 s and 6 s by more than two "
                 "standard errors (`tools/base_lr.py`'s rule). Each Table 6 run set below read by that rule; a "
-                "component (TA, MoCo, IC, DCL) helps where removing it makes that Top 1 % worse than the full model by more than two "
-                "standard errors on both figures, and hurts where it makes it better by as much. The paper: A 1.55 "
-                "/ 2.41, F 1.08 / 1.66 (A minus F +0.47 / +0.75).\n\n"
+                "component (TA, MoCo, IC, DCL) helps where removing it makes that Top 1 % worse than the full model "
+                "by more than two standard errors on both figures, and hurts where it makes it better by as much. "
+                "The paper: A 1.55 / 2.41, F 1.08 / 1.66 (A minus F +0.47 / +0.75).\n\n"
                 "| Table 6 run set | seeds A / F | A minus F, Top 1 % @ 2 s (minADE / minFDE, ± 2 SE) | target met "
                 "| single components (Top 1 % @ 2 s, beyond 2 SE) |\n|---|---|---|---|---|\n" + "\n".join(rows)
-                + f"\n\nThe target is met in {met} of the {judged} run sets with two seeds or more of A and F. Where a component acts by its diagnostics "
-                "(the motion pseudo-labels give DCL a tail to weigh) but not on the tail's figures, the screens "
-                "section below says so; docs/experiments.md holds the diagnostics and why each reading was tried.\n")
+                + f"\n\nThe target is met in {met} of the {judged} run sets with two seeds or more of A and F. "
+                "Where a component acts by its diagnostics (the motion pseudo-labels give DCL a tail to weigh) but "
+                "not on the tail's figures, the screens section below says so; docs/experiments.md holds the "
+                "diagnostics and why each reading was tried.\n")
 
     def fig4_nuscenes(self) -> str:
         """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py, recorded in docs/figures/fig4-nuscenes.json)."""

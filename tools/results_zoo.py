@@ -123,7 +123,7 @@ the ranking were chosen on that hold-out; val was read after. The miss ranking's
 set by a rule that bounded the hold-out minADE_5 by a figure an earlier issue named, was decided again by a
 criterion that names no figure (the ranking nearest the ideal point of minADE_5, minFDE_1 and MR_5 on the
 hold-out, docs/experiments.md "The nuScenes ranking"); it kept 20 m. Still open: every headline figure is one
-seed (the spread between seeds reaches 10 % of minFDE_20 on hotel; "Seeds" below as it lands).
+seed; "Seeds" below gives each recipe's spread over seeds as its runs land.
 """
 
     def seeds(self) -> str:

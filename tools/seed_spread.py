@@ -65,11 +65,7 @@ def with_shipped_seed0(spread: dict[str, dict[int, list[float]]],
     out, from_shipped = {}, set()
     for name, seeds in spread.items():
         seeds = dict(seeds)
-        if is_vehicle(name) or name not in shipped:
-            pass
-        elif failed:
-            seeds = {s: v for s, v in seeds.items() if s != 0 or name in reproduction(spread, shipped)}
-        else:
+        if not failed and name in shipped and not is_vehicle(name):
             seeds[0] = shipped[name]
             from_shipped.add(name)
         out[name] = dict(sorted(seeds.items()))
