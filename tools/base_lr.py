@@ -69,9 +69,13 @@ def _cell(runs: list[dict], c: tuple[float, str]) -> str:
     return " / ".join(f"{sum(r[c][m] for r in runs) / len(runs):.3f}" for m in ("minADE", "minFDE"))
 
 
-def _effect(base: list[dict], full: list[dict], c: tuple[float, str]) -> str:
-    pairs = [seed_effect([r[c][m] for r in base], [r[c][m] for r in full]) for m in ("minADE", "minFDE")]
-    return " / ".join(f"{d:+.3f} ± {se2:.3f}" for d, se2 in pairs)
+def cell_effects(a: list[dict], b: list[dict], c: tuple[float, str]) -> list[tuple[float, float]]:
+    """[(mean of a minus mean of b, two standard errors)] on minADE and minFDE of cell `c`, Welch over the seeds."""
+    return [seed_effect([r[c][m] for r in a], [r[c][m] for r in b]) for m in ("minADE", "minFDE")]
+
+
+def effect(a: list[dict], b: list[dict], c: tuple[float, str]) -> str:
+    return " / ".join(f"{d:+.3f} ± {se2:.3f}" for d, se2 in cell_effects(a, b, c))
 
 
 def verdict(base: list[dict], full: list[dict]) -> tuple[bool, list[str]]:
@@ -150,7 +154,7 @@ def report(lr_root: Path, table6_root: Path, full_setting: str = "", epochs: int
         wins, why = verdict(chosen, full)
         lines += ["", f"The base at {best} minus {full_name}, m (positive: full is better), ± two standard errors "
                   "(Welch):", "", "| " + " | ".join(LABELS) + " |", "|---" * len(LABELS) + "|",
-                  "| " + " | ".join(_effect(chosen, full, c) for c in CELLS) + " |"]
+                  "| " + " | ".join(effect(chosen, full, c) for c in CELLS) + " |"]
         lines += ["", f"{full_name} ({len(full)} seeds) against the base at {best} ({len(chosen)} seeds): " +
                   ("full beats it by the rule" if wins else "full does not beat it: " + "; ".join(why))]
     else:

@@ -166,8 +166,7 @@ class NuscenesAblationSections:
 
     def reproduces_nuscenes(self) -> str:
         """What of AMD's tail claim reproduces: each Table 6 run set on nuScenes read by Table 6's rule."""
-        from base_lr import chosen_full, own_lr_pair, verdict
-        from results_inputs import seed_effect
+        from base_lr import cell_effects, chosen_full, effect, own_lr_pair, verdict
         from table6_nuscenes import ORDER, TABLE6_EPOCHS, seed_records
 
         root = self.abl_dir.parent if self.abl_dir else None
@@ -202,22 +201,18 @@ class NuscenesAblationSections:
                 continue
             wins, _ = verdict(base, full)
             met, judged = met + wins, judged + 1
-            diff = " / ".join("{:+.3f} ± {:.3f}".format(*seed_effect([r[top1][m] for r in base],
-                                                                      [r[top1][m] for r in full]))
-                              for m in ("minADE", "minFDE"))
-            acting, hurting, seeded = [], [], []
-            for _, ab in ORDER[1:-1]:
-                if len(runs.get(ab, [])) < 2:
-                    continue
-                seeded.append(ab[2:])
-                effects = [seed_effect([r[top1][m] for r in runs[ab]], [r[top1][m] for r in full])
-                           for m in ("minADE", "minFDE")]
-                acting += [ab[2:]] if all(d > se2 for d, se2 in effects) else []
-                hurting += [ab[2:]] if all(d < -se2 for d, se2 in effects) else []
-            parts = (f"helps: {', '.join(acting) or 'none'}; hurts: {', '.join(hurting) or 'none'} (of "
-                     f"{', '.join(seeded)} at 2 seeds or more)" if seeded else "no variant at 2 seeds yet"
-                     if any(runs.get(ab) for _, ab in ORDER[1:-1]) else "A and F only")
-            rows.append(f"| {name} | {len(base)} / {len(full)} | {diff} | {'yes' if wins else 'no'} | {parts} |")
+            removals = [ab for _, ab in ORDER[1:-1] if runs.get(ab)]          # noTA ... noDCL with a record
+            seeded = [ab for ab in removals if len(runs[ab]) >= 2]
+            effects = {ab[2:]: cell_effects(runs[ab], full, top1) for ab in seeded}   # the component removed
+            helps = [c for c, e in effects.items() if all(d > se2 for d, se2 in e)]
+            hurts = [c for c, e in effects.items() if all(d < -se2 for d, se2 in e)]
+            if seeded:
+                parts = (f"helps: {', '.join(helps) or 'none'}; hurts: {', '.join(hurts) or 'none'} (of "
+                         f"{', '.join(effects)} at 2 seeds or more)")
+            else:
+                parts = "no variant at 2 seeds yet" if removals else "A and F only"
+            rows.append(f"| {name} | {len(base)} / {len(full)} | {effect(base, full, top1)} | "
+                        f"{'yes' if wins else 'no'} | {parts} |")
         return ("## AMD's components on nuScenes: what reproduces\n\n"
                 "The paper's claim, and the target of this project: the full model (F) below the base (A) on val's "
                 "Top 1 % at 2 s, on minADE_10 and on minFDE_10, by more than two standard errors of the difference "

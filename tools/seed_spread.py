@@ -33,6 +33,11 @@ def figures(records: list[dict], part: str, vehicle: bool) -> list[float]:
     return [at[k]["minADE"], at[k]["minFDE"]]
 
 
+def labels(recipe: str) -> tuple[str, ...]:
+    """The names of `figures`' values for a recipe."""
+    return ("minADE_5", "minFDE_1", "MR_5") if is_vehicle(recipe) else ("minADE_20", "minFDE_20")
+
+
 def seed_figures(root: Path) -> dict[str, dict[int, list[float]]]:
     """{recipe: {seed: figures}} of every record under `root`."""
     out: dict[str, dict[int, list[float]]] = {}
@@ -77,7 +82,7 @@ def reproduction_lines(spread: dict[str, dict[int, list[float]]], shipped: dict[
     lines = []
     for name, diff in reproduction(spread, shipped).items():
         figs = ", ".join(f"{label} {a:.4f} against {b:.4f}" for label, a, b
-                         in zip(("minADE_20", "minFDE_20"), spread[name][0], shipped[name]))
+                         in zip(labels(name), spread[name][0], shipped[name]))
         ok = max(diff) <= REPRODUCES_M
         lines.append(f"- {name} retrained at seed 0: {figs} shipped; "
                      + (f"it reproduces the shipped model within {REPRODUCES_M} m, so seed 0 is the shipped model"
@@ -99,9 +104,8 @@ def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[flo
     shipped = shipped or {}
     lines = ["| recipe | figures | seeds | mean ± std over the seeds | each seed | shipped model |", "|---" * 6 + "|"]
     for name, seeds in sorted(spread.items()):
-        labels = ("minADE_5", "minFDE_1", "MR_5") if is_vehicle(name) else ("minADE_20", "minFDE_20")
         names = [f"{s} (shipped)" if s == 0 and name in from_shipped else str(s) for s in sorted(seeds)]
-        for i, label in enumerate(labels):
+        for i, label in enumerate(labels(name)):
             values = [seeds[s][i] for s in sorted(seeds)]
             ship = f"{shipped[name][i]:.4f}" if name in shipped else "-"
             lines.append(f"| {name} | {label} | {', '.join(names)} | {_mean_std(values)} | "
