@@ -29,6 +29,18 @@ def test_means_and_effects_by_hand(tmp_path):
     assert "| A base | +0.500 ± 0.283 **yes** / +1.000 ± 0.566 **yes** |" in text
 
 
+
+def test_effects_against_another_variant(tmp_path):
+    tool = load_example("table6_nuscenes")
+    _record(tmp_path, 0, {"base": 1.0, "noMoCo": 1.3, "full": 0.5})
+    _record(tmp_path, 1, {"base": 1.2, "noMoCo": 1.3, "full": 0.7})
+    text = tool.table(tool.seed_records(tmp_path), against="base")
+    assert "Difference from the base model (variant minus base" in text
+    # noMoCo minus base: 1.3 - 1.1 = 0.2; two standard errors 2 * sqrt(0 / 2 + 0.02 / 2) = 0.200, not larger
+    assert "| C noMoCo | +0.200 ± 0.200 / +0.400 ± 0.400 |" in text
+    assert "| F full | -0.500 ± 0.283 **yes** / -1.000 ± 0.566 **yes** |" in text
+    assert "| A base | +" not in text
+
 def _setting_record(tmp_path, seed, settings, value, epochs=12, tag="x"):
     d = tmp_path / f"nuscenes-seed{seed}-table8-{tag}"
     (d / "report").mkdir(parents=True)

@@ -65,7 +65,7 @@ def _mean_std(xs: list[float]) -> str:
     return f"{m:.3f}±{s:.3f}" if len(xs) > 1 else f"{m:.3f}"
 
 
-def table(seeds: dict[int, dict[str, dict]]) -> str:
+def table(seeds: dict[int, dict[str, dict]], against: str = "full") -> str:
     lines = ["| model | seeds | " + " | ".join(LABELS) + " |", "|---" * (2 + len(LABELS)) + "|"]
     for letter, ab in ORDER:
         runs = [s[ab] for s in seeds.values() if ab in s]
@@ -75,8 +75,10 @@ def table(seeds: dict[int, dict[str, dict]]) -> str:
                  for c in CELLS]
         lines.append(f"| {letter} {ab} | {len(runs)} | " + " | ".join(cells) + " |")
     effects = []
-    full = [s["full"] for s in seeds.values() if "full" in s]
-    for letter, ab in ORDER[:-1]:
+    full = [s[against] for s in seeds.values() if against in s]          # the reference the differences are from
+    for letter, ab in ORDER:
+        if ab == against:
+            continue
         runs = [s[ab] for s in seeds.values() if ab in s]
         if len(runs) < 2 or len(full) < 2:
             continue
@@ -89,7 +91,8 @@ def table(seeds: dict[int, dict[str, dict]]) -> str:
             cells.append(" / ".join(pair))
         effects.append(f"| {letter} {ab} | " + " | ".join(cells) + " |")
     if effects:                               # a difference needs two seeds of the variant and of full
-        lines += ["", "Difference from the full model (variant minus full, m; positive: the removed part helps), "
+        worse = "the removed part helps" if against == "full" else f"the variant is worse than {against}"
+        lines += ["", f"Difference from the {against} model (variant minus {against}, m; positive: {worse}), "
                   "± two standard errors (Welch); **yes** where it exceeds them:", "",
                   "| variant | Δ Top 1 % minADE / minFDE @ 2 s | Δ Top 5 % @ 2 s | Δ All @ 2 s | Δ All @ 6 s |",
                   "|---|---|---|---|---|", *effects]
@@ -103,11 +106,13 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--seed", type=int, default=None, help="only this seed's records")
     ap.add_argument("--epochs", type=int, default=None, help="only the records of this schedule")
     ap.add_argument("--settings", default="", help="only the records with these extra settings ('' = none)")
+    ap.add_argument("--against", default="full", choices=[ab for _, ab in ORDER],
+                    help="the variant the differences are taken from")
     args = ap.parse_args(argv)
     seeds = seed_records(args.root, args.epochs, args.settings)
     if args.seed is not None:
         seeds = {args.seed: seeds[args.seed]} if args.seed in seeds else {}
-    text = table(seeds)
+    text = table(seeds, args.against)
     print(text)
     if args.out:
         args.out.write_text(text)
