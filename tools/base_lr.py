@@ -20,7 +20,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from holdout_choice import holdout_records, table as holdout_table  # noqa: E402
 from results_inputs import seed_effect  # noqa: E402
-from table6_nuscenes import TABLE6_EPOCHS, seed_records  # noqa: E402
+from table6_nuscenes import TABLE6_EPOCHS, cell_effects, seed_records  # noqa: E402
 from table8_nuscenes import CELLS, LABELS, at_schedule, setting_records  # noqa: E402
 
 TABLE6_RUN = "Table 6 (lr 4e-3)"    # the recorded runs without extra settings
@@ -67,11 +67,6 @@ def _seed0(holdout: dict[str, dict[int, dict]]) -> dict[str, dict[int, dict]]:
 
 def _cell(runs: list[dict], c: tuple[float, str]) -> str:
     return " / ".join(f"{sum(r[c][m] for r in runs) / len(runs):.3f}" for m in ("minADE", "minFDE"))
-
-
-def cell_effects(a: list[dict], b: list[dict], c: tuple[float, str]) -> list[tuple[float, float]]:
-    """[(mean of a minus mean of b, two standard errors)] on minADE and minFDE of cell `c`, Welch over the seeds."""
-    return [seed_effect([r[c][m] for r in a], [r[c][m] for r in b]) for m in ("minADE", "minFDE")]
 
 
 def effect(a: list[dict], b: list[dict], c: tuple[float, str]) -> str:

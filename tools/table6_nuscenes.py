@@ -59,6 +59,11 @@ def val_cells(report: dict) -> dict[str, dict]:
     return by
 
 
+def cell_effects(a: list[dict], b: list[dict], c: tuple[float, str]) -> list[tuple[float, float]]:
+    """[(mean of a minus mean of b, two standard errors)] on minADE and minFDE of cell `c`, Welch over the seeds."""
+    return [seed_effect([r[c][m] for r in a], [r[c][m] for r in b]) for m in ("minADE", "minFDE")]
+
+
 def _mean_std(xs: list[float]) -> str:
     m = sum(xs) / len(xs)
     s = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)) if len(xs) > 1 else 0.0
@@ -82,13 +87,9 @@ def table(seeds: dict[int, dict[str, dict]], against: str = "full") -> str:
         runs = [s[ab] for s in seeds.values() if ab in s]
         if len(runs) < 2 or len(full) < 2:
             continue
-        cells = []
-        for c in ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all")):
-            pair = []
-            for metric in ("minADE", "minFDE"):
-                d, se2 = seed_effect([r[c][metric] for r in runs], [r[c][metric] for r in full])
-                pair.append(f"{d:+.3f} ± {se2:.3f}{' **yes**' if abs(d) > se2 else ''}")
-            cells.append(" / ".join(pair))
+        cells = [" / ".join(f"{d:+.3f} ± {se2:.3f}{' **yes**' if abs(d) > se2 else ''}"
+                            for d, se2 in cell_effects(runs, full, c))
+                 for c in ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))]
         effects.append(f"| {letter} {ab} | " + " | ".join(cells) + " |")
     if effects:                               # a difference needs two seeds of the variant and of full
         worse = "the removed part helps" if against == "full" else f"the variant is worse than {against}"
