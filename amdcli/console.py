@@ -38,6 +38,7 @@ class LoggedProgress(Progress):
         super().__init__(*args, **kwargs)
         self.log_every_s = log_every_s
         self._logged: dict = {}
+        self._begun: dict = {}          # task id -> what was already done when it was added (a resumed run)
         self._stop = threading.Event()
         self._beat: threading.Thread | None = None
 
@@ -57,6 +58,11 @@ class LoggedProgress(Progress):
         if self.console.is_terminal:
             super().stop()
 
+    def add_task(self, *args, **kwargs):
+        task_id = super().add_task(*args, **kwargs)
+        self._begun[task_id] = kwargs.get("completed", 0)
+        return task_id
+
     def _heartbeat(self) -> None:
         started = time.monotonic()
         while not self._stop.wait(min(1.0, self.log_every_s)):
@@ -66,17 +72,19 @@ class LoggedProgress(Progress):
             for task in tasks:
                 if now - self._logged.get(task.id, started) >= self.log_every_s:
                     self._logged[task.id] = now
-                    self.console.print(progress_line(task), highlight=False, soft_wrap=True)
+                    self.console.print(progress_line(task, self._begun.get(task.id, 0)), highlight=False,
+                                       soft_wrap=True)
 
 
-def progress_line(task) -> str:
-    """'what: done/total (p %), rate/s, ETA left' of a rich Task (elapsed time where the total is unknown)."""
+def progress_line(task, begun: float = 0) -> str:
+    """'what: done/total (p %), rate/s, ETA left' of a rich Task (elapsed time where the total is unknown); the
+    rate counts only what was done since the task was added, `begun` being done already (a resumed run)."""
     elapsed = task.elapsed or 0.0
     info = str(task.fields.get("info", "") or "")
     tail = f"  {info}" if info else ""
     if task.total is None:
         return f"{task.description}: {elapsed:.0f} s so far{tail}"
-    rate = task.completed / elapsed if elapsed > 0 else 0.0
+    rate = (task.completed - begun) / elapsed if elapsed > 0 else 0.0
     left = (task.total - task.completed) / rate if rate > 0 else float("nan")
     pct = 100.0 * task.completed / task.total if task.total else 100.0
     eta = f"{left:.0f} s left" if left == left else "time left unknown"

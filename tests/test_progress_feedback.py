@@ -151,3 +151,17 @@ def test_without_a_terminal_progress_is_a_line_every_few_seconds():
         b.add_task("predict", total=2, info="")
         time.sleep(0.2)
     assert "s left" not in on_terminal.getvalue()                          # a terminal gets the bar instead
+
+
+def test_a_resumed_task_logs_the_rate_of_this_run_alone():
+    """A task added part-way (a resumed training) counts only the steps done since: 100 of 200 done on resume,
+    10 more in about 0.3 s is some 30/s and several seconds left, not 110/0.3 s and no time left."""
+    out = io.StringIO()
+    bar = amd_console.LoggedProgress(console=Console(file=out, force_terminal=False, width=120), log_every_s=0.1)
+    with bar:
+        task = bar.add_task("run", total=200, completed=100, info="")
+        bar.advance(task, 10)
+        time.sleep(0.35)
+    rates = [float(m.group(1)) for m in re.finditer(r"run: 110/200 \(55 %\), ([\d.]+)/s, (\d+) s left", out.getvalue())]
+    assert rates and all(r < 110 for r in rates), out.getvalue()
+    assert amd_console.progress_line(bar.tasks[0], 0) != amd_console.progress_line(bar.tasks[0], 100)
