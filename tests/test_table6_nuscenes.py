@@ -153,3 +153,19 @@ def test_make_results_adds_table8_at_40_epochs_once_a_cell_is_recorded(tmp_path)
     assert text.index(before) < text.index("## Table 8 on nuScenes at 40 epochs and 2e-3:") < text.index(after)
     assert "| full (lambda1 = 1, lambda2 = 0.1), Table 6 | 0 | 0.300 / 0.600 |" in text
     assert "| loss.lambda1=0.5 | 0 | 0.200 / 0.400 |" in text
+
+
+def test_figure_points_are_percent_above_full_by_hand(tmp_path):
+    """base 1.0 and 1.2 against full 0.5 and 0.7 (mean 0.6): +66.7 % and +100 %, mean +83.3 %, two standard
+    errors of that mean 2 * 23.57 / sqrt(2) = 33.3 %; the paper's A on its Top 1 % minADE: 1.55 / 1.08 - 1."""
+    tool = load_example("table6_figure")
+    _record(tmp_path, 0, {"base": 1.0, "full": 0.5})
+    _record(tmp_path, 1, {"base": 1.2, "full": 0.7})
+    top1_ade = tool.points(load_example("table6_nuscenes").seed_records(tmp_path))[0]
+    assert [round(x, 1) for x in top1_ade["base"]["seeds"]] == [66.7, 100.0]
+    assert round(top1_ade["base"]["mean"], 1) == 83.3 and round(top1_ade["base"]["two_se"], 1) == 33.3
+    assert round(top1_ade["full"]["mean"], 6) == 0.0
+    assert round(tool.paper_points(0, "minADE")["base"], 2) == round(100 * (1.55 / 1.08 - 1), 2)
+    out = tmp_path / "fig" / "t6.png"
+    tool.main([str(tmp_path), "--out", str(out)])
+    assert out.read_bytes()[:4] == b"\x89PNG" and [p.name for p in out.parent.iterdir()] == ["t6.png"]

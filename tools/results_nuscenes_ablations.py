@@ -15,6 +15,12 @@ from results_inputs import read_json
 # the full model's setting in its own-lr comparison: its seed-0 hold-out at 2e-3 beat its 4e-3 (docs/experiments.md)
 FULL_AT_OWN_LR = "optim.lr=2e-3"
 
+# the table above as a figure, drawn by its own command (it needs matplotlib and reads the same records)
+FIGURE6 = ("\nThe same as a figure, each variant as % above the full model beside the paper's Table 6 likewise "
+           "(`.venv/bin/python tools/table6_figure.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3 "
+           "--out docs/figures/table6-nuscenes-e40.png`):\n\n"
+           "![Table 6 on nuScenes at 40 epochs, each variant above the full model](figures/table6-nuscenes-e40.png)\n")
+
 
 class NuscenesAblationSections:
     def table6_nuscenes(self) -> str:
@@ -107,7 +113,7 @@ class NuscenesAblationSections:
         return ("\nThe other variants at the same lr and schedule (docs/experiments.md, plan for the other four "
                 "variants at 40 epochs; a component acts where removing it makes the Top 1 % at 2 s worse by more "
                 "than two standard errors on minADE and minFDE), `.venv/bin/python tools/table6_nuscenes.py "
-                "docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3`:\n\n" + table(seeds))
+                "docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3`:\n\n" + table(seeds) + FIGURE6)
 
     def table8_nuscenes(self) -> str:
         """Table 8 on nuScenes from the records made with extra settings (tools/table8_nuscenes.py)."""
