@@ -15,7 +15,7 @@ from results_inputs import read_json
 # the full model's setting in its own-lr comparison: its seed-0 hold-out at 2e-3 beat its 4e-3 (docs/experiments.md)
 FULL_AT_OWN_LR = "optim.lr=2e-3"
 
-# the table above as a figure, drawn by its own command (it needs matplotlib and reads the same records)
+# the table above as a figure (tools/table6_figure.py, drawn again with the section)
 FIGURE6 = ("\nThe same as a figure, each variant as % above the full model beside the paper's Table 6 likewise "
            "(`.venv/bin/python tools/table6_figure.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3 "
            "--out docs/figures/table6-nuscenes-e40.png`):\n\n"
@@ -105,11 +105,13 @@ class NuscenesAblationSections:
     @staticmethod
     def _e40_lr_variants(root: Path) -> str:
         """All of Table 6's variants at 40 epochs and 2e-3, once one beyond base and full is recorded."""
+        from table6_figure import draw, figure_title, points
         from table6_nuscenes import seed_records, table
 
         seeds = seed_records(root, 40, "optim.lr=2e-3")
         if not {name for s in seeds.values() for name in s} - {"base", "full"}:
             return ""
+        draw(points(seeds), root.parent.parent / "figures" / "table6-nuscenes-e40.png", figure_title(seeds))
         return ("\nThe other variants at the same lr and schedule (docs/experiments.md, plan for the other four "
                 "variants at 40 epochs; a component acts where removing it makes the Top 1 % at 2 s worse by more "
                 "than two standard errors on minADE and minFDE), `.venv/bin/python tools/table6_nuscenes.py "

@@ -85,6 +85,13 @@ def draw(panels: list[dict[str, dict]], path: Path, title: str) -> None:
     tmp.replace(path)
 
 
+def figure_title(seeds: dict[int, dict[str, dict]]) -> str:
+    n = {ab: sum(ab in s for s in seeds.values()) for _, ab in ORDER}
+    return ("Table 6 on nuScenes val, % above the full model: grey dots the seeds, blue their mean ± two standard "
+            "errors; red diamonds the paper's Table 6\n" + ", ".join(f"{ab} {k}" for ab, k in n.items() if k)
+            + " seeds")
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("root", type=Path, help="the folder holding nuscenes-seedS/ records")
@@ -95,11 +102,7 @@ def main(argv: list[str] | None = None) -> None:
     seeds = seed_records(args.root, args.epochs, args.settings)
     if not seeds:
         raise SystemExit(f"error: {args.root}: no nuscenes-seed* record at these epochs and settings")
-    n = {ab: sum(ab in s for s in seeds.values()) for _, ab in ORDER}
-    title = ("Table 6 on nuScenes val, % above the full model: grey dots the seeds, blue their mean ± two standard "
-             "errors; red diamonds the paper's Table 6\n" + ", ".join(f"{ab} {k}" for ab, k in n.items() if k)
-             + " seeds")
-    draw(points(seeds), args.out, title)
+    draw(points(seeds), args.out, figure_title(seeds))
     print(args.out)
 
 
