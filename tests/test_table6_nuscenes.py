@@ -169,3 +169,16 @@ def test_figure_points_are_percent_above_full_by_hand(tmp_path):
     out = tmp_path / "fig" / "t6.png"
     tool.main([str(tmp_path), "--out", str(out)])
     assert out.read_bytes()[:4] == b"\x89PNG" and [p.name for p in out.parent.iterdir()] == ["t6.png"]
+
+
+def test_fig4_section_shows_each_recorded_schedule():
+    """docs/results.md's Fig. 4 section: one subsection per figure recorded in docs/figures, with its command."""
+    from pathlib import Path
+
+    tool = load_example("results_nuscenes_ablations")
+    text = tool.NuscenesAblationSections().fig4_nuscenes()
+    figures = Path(__file__).resolve().parents[1] / "docs" / "figures"
+    for tag, when in (("", "Table 6's 12 epochs"), ("-e40", "40 epochs")):
+        if (figures / f"fig4-nuscenes{tag}.json").is_file():
+            assert f"### At {when}" in text and f"--out docs/figures/fig4-nuscenes{tag}.png`" in text
+    assert text.count("| full |") == text.count("### At ") >= 1

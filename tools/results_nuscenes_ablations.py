@@ -237,20 +237,28 @@ class NuscenesAblationSections:
                 "diagnostics and why each reading was tried.\n")
 
     def fig4_nuscenes(self) -> str:
-        """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py, recorded in docs/figures/fig4-nuscenes.json)."""
-        record = Path(__file__).resolve().parents[1] / "docs" / "figures" / "fig4-nuscenes.json"
-        if not record.is_file():
+        """The paper's Fig. 4 on nuScenes (tools/fig4_nuscenes.py), at Table 6's 12 epochs and at 40, from the
+        records beside each figure (docs/figures/fig4-nuscenes[-e40].json)."""
+        figures = Path(__file__).resolve().parents[1] / "docs" / "figures"
+        records = [(figures / f"fig4-nuscenes{tag}.json", when) for tag, when in
+                   (("", "Table 6's 12 epochs at 4e-3"), ("-e40", "40 epochs at 2e-3"))]
+        records = [(r, when) for r, when in records if r.is_file()]
+        if not records:
             return ""
-        data = json.loads(record.read_text())
-        rows = [f"| {name} | {p['silhouette_top5']:+.3f} | {p['nmi_top5']:.3f} |" for name, p in data["panels"].items()]
-        return ("## Fig. 4 on nuScenes: the feature space (val)\n\n"
+        text = ("## Fig. 4 on nuScenes: the feature space (val)\n\n"
                 "t-SNE of the features the contrastive losses act on (`model.encode`), for the Table 6 runs of one "
                 "seed, coloured by the Top k % tiers; the Top 5 % silhouette against the rest (cosine, in feature "
                 "space: 0 where the tail mixes with the rest) and the NMI of a k-means of the features (k = 20) with "
                 "the Top 5 % tag measure what the picture shows. The paper's Fig. 4 shows the full model separating "
                 "head and tail and noMoCo dispersing the tail; the silhouettes below say how far that holds here "
-                "(docs/experiments.md, Table 6 on nuScenes). `.venv/bin/python "
-                "tools/fig4_nuscenes.py " + " ".join([data["part"], *data["runs"]]) +
-                " --out docs/figures/fig4-nuscenes.png`.\n\n"
-                "![t-SNE of full, noMoCo and noDCL on nuScenes val](figures/fig4-nuscenes.png)\n\n"
-                "| run | Top 5 % silhouette | k-means NMI with Top 5 % |\n|---|---|---|\n" + "\n".join(rows) + "\n")
+                "(docs/experiments.md, Table 6 on nuScenes).\n")
+        for record, when in records:
+            data = json.loads(record.read_text())
+            png = record.with_suffix(".png").name
+            rows = [f"| {name} | {p['silhouette_top5']:+.3f} | {p['nmi_top5']:.3f} |"
+                    for name, p in data["panels"].items()]
+            text += (f"\n### At {when}\n\n`.venv/bin/python tools/fig4_nuscenes.py "
+                     + " ".join([data["part"], *data["runs"]]) + f" --out docs/figures/{png}`.\n\n"
+                     f"![t-SNE of full, noMoCo and noDCL on nuScenes val, {when}](figures/{png})\n\n"
+                     "| run | Top 5 % silhouette | k-means NMI with Top 5 % |\n|---|---|---|\n" + "\n".join(rows) + "\n")
+        return text
