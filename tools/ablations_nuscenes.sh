@@ -7,7 +7,8 @@
 #       [--variants "base full"] [--set KEY=VALUE ...] [--record docs/ablations [--tag NAME]] [--train-only]
 #
 # Runs go to OUT/seedS/<variant> (one process of one thread each, so two can share 2 cores; an unfinished run is
-# resumed, a finished one kept), the report to OUT/seedS/report; --record copies schedule.json and
+# resumed, a finished one kept; one trained at another schedule, seed or --set than asked is refused, exit 2: runs
+# with other settings need their own OUT; OUT/seedS/<variant>.settings lists a run's --set words), the report to OUT/seedS/report; --record copies schedule.json and
 # report/report.json (paths relative to OUT) to RECORD/nuscenes-seedS/ (RECORD/nuscenes-seedS-NAME/ with --tag, so
 # variants run apart are recorded apart; tools/table6_nuscenes.py merges a seed's records). Each run's best.pt is
 # also scored on the scene hold-out of train (tools/holdout_tails.py, the split choices are made on), recorded as
@@ -15,7 +16,7 @@
 # --train-only stops after training.
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
-[[ $# -ge 2 ]] || { sed -n '2,15p' "$0" >&2; exit 2; }
+[[ $# -ge 2 ]] || usage
 RAW="$1" OUT="$2"; shift 2
 SEED=0 EPOCHS=12 VARIANTS="base noTA noMoCo noIC noDCL full" RECORD="" TAG="" TRAIN_ONLY=0 SETTINGS=()
 while [[ $# -gt 0 ]]; do
@@ -38,9 +39,12 @@ DATA="$ROOT/data"
     > /dev/null; touch "$DATA/label-tail.done"; }
 RUNS="$ROOT/seed$SEED"
 mkdir -p "$RUNS"
+WORDS=(); for w in "${SETTINGS[@]}"; do [[ "$w" == --set ]] || WORDS+=("$w"); done    # the KEY=VALUE words
 for v in $VARIANTS; do
     run="$RUNS/$v"
+    [[ -f "$run/config.toml" ]] && check_run_settings "$run" "epochs=$EPOCHS" "seed=$SEED" "${WORDS[@]}"
     [[ -f "$run/run.json" ]] && continue
+    [[ -f "$run.settings" ]] || printf '%s\n' "${WORDS[@]}" > "$run.settings"
     resume=(); [[ -f "$run/last.pt" ]] && resume=(--resume)
     timed "train $v seed $SEED" "$AMD" train "$DATA" --ablation "$v" --out "$run" --epochs "$EPOCHS" --seed "$SEED" \
         --set processes=1 --set threads=1 "${SETTINGS[@]}" "${resume[@]}" > "$run.log" 2>&1

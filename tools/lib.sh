@@ -136,3 +136,39 @@ keep_report() {
     rm -rf "$OUT/report-epochs$EPOCHS"
     cp -r "$OUT/report" "$OUT/report-epochs$EPOCHS"
 }
+
+# check_run_settings RUN KEY=VALUE...: exit 2 unless RUN's config.toml holds each value (a run folder trained with
+# other settings is never taken for this one's), and unless RUN.settings, where written, lists these settings alone.
+check_run_settings() {
+    local run="$1"; shift
+    "$PYTHON" - "$run" "$@" <<'PY'
+import sys
+from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:     # Python < 3.11
+    import tomli as tomllib
+
+run, *pairs = sys.argv[1:]
+cfg = tomllib.loads(Path(run, "config.toml").read_text())
+bad = []
+for kv in pairs:
+    key, value = kv.split("=", 1)
+    try:
+        want = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        want = value
+    have = cfg
+    for part in key.split("."):
+        have = have.get(part, "unset") if isinstance(have, dict) else "unset"
+    if have != want:
+        bad.append(f"{key} is {have!r}, not {want!r}")
+sidecar = Path(run + ".settings")
+if sidecar.is_file() and set(sidecar.read_text().split()) - set(pairs):
+    bad.append(f"it was also trained with {' '.join(sorted(set(sidecar.read_text().split()) - set(pairs)))}")
+if bad:
+    print(f"error: {run}: trained with other settings ({'; '.join(bad)}); give another OUT", file=sys.stderr)
+    sys.exit(2)
+PY
+}
