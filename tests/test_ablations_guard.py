@@ -41,3 +41,18 @@ def test_a_setting_the_run_had_but_was_not_asked_is_refused(tmp_path):
     assert _check(run, "epochs=40", "optim.lr=2e-3", "loss.lambda2=0.1").stdout.strip() == "rc=0"
     done = _check(run, "epochs=40", "optim.lr=2e-3")
     assert done.stdout.strip() == "rc=2" and "it was also trained with loss.lambda2=0.1" in done.stderr
+
+
+def test_train_run_refuses_a_run_trained_with_other_arguments(tmp_path):
+    """tools/lib.sh train_run (ETH/UCY ablations, the zoo): RUN.args names what the run was trained with; the same
+    arguments at any schedule go on (a longer one continues it), others stop with exit 2 before `amd train`."""
+    run = tmp_path / "full"
+    run.mkdir()
+    (tmp_path / "full.args").write_text("data --ablation full --epochs 12\n")
+    script = (f'source "{LIB}"; set +e; AMD=false; epochs_done() {{ echo 12; }}; touch "{run}/best.pt"; '
+              f'( train_run x "{run}" 12 "$@" ); echo "rc=$?"')
+    same = subprocess.run(["bash", "-c", script, "-", "data", "--ablation", "full"], capture_output=True, text=True)
+    assert same.stdout.strip() == "rc=0" and "skipped" in same.stderr
+    other = subprocess.run(["bash", "-c", script, "-", "data", "--ablation", "noDCL"], capture_output=True, text=True)
+    assert other.stdout.strip() == "rc=2"
+    assert f"error: {run}: trained with other arguments (data --ablation full --epochs 12)" in other.stderr

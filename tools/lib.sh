@@ -69,9 +69,14 @@ epochs_done() {
 
 # train_run NAME RUN_DIR EPOCHS ARGS...: `amd train` into RUN_DIR unless it already holds EPOCHS epochs;
 # continues a run with a last.pt (--resume), so a later session can extend the schedule with a larger EPOCHS.
+# A run whose RUN_DIR.args names other ARGS (a run trained for something else) is refused, exit 2.
 train_run() {
     local name="$1" run="$2" epochs="$3"; shift 3
     local done_
+    if [[ -f "$run.args" && "$(sed 's/ --epochs [0-9]*$//' "$run.args")" != "$*" ]]; then
+        echo "error: $run: trained with other arguments ($(cat "$run.args")); give another OUT" >&2
+        exit 2
+    fi
     done_=$(epochs_done "$run")
     if [[ -f "$run/best.pt" && "$done_" -ge "$epochs" ]]; then
         log "$name: $run already holds $done_ epochs, skipped"
