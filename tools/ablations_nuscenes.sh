@@ -9,10 +9,11 @@
 # Runs go to OUT/seedS/<variant> (one process of one thread each, so two can share 2 cores; an unfinished run is
 # resumed, a finished one kept; one trained at another schedule, seed or --set than asked is refused, exit 2: runs
 # with other settings need their own OUT; OUT/seedS/<variant>.settings lists a run's --set words), the report to
-# OUT/seedS/report; --record copies schedule.json and report/report.json (paths relative to OUT) to RECORD/nuscenes-seedS/ (RECORD/nuscenes-seedS-NAME/ with --tag, so
-# variants run apart are recorded apart; tools/table6_nuscenes.py merges a seed's records). Each run's best.pt is
-# also scored on the scene hold-out of train (tools/holdout_tails.py, the split choices are made on), recorded as
-# holdout.jsonl beside the report, with each run's hold-out curve (tools/holdout_curves.py) under curves/.
+# OUT/seedS/report; --record copies schedule.json and report/report.json (paths relative to OUT) to
+# RECORD/nuscenes-seedS/ (RECORD/nuscenes-seedS-NAME/ with --tag, so variants run apart are recorded apart;
+# tools/table6_nuscenes.py merges a seed's records). Each run's best.pt is also scored on the scene hold-out of
+# train (tools/holdout_tails.py, the split choices are made on), recorded as holdout.jsonl beside the report, with
+# each run's hold-out curve (tools/holdout_curves.py) under curves/.
 # --train-only stops after training.
 source "$(dirname "${BASH_SOURCE[0]}")/lib.sh"
 
