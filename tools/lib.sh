@@ -170,8 +170,9 @@ for kv in pairs:
     if have != want:
         bad.append(f"{key} is {have!r}, not {want!r}")
 sidecar = Path(run + ".settings")
-if sidecar.is_file() and set(sidecar.read_text().split()) - set(pairs):
-    bad.append(f"it was also trained with {' '.join(sorted(set(sidecar.read_text().split()) - set(pairs)))}")
+extra = set(sidecar.read_text().split()) - set(pairs) if sidecar.is_file() else set()
+if extra:
+    bad.append(f"it was also trained with {' '.join(sorted(extra))}")
 if bad:
     print(f"error: {run}: trained with other settings ({'; '.join(bad)}); give another OUT", file=sys.stderr)
     sys.exit(2)

@@ -172,17 +172,18 @@ def mean_std(rs: list[dict]) -> str:
         return "-"
     if len(rs) < 2:
         return pair(rs[0] if rs else None)
-    (ma, sa), (mf, sf) = (_mean_sd([r[k] for r in rs]) for k in ("minADE", "minFDE"))
+    (ma, sa), (mf, sf) = (mean_sd([r[k] for r in rs]) for k in ("minADE", "minFDE"))
     return f"{ma:.3f}±{sa:.3f}/{mf:.3f}±{sf:.3f}"
 
 
 def seed_effect(variant: list[float], full: list[float]) -> tuple[float, float]:
     """(mean(variant) - mean(full), two standard errors of that difference): Welch, over the seeds of each."""
-    (mv, sv), (mf, sf) = _mean_sd(variant), _mean_sd(full)
+    (mv, sv), (mf, sf) = mean_sd(variant), mean_sd(full)
     return mv - mf, 2 * math.sqrt(sv**2 / len(variant) + sf**2 / len(full))
 
 
-def _mean_sd(xs: list[float]) -> tuple[float, float]:
+def mean_sd(xs: list[float]) -> tuple[float, float]:
+    """(mean, sample standard deviation; 0 for one value)."""
     m = sum(xs) / len(xs)
     return m, math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)) if len(xs) > 1 else 0.0
 

@@ -15,11 +15,12 @@ from results_inputs import read_json
 # the full model's setting in its own-lr comparison: its seed-0 hold-out at 2e-3 beat its 4e-3 (docs/experiments.md)
 FULL_AT_OWN_LR = "optim.lr=2e-3"
 
-# the table above as a figure (tools/table6_figure.py, drawn again with the section)
+# the table above as a figure (tools/table6_figure.py, drawn again with the section), under docs/
+FIGURE6_PNG = "figures/table6-nuscenes-e40.png"
 FIGURE6 = ("\nThe same as a figure, each variant as % above the full model beside the paper's Table 6 likewise "
            "(`.venv/bin/python tools/table6_figure.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3 "
-           "--out docs/figures/table6-nuscenes-e40.png`):\n\n"
-           "![Table 6 on nuScenes at 40 epochs, each variant above the full model](figures/table6-nuscenes-e40.png)\n")
+           f"--out docs/{FIGURE6_PNG}`):\n\n"
+           f"![Table 6 on nuScenes at 40 epochs, each variant above the full model]({FIGURE6_PNG})\n")
 
 
 class NuscenesAblationSections:
@@ -111,7 +112,7 @@ class NuscenesAblationSections:
         seeds = seed_records(root, 40, "optim.lr=2e-3")
         if not {name for s in seeds.values() for name in s} - {"base", "full"}:
             return ""
-        draw(points(seeds), root.parent.parent / "figures" / "table6-nuscenes-e40.png", figure_title(seeds))
+        draw(points(seeds), root.parent.parent / FIGURE6_PNG, figure_title(seeds))
         return ("\nThe other variants at the same lr and schedule (docs/experiments.md, plan for the other four "
                 "variants at 40 epochs; a component acts where removing it makes the Top 1 % at 2 s worse by more "
                 "than two standard errors on minADE and minFDE), `.venv/bin/python tools/table6_nuscenes.py "

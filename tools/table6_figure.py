@@ -10,12 +10,14 @@ patterns compare on one axis although their scales differ.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from results_inputs import mean_sd  # noqa: E402
 from table6_nuscenes import ORDER, seed_records  # noqa: E402
 
 # (cell, metric, panel title, index of the paper's subset in paper_tables.json's table6 rows or None)
@@ -32,21 +34,25 @@ def points(seeds: dict[int, dict[str, dict]]) -> list[dict[str, dict]]:
     out = []
     for cell, metric, _, _ in PANELS:
         full = [s["full"][cell][metric] for s in seeds.values() if "full" in s]
+        ref = mean_sd(full)[0] if full else None
         panel = {}
         for _, ab in ORDER:
-            xs = [100 * (s[ab][cell][metric] / (sum(full) / len(full)) - 1) for s in seeds.values() if ab in s]
-            if not xs or not full:
-                continue
-            m = sum(xs) / len(xs)
-            sd = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)) if len(xs) > 1 else 0.0
-            panel[ab] = {"seeds": xs, "mean": m, "two_se": 2 * sd / math.sqrt(len(xs))}
+            xs = [100 * (s[ab][cell][metric] / ref - 1) for s in seeds.values() if ab in s and ref]
+            if xs:
+                m, sd = mean_sd(xs)
+                panel[ab] = {"seeds": xs, "mean": m, "two_se": 2 * sd / math.sqrt(len(xs))}
         out.append(panel)
     return out
 
 
+@functools.cache
+def _paper_table6() -> dict:
+    return json.loads(PAPER.read_text())["table6"]
+
+
 def paper_points(sub: int, metric: str) -> dict[str, float]:
     """{variant: % above the paper's full model} of the paper's Table 6 on one subset."""
-    rows = json.loads(PAPER.read_text())["table6"]
+    rows = _paper_table6()
     col = metric == "minFDE"
     return {ab: 100 * (rows[letter][sub][col] / rows["F"][sub][col] - 1) for letter, ab in ORDER}
 
