@@ -56,3 +56,10 @@ def test_train_run_refuses_a_run_trained_with_other_arguments(tmp_path):
     other = subprocess.run(["bash", "-c", script, "-", "data", "--ablation", "noDCL"], capture_output=True, text=True)
     assert other.stdout.strip() == "rc=2"
     assert f"error: {run}: trained with other arguments (data --ablation full --epochs 12)" in other.stderr
+
+
+def test_table8_lane_without_cells_prints_its_usage_and_exits_2():
+    lane = LIB.parent / "table8_lane.sh"
+    done = subprocess.run(["bash", str(lane)], capture_output=True, text=True)
+    assert done.returncode == 2
+    assert "tools/table8_lane.sh TAG:KEY=VALUE" in done.stderr and "is skipped" in done.stderr
