@@ -110,6 +110,19 @@ def test_another_schedule_counts_table6s_own_base_as_a_candidate(tmp_path):
         {"optim.lr=2e-3": 1, "": 3}
 
 
+def test_a_table8_cell_beside_the_lr_runs_is_no_candidate_lr(tmp_path):
+    """Table 8's cells are recorded in the same folder as the lr runs (its own --set beside optim.lr): their
+    hold-out (here the lowest) neither chooses the lr nor enters the val rows."""
+    tool = load_example("base_lr")
+    e40, lr = _e40_records(tmp_path, 1.20)
+    _record(lr / "nuscenes-seed0-table8-m", 0, {"full": 1.0}, "--set optim.lr=2e-3 --set contrastive.m_early=0.9",
+            holdout6=0.90, epochs=40, variant="full")
+    text = tool.report(lr, e40, epochs=40)
+    assert "Chosen on the hold-out for the full model: optim.lr=2e-3." in text and "m_early" not in text
+    assert tool.chosen_full(lr, e40, 40) == "optim.lr=2e-3"
+    assert tool.lr_only({"": 1, "optim.lr=2e-3": 2, "optim.lr=2e-3 loss.lambda2=0.5": 3}) == {"": 1, "optim.lr=2e-3": 2}
+
+
 def test_make_results_builds_the_40_epoch_own_lr_section_with_the_full_models_choice(tmp_path):
     """docs/ablations/e40-lr gives its section after the 40-epoch one; the full model's lr is the one its own
     seed-0 hold-out prefers, here its 4e-3 record (1.05 < 1.15), so the rule is held against that."""

@@ -26,6 +26,12 @@ from table8_nuscenes import CELLS, LABELS, at_schedule, setting_records  # noqa:
 TABLE6_RUN = "Table 6 (lr 4e-3)"    # the recorded runs without extra settings
 
 
+def lr_only(records: dict[str, object]) -> dict[str, object]:
+    """The entries whose settings set the lr alone: a Table 8 cell recorded beside the lr runs (its own loss
+    weights or momenta) is no candidate lr."""
+    return {name: v for name, v in records.items() if all(w.startswith("optim.lr=") for w in name.split())}
+
+
 def chosen_lr(holdout: dict[str, dict[int, dict]]) -> str:
     """The setting whose seed-0 run has the lowest hold-out All minADE_10 at 6 s."""
     at_seed0 = {name: seeds[0][(6.0, "all")][0] for name, seeds in holdout.items() if 0 in seeds}
@@ -44,7 +50,7 @@ def val_records(root: Path, variant: str = "base", seed: int | None = None) -> d
 def full_holdout(lr_root: Path, table6_root: Path, epochs: int) -> dict[str, dict[int, dict]]:
     """The full model's seed-0 hold-out records by setting: those beside the base's, and its own schedule's
     (TABLE6_RUN) where that record has a hold-out (the 12-epoch Table 6 runs have none)."""
-    out = _seed0(at_schedule(holdout_records(lr_root, "full"), epochs))
+    out = _seed0(lr_only(at_schedule(holdout_records(lr_root, "full"), epochs)))
     own = _seed0(at_schedule(holdout_records(table6_root, "full"), epochs)).get("")
     if out and own:
         out[TABLE6_RUN] = own
@@ -92,7 +98,7 @@ def verdict(base: list[dict], full: list[dict]) -> tuple[bool, list[str]]:
 
 def base_holdout(lr_root: Path, table6_root: Path, epochs: int) -> dict[str, dict[int, dict]]:
     """The base's hold-out records by setting: those at each lr, and its own schedule's (TABLE6_RUN) where recorded."""
-    holdout = at_schedule(holdout_records(lr_root, "base"), epochs)
+    holdout = lr_only(at_schedule(holdout_records(lr_root, "base"), epochs))
     if not holdout:
         raise SystemExit(f"no hold-out records of the base at {epochs} epochs under {lr_root}")
     own = at_schedule(holdout_records(table6_root, "base"), epochs).get("")
@@ -106,9 +112,9 @@ def val_runs(lr_root: Path, table6_root: Path, epochs: int = TABLE6_EPOCHS,
     """({setting: the base's val cells per seed}, {"full, setting": the full model's}), each with TABLE6_RUN."""
     table6 = {s: v for s, v in seed_records(table6_root, epochs).items() if seed is None or s == seed}
     fulls = {f"full, {name}": runs
-             for name, runs in sorted(at_schedule(val_records(lr_root, "full", seed), epochs).items())}
+             for name, runs in sorted(lr_only(at_schedule(val_records(lr_root, "full", seed), epochs)).items())}
     fulls[f"full, {TABLE6_RUN}"] = [s["full"] for s in table6.values() if "full" in s]
-    bases = dict(sorted(at_schedule(val_records(lr_root, seed=seed), epochs).items()))
+    bases = dict(sorted(lr_only(at_schedule(val_records(lr_root, seed=seed), epochs)).items()))
     bases[TABLE6_RUN] = [s["base"] for s in table6.values() if "base" in s]
     return bases, fulls
 
