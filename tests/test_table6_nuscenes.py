@@ -78,6 +78,27 @@ def test_table8_at_another_schedule_and_shared_lr(tmp_path):
     assert "| loss.lambda2=0.5 | 0 | 0.400 / 0.800 |" in twelve and "0.200" not in twelve
 
 
+def test_table8_departures_by_hand(tmp_path):
+    """full at 0.5 and 0.7 (sd 0.1414): a one-seed cell takes full's sd, 2 SE = 2 sqrt(0.02 / 2 + 0.02 / 1) =
+    0.346 on minADE (0.693 on minFDE, twice the values): 1.0 lies beyond on every figure (+0.400, +0.800), 0.8
+    within (+0.200); a two-seed cell at 0.35 and 0.35 uses its own sd (0): 2 sqrt(0.01 + 0) = 0.200, so -0.250 lies
+    beyond (with full's sd it would be 0.400, within)."""
+    tool = load_example("table8_nuscenes")
+    _record(tmp_path, 0, {"full": 0.5})
+    _record(tmp_path, 1, {"full": 0.7})
+    _setting_record(tmp_path, 0, "--set loss.lambda2=0.5", 1.0, tag="a")
+    _setting_record(tmp_path, 0, "--set loss.lambda1=0.5", 0.8, tag="b")
+    for seed in (0, 1):
+        _setting_record(tmp_path, seed, "--set contrastive.m_early=0.9", 0.35, tag="c")
+    lines = {line.split(":")[0]: line for line in tool.departures(tmp_path)}
+    worse = lines["- loss.lambda2=0.5"]
+    assert "Top 1 % @ 2 s minADE +0.400 ± 0.346 (worse)" in worse and "All @ 6 s minFDE +0.800 ± 0.693 (worse)" in worse
+    assert worse.count("worse") == 8
+    assert lines["- loss.lambda1=0.5"].endswith("within two standard errors on every figure")
+    assert "Top 5 % @ 2 s minADE -0.250 ± 0.200 (better)" in lines["- contrastive.m_early=0.9"]
+    assert tool.departures(tmp_path / "none") == []
+
+
 def test_make_results_splices_a_section_in_place_or_before_fig4():
     tool = load_example("make_results")
     text = "# R\n\n## Table 6 on nuScenes: a\n\nold\n\n## Fig. 4 on nuScenes: b\n\nfig\n"

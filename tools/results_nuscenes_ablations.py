@@ -134,7 +134,7 @@ class NuscenesAblationSections:
 
     def table8_nuscenes_e40_lr(self) -> str:
         """Table 8 at Table 6's 40-epoch schedule and lr (docs/ablations/e40-lr), once a cell is recorded."""
-        from table8_nuscenes import cells, table
+        from table8_nuscenes import cells, departures, table
 
         root = self.abl_dir.parent / "e40-lr" if self.abl_dir else None
         if root is None or not root.is_dir() or not cells(root, 40, "optim.lr=2e-3"):
@@ -146,7 +146,10 @@ class NuscenesAblationSections:
                 "KEY=VALUE ... --record docs/ablations/e40-lr --tag table8-...`, then `.venv/bin/python "
                 "tools/table8_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3`). One seed a "
                 "cell, as in the paper: read it against full's spread between seeds.\n\n"
-                + table(root, 40, "optim.lr=2e-3"))
+                + table(root, 40, "optim.lr=2e-3") + "\nEach cell's figures beyond two standard errors of its "
+                "difference from full (full's std standing in for a one-seed cell's own; the rule in "
+                "docs/experiments.md, written before the last cells were in):\n\n"
+                + "\n".join(departures(root, 40, "optim.lr=2e-3")) + "\n")
 
     def screens_nuscenes_e40(self) -> str:
         """The two readings screened at 40 epochs and 2e-3 on the hold-out (docs/ablations/e40-screens)."""

@@ -1,7 +1,7 @@
 """Paper Table 8 on nuScenes from the recorded runs (docs/ablations/nuscenes-seedS-table8-*/, written by
 tools/ablations_nuscenes.sh --set ... --record --tag table8-...): minADE/minFDE over all K modes on val at 2 s
 (Top 1 %, Top 5 %, All) and 6 s (All) for each setting, mean ± std over its seeds, beside the full model's
-Table 6 seeds.
+Table 6 seeds; under it, each cell's figures that differ from full's by more than two standard errors.
 
     .venv/bin/python tools/table8_nuscenes.py docs/ablations
     .venv/bin/python tools/table8_nuscenes.py docs/ablations/e40-lr --epochs 40 --settings optim.lr=2e-3
@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
+from results_inputs import mean_sd  # noqa: E402
 from table6_nuscenes import TABLE6_EPOCHS, _mean_std, seed_records, setting_words, val_cells  # noqa: E402
 
 TABLE8_RECORDS = "nuscenes-seed*-table8-*"   # Table 8's cells (tools/ablations_nuscenes.sh --tag table8-...)
@@ -90,6 +92,27 @@ def beyond(name: str, shared: str) -> str:
     return " ".join(w for w in words if w not in common) if set(common) <= set(words) else ""
 
 
+def departures(root: Path, epochs: int = TABLE6_EPOCHS, settings: str = "") -> list[str]:
+    """One line per cell naming its figures that differ from full's seeds by more than two standard errors of the
+    difference (the cell's own sample std from 2 seeds on, full's for one seed, which has no spread of its own)."""
+    full = [s["full"] for s in seed_records(root, epochs, settings).values() if "full" in s]
+    if len(full) < 2:
+        return []
+    lines = []
+    for cell, seeds in cells(root, epochs, settings).items():
+        found = []
+        for (h, subset), label in zip(CELLS, LABELS):
+            for metric in ("minADE", "minFDE"):
+                f = [r[(h, subset)][metric] for r in full]
+                c = [seeds[k][(h, subset)][metric] for k in sorted(seeds)]
+                (mc, sc), (mf, sf) = mean_sd(c), mean_sd(f)
+                diff, se = mc - mf, math.sqrt(sf**2 / len(f) + (sc if len(c) > 1 else sf) ** 2 / len(c))
+                if abs(diff) > 2 * se:
+                    found.append(f"{label} {metric} {diff:+.3f} ± {2 * se:.3f} ({'worse' if diff > 0 else 'better'})")
+        lines.append(f"- {cell}: " + ("; ".join(found) if found else "within two standard errors on every figure"))
+    return lines
+
+
 def _cells(records: list[dict]) -> str:
     return " | ".join(f"{_mean_std([r[c]['minADE'] for r in records])} / {_mean_std([r[c]['minFDE'] for r in records])}"
                       for c in CELLS)
@@ -102,6 +125,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--settings", default="", help="the extra settings full and every cell share ('' = none)")
     args = ap.parse_args(argv)
     print(table(args.root, args.epochs, args.settings))
+    print("\n".join(departures(args.root, args.epochs, args.settings)))
 
 
 if __name__ == "__main__":
