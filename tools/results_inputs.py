@@ -176,9 +176,12 @@ def mean_std(rs: list[dict]) -> str:
     return f"{ma:.3f}±{sa:.3f}/{mf:.3f}±{sf:.3f}"
 
 
-def seed_effect(variant: list[float], full: list[float]) -> tuple[float, float]:
-    """(mean(variant) - mean(full), two standard errors of that difference): Welch, over the seeds of each."""
+def seed_effect(variant: list[float], full: list[float], borrow_sd: bool = False) -> tuple[float, float]:
+    """(mean(variant) - mean(full), two standard errors of that difference): Welch, over the seeds of each. With
+    `borrow_sd` a one-seed variant takes full's sd, as one seed has no spread of its own."""
     (mv, sv), (mf, sf) = mean_sd(variant), mean_sd(full)
+    if borrow_sd and len(variant) == 1:
+        sv = sf
     return mv - mf, 2 * math.sqrt(sv**2 / len(variant) + sf**2 / len(full))
 
 

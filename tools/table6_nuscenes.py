@@ -59,9 +59,11 @@ def val_cells(report: dict) -> dict[str, dict]:
     return by
 
 
-def cell_effects(a: list[dict], b: list[dict], c: tuple[float, str]) -> list[tuple[float, float]]:
-    """[(mean of a minus mean of b, two standard errors)] on minADE and minFDE of cell `c`, Welch over the seeds."""
-    return [seed_effect([r[c][m] for r in a], [r[c][m] for r in b]) for m in ("minADE", "minFDE")]
+def cell_effects(a: list[dict], b: list[dict], c: tuple[float, str],
+                 borrow_sd: bool = False) -> list[tuple[float, float]]:
+    """[(mean of a minus mean of b, two standard errors)] on minADE and minFDE of cell `c`, Welch over the seeds
+    (`borrow_sd`: see seed_effect)."""
+    return [seed_effect([r[c][m] for r in a], [r[c][m] for r in b], borrow_sd) for m in ("minADE", "minFDE")]
 
 
 def _mean_std(xs: list[float]) -> str:

@@ -14,13 +14,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-from results_inputs import mean_sd  # noqa: E402
-from table6_nuscenes import TABLE6_EPOCHS, _mean_std, seed_records, setting_words, val_cells  # noqa: E402
+from table6_nuscenes import TABLE6_EPOCHS, _mean_std, cell_effects, seed_records, setting_words, val_cells  # noqa: E402
 
 TABLE8_RECORDS = "nuscenes-seed*-table8-*"   # Table 8's cells (tools/ablations_nuscenes.sh --tag table8-...)
 CELLS = ((2.0, "top_1pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
@@ -100,15 +98,11 @@ def departures(root: Path, epochs: int = TABLE6_EPOCHS, settings: str = "") -> l
         return []
     lines = []
     for cell, seeds in cells(root, epochs, settings).items():
-        found = []
-        for (h, subset), label in zip(CELLS, LABELS):
-            for metric in ("minADE", "minFDE"):
-                f = [r[(h, subset)][metric] for r in full]
-                c = [seeds[k][(h, subset)][metric] for k in sorted(seeds)]
-                (mc, sc), (mf, sf) = mean_sd(c), mean_sd(f)
-                diff, se = mc - mf, math.sqrt(sf**2 / len(f) + (sc if len(c) > 1 else sf) ** 2 / len(c))
-                if abs(diff) > 2 * se:
-                    found.append(f"{label} {metric} {diff:+.3f} ± {2 * se:.3f} ({'worse' if diff > 0 else 'better'})")
+        runs = [seeds[k] for k in sorted(seeds)]
+        found = [f"{label} {m} {d:+.3f} ± {se2:.3f} ({'worse' if d > 0 else 'better'})"
+                 for c, label in zip(CELLS, LABELS)
+                 for m, (d, se2) in zip(("minADE", "minFDE"), cell_effects(runs, full, c, borrow_sd=True))
+                 if abs(d) > se2]
         lines.append(f"- {cell}: " + ("; ".join(found) if found else "within two standard errors on every figure"))
     return lines
 
