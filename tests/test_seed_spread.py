@@ -83,3 +83,21 @@ def test_the_shipped_model_is_seed_0_unless_a_retrain_does_not_reproduce_it(tmp_
     assert not from_shipped and seeds["eth-ucy-hotel"][0] == [0.136, 0.180] and 0 not in seeds["eth-ucy-zara1"]
     assert "it does not reproduce it within 0.005 m, so every recipe's seed 0 is retrained" in tool.report(spread,
                                                                                                           shipped)
+
+
+def test_the_eth_ucy_mean_row_once_all_five_scenes_share_a_seed():
+    """Shipped (seed 0) means over the five scenes: (0.3+0.1+0.2+0.2+0.2)/5 = 0.2, (0.5+0.2+0.4+0.3+0.1)/5 = 0.3;
+    seed 1: (0.4+0.1+0.3+0.2+0.0)/5 = 0.2, (0.6+0.2+0.5+0.3+0.4)/5 = 0.4. Hotel's seed 2 is not shared, so the row
+    is over seeds 0 and 1: minFDE_20 0.35 ± sqrt(2 * 0.05**2) = 0.0707. It comes last, after the scenes."""
+    tool = load_example("seed_spread")
+    shipped = {"eth-ucy-eth": [0.3, 0.5], "eth-ucy-hotel": [0.1, 0.2], "eth-ucy-univ": [0.2, 0.4],
+               "eth-ucy-zara1": [0.2, 0.3], "eth-ucy-zara2": [0.2, 0.1]}
+    spread = {"eth-ucy-eth": {1: [0.4, 0.6]}, "eth-ucy-hotel": {1: [0.1, 0.2], 2: [0.1, 0.3]},
+              "eth-ucy-univ": {1: [0.3, 0.5]}, "eth-ucy-zara1": {1: [0.2, 0.3]}, "eth-ucy-zara2": {1: [0.0, 0.4]}}
+    rows = tool.report(spread, shipped).splitlines()
+    assert rows[-2] == ("| eth-ucy mean of 5 scenes | minADE_20 | 0 (shipped), 1 | 0.2000 ± 0.0000 | 0.2000, 0.2000 "
+                        "| 0.2000 |")
+    assert rows[-1] == ("| eth-ucy mean of 5 scenes | minFDE_20 | 0 (shipped), 1 | 0.3500 ± 0.0707 | 0.3000, 0.4000 "
+                        "| 0.3000 |")
+    del spread["eth-ucy-univ"]
+    assert "mean of 5 scenes" not in tool.report(spread, shipped)

@@ -140,7 +140,8 @@ seed; "Seeds" below gives each recipe's spread over seeds as its runs land.
                 "model ships from seed 0 (docs/shipped-models.md \"Seeds\"). ETH/UCY: minADE_20 / minFDE_20 on all "
                 "samples; nuScenes: the single-run recipe's minADE_5 / minFDE_1 / MR_5 at 6 s beside the shipped "
                 "ensemble's; each shipped ETH/UCY model is its recipe's seed 0, unless a retrain at seed 0 does not "
-                "reproduce it (docs/experiments.md, \"Seeds of the shipped recipes\"). `.venv/bin/python "
+                "reproduce it (docs/experiments.md, \"Seeds of the shipped recipes\"); once all five leave-one-out "
+                "recipes share seeds, the last rows are their mean per seed, README's ETH/UCY mean. `.venv/bin/python "
                 "tools/seed_spread.py docs/seeds`.\n\n" + report(spread, shipped_figures(list(spread))))
 
     def rankings(self) -> str:

@@ -14,7 +14,9 @@ import json
 import math
 from pathlib import Path
 
-from amdcli.artifact.index import VEHICLE_DATASETS
+from amdcli.artifact.index import ETH_UCY_SCENES, VEHICLE_DATASETS
+
+MEAN = "eth-ucy mean of 5 scenes"   # the ETH/UCY headline: per seed, the mean of the five leave-one-out recipes
 
 
 def is_vehicle(recipe: str) -> bool:
@@ -91,6 +93,16 @@ def reproduction_lines(spread: dict[str, dict[int, list[float]]], shipped: dict[
     return "\n".join(lines) + ("\n" if lines else "")
 
 
+def scene_mean(seeds: dict[str, dict[int, list[float]]]) -> dict[int, list[float]]:
+    """{seed: figures averaged over the five leave-one-out recipes} for each seed all five have ({} until then)."""
+    names = [f"eth-ucy-{scene}" for scene in ETH_UCY_SCENES]
+    if not all(n in seeds for n in names):
+        return {}
+    common = set.intersection(*(set(seeds[n]) for n in names))
+    return {s: [sum(seeds[n][s][i] for n in names) / len(names) for i in range(len(seeds[names[0]][s]))]
+            for s in sorted(common)}
+
+
 def _mean_std(xs: list[float]) -> str:
     m = sum(xs) / len(xs)
     if len(xs) < 2:
@@ -103,7 +115,8 @@ def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[flo
     """One row per recipe and figure; seed 0 marked "(shipped)" for the recipes in `from_shipped`."""
     shipped = shipped or {}
     lines = ["| recipe | figures | seeds | mean ± std over the seeds | each seed | shipped model |", "|---" * 6 + "|"]
-    for name, seeds in sorted(spread.items()):
+    for name in sorted(spread, key=lambda n: (n == MEAN, n)):
+        seeds = spread[name]
         names = [f"{s} (shipped)" if s == 0 and name in from_shipped else str(s) for s in sorted(seeds)]
         for i, label in enumerate(labels(name)):
             values = [seeds[s][i] for s in sorted(seeds)]
@@ -114,8 +127,17 @@ def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[flo
 
 
 def report(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]) -> str:
-    """The table with each shipped ETH/UCY model as its recipe's seed 0, then the reproduction checks."""
+    """The table with each shipped ETH/UCY model as its recipe's seed 0 and, once all five leave-one-out recipes
+    share seeds, their mean per seed (the ETH/UCY headline, README's mean row); then the reproduction checks."""
     seeds, from_shipped = with_shipped_seed0(spread, shipped)
+    mean = scene_mean(seeds)
+    if mean:
+        seeds[MEAN] = mean
+        names = [f"eth-ucy-{scene}" for scene in ETH_UCY_SCENES]
+        if all(n in shipped for n in names):
+            shipped = {**shipped, MEAN: scene_mean({n: {0: shipped[n]} for n in names})[0]}
+        if all(n in from_shipped for n in names):
+            from_shipped = from_shipped | {MEAN}
     checks = reproduction_lines(spread, shipped)
     return table(seeds, shipped, from_shipped) + ("\n" + checks if checks else "")
 
