@@ -16,6 +16,7 @@ from pathlib import Path
 
 from amdcli.artifact.index import ETH_UCY_SCENES, VEHICLE_DATASETS
 
+LEAVE_ONE_OUT = tuple(f"eth-ucy-{scene}" for scene in ETH_UCY_SCENES)
 MEAN = "eth-ucy mean of 5 scenes"   # the ETH/UCY headline: per seed, the mean of the five leave-one-out recipes
 
 
@@ -95,11 +96,10 @@ def reproduction_lines(spread: dict[str, dict[int, list[float]]], shipped: dict[
 
 def scene_mean(seeds: dict[str, dict[int, list[float]]]) -> dict[int, list[float]]:
     """{seed: figures averaged over the five leave-one-out recipes} for each seed all five have ({} until then)."""
-    names = [f"eth-ucy-{scene}" for scene in ETH_UCY_SCENES]
-    if not all(n in seeds for n in names):
+    if not all(n in seeds for n in LEAVE_ONE_OUT):
         return {}
-    common = set.intersection(*(set(seeds[n]) for n in names))
-    return {s: [sum(seeds[n][s][i] for n in names) / len(names) for i in range(len(seeds[names[0]][s]))]
+    common = set.intersection(*(set(seeds[n]) for n in LEAVE_ONE_OUT))
+    return {s: [sum(col) / len(LEAVE_ONE_OUT) for col in zip(*(seeds[n][s] for n in LEAVE_ONE_OUT))]
             for s in sorted(common)}
 
 
@@ -133,10 +133,9 @@ def report(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[fl
     mean = scene_mean(seeds)
     if mean:
         seeds[MEAN] = mean
-        names = [f"eth-ucy-{scene}" for scene in ETH_UCY_SCENES]
-        if all(n in shipped for n in names):
-            shipped = {**shipped, MEAN: scene_mean({n: {0: shipped[n]} for n in names})[0]}
-        if all(n in from_shipped for n in names):
+        if all(n in shipped for n in LEAVE_ONE_OUT):
+            shipped = {**shipped, MEAN: scene_mean({n: {0: shipped[n]} for n in LEAVE_ONE_OUT})[0]}
+        if all(n in from_shipped for n in LEAVE_ONE_OUT):
             from_shipped = from_shipped | {MEAN}
     checks = reproduction_lines(spread, shipped)
     return table(seeds, shipped, from_shipped) + ("\n" + checks if checks else "")
