@@ -11,10 +11,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
+import sys
 from pathlib import Path
 
-from amdcli.artifact.index import ETH_UCY_SCENES, VEHICLE_DATASETS
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from results_inputs import mean_sd  # noqa: E402
+
+from amdcli.artifact.index import ETH_UCY_SCENES, VEHICLE_DATASETS  # noqa: E402
 
 LEAVE_ONE_OUT = tuple(f"eth-ucy-{scene}" for scene in ETH_UCY_SCENES)
 MEAN = "eth-ucy mean of 5 scenes"   # the ETH/UCY headline: per seed, the mean of the five leave-one-out recipes
@@ -99,15 +102,17 @@ def scene_mean(seeds: dict[str, dict[int, list[float]]]) -> dict[int, list[float
     if not all(n in seeds for n in LEAVE_ONE_OUT):
         return {}
     common = set.intersection(*(set(seeds[n]) for n in LEAVE_ONE_OUT))
-    return {s: [sum(col) / len(LEAVE_ONE_OUT) for col in zip(*(seeds[n][s] for n in LEAVE_ONE_OUT))]
-            for s in sorted(common)}
+    return {s: _average([seeds[n][s] for n in LEAVE_ONE_OUT]) for s in sorted(common)}
+
+
+def _average(rows: list[list[float]]) -> list[float]:
+    """The mean of each figure over `rows`."""
+    return [sum(col) / len(rows) for col in zip(*rows)]
 
 
 def _mean_std(xs: list[float]) -> str:
-    m = sum(xs) / len(xs)
-    if len(xs) < 2:
-        return f"{m:.4f}"
-    return f"{m:.4f} ± {math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)):.4f}"
+    m, sd = mean_sd(xs)
+    return f"{m:.4f} ± {sd:.4f}" if len(xs) > 1 else f"{m:.4f}"
 
 
 def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]] | None = None,
@@ -134,7 +139,7 @@ def report(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[fl
     if mean:
         seeds[MEAN] = mean
         if all(n in shipped for n in LEAVE_ONE_OUT):
-            shipped = {**shipped, MEAN: scene_mean({n: {0: shipped[n]} for n in LEAVE_ONE_OUT})[0]}
+            shipped = {**shipped, MEAN: _average([shipped[n] for n in LEAVE_ONE_OUT])}
         if all(n in from_shipped for n in LEAVE_ONE_OUT):
             from_shipped = from_shipped | {MEAN}
     checks = reproduction_lines(spread, shipped)

@@ -13,12 +13,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tools"))
-from results_inputs import seed_effect  # noqa: E402
+from results_inputs import mean_sd, seed_effect  # noqa: E402
 
 ORDER = (("A", "base"), ("B", "noTA"), ("C", "noMoCo"), ("D", "noIC"), ("E", "noDCL"), ("F", "full"))
 CELLS = ((2.0, "top_1pct"), (2.0, "top_2pct"), (2.0, "top_3pct"), (2.0, "top_5pct"), (2.0, "all"), (6.0, "all"))
@@ -67,8 +66,7 @@ def cell_effects(a: list[dict], b: list[dict], c: tuple[float, str],
 
 
 def _mean_std(xs: list[float]) -> str:
-    m = sum(xs) / len(xs)
-    s = math.sqrt(sum((x - m) ** 2 for x in xs) / (len(xs) - 1)) if len(xs) > 1 else 0.0
+    m, s = mean_sd(xs)
     return f"{m:.3f}±{s:.3f}" if len(xs) > 1 else f"{m:.3f}"
 
 
