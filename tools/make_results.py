@@ -181,8 +181,10 @@ def readme_block(b: Builder) -> str:
                  "`tools/results_from_zoo.sh RAW_ETH_UCY RAW_NUSCENES OUT` and "
                  "`python tools/make_results.py --zoo OUT --readme README.md`. Which data chose what: each "
                  "recipe on validation parts or scenes held out of training by a rule written first, test read "
-                 "once per model (ETH/UCY: the five test scenes; nuScenes: val); one seed each ([docs/results.md]"
-                 "(docs/results.md#how-these-figures-were-chosen)).")
+                 "once per model (ETH/UCY: the five test scenes; nuScenes: val); each model is its recipe's seed 0, "
+                 "one seed ([docs/results.md](docs/results.md#how-these-figures-were-chosen)); the spread over "
+                 "seeds 0-2 is in [docs/results.md](docs/results.md#seeds-the-spread-of-each-shipped-recipe-test) "
+                 "as the runs land.")
     else:
         intro = ("Measured on a shared 2-core CPU with a short schedule (far shorter than the paper's GPU "
              "training); all tables, the schedule, the learning curve and what limits the figures are in "
