@@ -171,6 +171,14 @@ def relative_paths(text: str, result_dirs: list[Path]) -> str:
 README_START, README_END = "<!-- results:start (tools/make_results.py) -->", "<!-- results:end -->"
 
 
+def seed_mean_sentence(root: Path = REPO / "docs" / "seeds") -> str:
+    """The ETH/UCY average over seeds from the seed records (tools/seed_spread.py), "" until it exists."""
+    from seed_spread import mean_sentence, seed_figures, shipped_figures
+
+    spread = seed_figures(root) if root.is_dir() else {}
+    return mean_sentence(spread, shipped_figures(list(spread))) if spread else ""
+
+
 def readme_block(b: Builder) -> str:
     """The README's short results section: the headline figures and the link to docs/results.md."""
     h = b.headline()
@@ -206,6 +214,9 @@ def readme_block(b: Builder) -> str:
         rows.append(["nuScenes minADE5 / minFDE1 / MR5 at 6 s", ours, paper, cv])
     if rows:
         lines.append(table(["", "AMD (ours)", "AMD (paper)", "constant velocity (ours)"], rows))
+        seeds = seed_mean_sentence() if b.zoo_out else ""
+        if seeds:
+            lines += [seeds, ""]
     else:
         lines.append(f"Headline figures: {NOT_RUN}.\n")
     lines.append(README_END)

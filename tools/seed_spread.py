@@ -131,9 +131,9 @@ def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[flo
     return "\n".join(lines) + "\n"
 
 
-def report(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]) -> str:
-    """The table with each shipped ETH/UCY model as its recipe's seed 0 and, once all five leave-one-out recipes
-    share seeds, their mean per seed (the ETH/UCY headline, README's mean row); then the reproduction checks."""
+def with_mean(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]):
+    """`with_shipped_seed0`'s seeds, shipped figures and shipped-seed-0 recipes, plus the MEAN row once all five
+    leave-one-out recipes share seeds (the ETH/UCY headline)."""
     seeds, from_shipped = with_shipped_seed0(spread, shipped)
     mean = scene_mean(seeds)
     if mean:
@@ -142,8 +142,28 @@ def report(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[fl
             shipped = {**shipped, MEAN: _average([shipped[n] for n in LEAVE_ONE_OUT])}
         if all(n in from_shipped for n in LEAVE_ONE_OUT):
             from_shipped = from_shipped | {MEAN}
+    return seeds, shipped, from_shipped
+
+
+def report(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]) -> str:
+    """The table with each shipped ETH/UCY model as its recipe's seed 0 and, once all five leave-one-out recipes
+    share seeds, their mean per seed (the ETH/UCY headline, README's mean row); then the reproduction checks."""
+    seeds, shipped_all, from_shipped = with_mean(spread, shipped)
     checks = reproduction_lines(spread, shipped)
-    return table(seeds, shipped, from_shipped) + ("\n" + checks if checks else "")
+    return table(seeds, shipped_all, from_shipped) + ("\n" + checks if checks else "")
+
+
+def mean_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]) -> str:
+    """README's line on the ETH/UCY average over seeds ("" until all five leave-one-out recipes share seeds)."""
+    seeds, _, from_shipped = with_mean(spread, shipped)
+    if MEAN not in seeds or len(seeds[MEAN]) < 2:
+        return ""
+    rows = list(seeds[MEAN].values())
+    figs = " / ".join(_mean_std([r[i] for r in rows]) for i in range(len(labels(MEAN))))
+    zero = "the shipped models are seed 0" if MEAN in from_shipped else "seed 0 is a retrain"
+    return (f"Over seeds {', '.join(map(str, seeds[MEAN]))} ({zero}, fixed before any run) the ETH/UCY average "
+            f"minADE20/minFDE20 is {figs} m (mean ± std; "
+            "[docs/results.md](docs/results.md#seeds-the-spread-of-each-shipped-recipe-test)).")
 
 
 def shipped_figures(names: list[str]) -> dict[str, list[float]]:
