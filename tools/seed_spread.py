@@ -161,7 +161,10 @@ def mean_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, 
     rows = list(seeds[MEAN].values())
     figs = " / ".join(_mean_std([r[i] for r in rows]) for i in range(len(labels(MEAN))))
     zero = "the shipped models are seed 0" if MEAN in from_shipped else "seed 0 is a retrain"
-    return (f"Over seeds {', '.join(map(str, seeds[MEAN]))} ({zero}, fixed before any run) the ETH/UCY average "
+    checked = ", ".join(n.removeprefix("eth-ucy-") for n in reproduction(spread, shipped))
+    if MEAN in from_shipped and checked:
+        zero += f", which a retrain of {checked} reproduces within {REPRODUCES_M} m"
+    return (f"Over seeds {', '.join(map(str, seeds[MEAN]))} ({zero}; seed 0 fixed before any run) the ETH/UCY average "
             f"minADE20/minFDE20 is {figs} m (mean ± std; "
             "[docs/results.md](docs/results.md#seeds-the-spread-of-each-shipped-recipe-test)).")
 
