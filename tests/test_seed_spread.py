@@ -100,8 +100,8 @@ def test_the_eth_ucy_mean_row_once_all_five_scenes_share_a_seed():
     assert rows[-1] == ("| eth-ucy mean of 5 scenes | minFDE_20 | 0 (shipped), 1 | 0.3500 ± 0.0707 | 0.3000, 0.4000 "
                         "| 0.3000 |")
     assert tool.mean_sentence(spread, shipped).startswith(
-        "Over seeds 0, 1 (the shipped models are seed 0; seed 0 fixed before any run) the ETH/UCY average minADE20/minFDE20 "
-        "is 0.2000 ± 0.0000 / 0.3500 ± 0.0707 m (mean ± std;")
+        "Over seeds 0, 1 (the shipped models are seed 0; seed 0 fixed before any run) the ETH/UCY average "
+        "minADE20/minFDE20 is 0.2000 ± 0.0000 / 0.3500 ± 0.0707 m (mean ± std;")
     spread["eth-ucy-hotel"][0] = [0.101, 0.201]   # a seed-0 retrain within 0.005 m: named; the figures stand
     assert ("(the shipped models are seed 0, which a retrain of hotel reproduces within 0.005 m; seed 0 fixed "
             "before any run) the ETH/UCY average minADE20/minFDE20 is 0.2000 ± 0.0000 / 0.3500 ± 0.0707 m"

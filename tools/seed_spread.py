@@ -131,7 +131,8 @@ def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[flo
     return "\n".join(lines) + "\n"
 
 
-def with_mean(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]):
+def with_mean(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]
+              ) -> tuple[dict[str, dict[int, list[float]]], dict[str, list[float]], set[str]]:
     """`with_shipped_seed0`'s seeds, shipped figures and shipped-seed-0 recipes, plus the MEAN row once all five
     leave-one-out recipes share seeds (the ETH/UCY headline)."""
     seeds, from_shipped = with_shipped_seed0(spread, shipped)
@@ -164,8 +165,8 @@ def mean_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, 
     checked = ", ".join(n.removeprefix("eth-ucy-") for n in reproduction(spread, shipped))
     if MEAN in from_shipped and checked:
         zero += f", which a retrain of {checked} reproduces within {REPRODUCES_M} m"
-    return (f"Over seeds {', '.join(map(str, seeds[MEAN]))} ({zero}; seed 0 fixed before any run) the ETH/UCY average "
-            f"minADE20/minFDE20 is {figs} m (mean ± std; "
+    return (f"Over seeds {', '.join(map(str, seeds[MEAN]))} ({zero}; seed 0 fixed before any run) the ETH/UCY "
+            f"average minADE20/minFDE20 is {figs} m (mean ± std; "
             "[docs/results.md](docs/results.md#seeds-the-spread-of-each-shipped-recipe-test)).")
 
 
