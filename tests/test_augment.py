@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 import torch
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from amdcli.augment.trajectory_augmentation import (augment_trajectories, choose_augmentations, mask_points,
                                                     random_mirror, random_rotation, random_scale, shift,
@@ -20,6 +20,10 @@ from amdcli.model.config import AugmentConfig
 
 def _gen(seed: int = 0) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
+
+
+class _NearTie(Exception):
+    """The farthest point of a segment lies within rounding of epsilon."""
 
 
 def _rdp_reference(points: list[tuple[float, float]], eps: float) -> list[int]:
@@ -35,6 +39,8 @@ def _rdp_reference(points: list[tuple[float, float]], eps: float) -> list[int]:
             return []
         d = [dist(points[i], points[lo], points[hi]) for i in range(lo + 1, hi)]
         j = int(np.argmax(d))
+        if abs(d[j] - eps) < 1e-9:
+            raise _NearTie   # which side of eps is a matter of rounding: no reference answer
         if d[j] <= eps:
             return []
         m = lo + 1 + j
@@ -63,7 +69,11 @@ def test_simplify_matches_recursive_reference(points, eps):
     xy = torch.tensor([points], dtype=torch.float64)
     mask = torch.ones(1, len(points), dtype=torch.bool)
     kept = torch.nonzero(simplify(xy, mask, eps)[0]).flatten().tolist()
-    assert kept == _rdp_reference(points, eps)
+    try:
+        reference = _rdp_reference(points, eps)
+    except _NearTie:
+        assume(False)
+    assert kept == reference
 
 
 def test_shift_magnitude_and_masked_points():
