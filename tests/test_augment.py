@@ -22,10 +22,6 @@ def _gen(seed: int = 0) -> torch.Generator:
     return torch.Generator().manual_seed(seed)
 
 
-class _NearTie(Exception):
-    """The farthest point of a segment lies within rounding of epsilon."""
-
-
 def _rdp_reference(points: list[tuple[float, float]], eps: float) -> list[int]:
     """Textbook recursive Ramer-Douglas-Peucker (point-to-segment distance) -> kept positions."""
     def dist(p, a, c):
@@ -39,8 +35,7 @@ def _rdp_reference(points: list[tuple[float, float]], eps: float) -> list[int]:
             return []
         d = [dist(points[i], points[lo], points[hi]) for i in range(lo + 1, hi)]
         j = int(np.argmax(d))
-        if abs(d[j] - eps) < 1e-9:
-            raise _NearTie   # which side of eps is a matter of rounding: no reference answer
+        assume(abs(d[j] - eps) >= 1e-9)   # within rounding of eps, which side it falls is no answer
         if d[j] <= eps:
             return []
         m = lo + 1 + j
@@ -69,11 +64,7 @@ def test_simplify_matches_recursive_reference(points, eps):
     xy = torch.tensor([points], dtype=torch.float64)
     mask = torch.ones(1, len(points), dtype=torch.bool)
     kept = torch.nonzero(simplify(xy, mask, eps)[0]).flatten().tolist()
-    try:
-        reference = _rdp_reference(points, eps)
-    except _NearTie:
-        assume(False)
-    assert kept == reference
+    assert kept == _rdp_reference(points, eps)
 
 
 def test_shift_magnitude_and_masked_points():

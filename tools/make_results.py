@@ -171,14 +171,6 @@ def relative_paths(text: str, result_dirs: list[Path]) -> str:
 README_START, README_END = "<!-- results:start (tools/make_results.py) -->", "<!-- results:end -->"
 
 
-def seed_mean_sentence(root: Path = REPO / "docs" / "seeds") -> str:
-    """The ETH/UCY average over seeds from the seed records (tools/seed_spread.py), "" until it exists."""
-    from seed_spread import mean_sentence, seed_figures, shipped_figures
-
-    spread = seed_figures(root) if root.is_dir() else {}
-    return mean_sentence(spread, shipped_figures(list(spread))) if spread else ""
-
-
 def readme_block(b: Builder) -> str:
     """The README's short results section: the headline figures and the link to docs/results.md."""
     h = b.headline()
@@ -189,10 +181,10 @@ def readme_block(b: Builder) -> str:
                  "`tools/results_from_zoo.sh RAW_ETH_UCY RAW_NUSCENES OUT` and "
                  "`python tools/make_results.py --zoo OUT --readme README.md`. Which data chose what: each "
                  "recipe on validation parts or scenes held out of training by a rule written first, test read "
-                 "once per model (ETH/UCY: the five test scenes; nuScenes: val); each model is its recipe's seed 0, "
-                 "one seed ([docs/results.md](docs/results.md#how-these-figures-were-chosen)); the spread over "
-                 "seeds 0-2 is in [docs/results.md](docs/results.md#seeds-the-spread-of-each-shipped-recipe-test) "
-                 "as the runs land.")
+                 "once per model (ETH/UCY: the five test scenes; nuScenes: val); each ETH/UCY model is its recipe's "
+                 "seed 0, the nuScenes model an ensemble of three runs ([docs/results.md]"
+                 "(docs/results.md#how-these-figures-were-chosen)); the spread over seeds is in [docs/results.md]"
+                 "(docs/results.md#seeds-the-spread-of-each-shipped-recipe-test).")
     else:
         intro = ("Measured on a shared 2-core CPU with a short schedule (far shorter than the paper's GPU "
              "training); all tables, the schedule, the learning curve and what limits the figures are in "
@@ -214,7 +206,9 @@ def readme_block(b: Builder) -> str:
         rows.append(["nuScenes minADE5 / minFDE1 / MR5 at 6 s", ours, paper, cv])
     if rows:
         lines.append(table(["", "AMD (ours)", "AMD (paper)", "constant velocity (ours)"], rows))
-        seeds = seed_mean_sentence() if b.zoo_out else ""
+        from seed_spread import load, mean_sentence
+
+        seeds = mean_sentence(*load()) if b.zoo_out else ""
         if seeds:
             lines += [seeds, ""]
     else:

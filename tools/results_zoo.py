@@ -128,10 +128,9 @@ seed; "Seeds" below gives each recipe's spread over seeds as its runs land.
 
     def seeds(self) -> str:
         """The spread of each shipped recipe over seeds, on its test part (docs/seeds, tools/seed_spread.py)."""
-        from seed_spread import report, seed_figures, shipped_figures
+        from seed_spread import load, report
 
-        root = REPO / "docs" / "seeds"
-        spread = seed_figures(root) if root.is_dir() else {}
+        spread, shipped = load(REPO / "docs" / "seeds")
         if not spread:
             return ""
         return ("## Seeds: the spread of each shipped recipe (test)\n\n"
@@ -142,7 +141,7 @@ seed; "Seeds" below gives each recipe's spread over seeds as its runs land.
                 "ensemble's; each shipped ETH/UCY model is its recipe's seed 0, unless a retrain at seed 0 does not "
                 "reproduce it (docs/experiments.md, \"Seeds of the shipped recipes\"); once all five leave-one-out "
                 "recipes share seeds, the last rows are their mean per seed, README's ETH/UCY mean. `.venv/bin/python "
-                "tools/seed_spread.py docs/seeds`.\n\n" + report(spread, shipped_figures(list(spread))))
+                "tools/seed_spread.py docs/seeds`.\n\n" + report(spread, shipped))
 
     def rankings(self) -> str:
         """The trade-off between the rankings on nuScenes val (tools/mode_ranking.py --record docs/rankings)."""

@@ -19,6 +19,7 @@ from results_inputs import mean_sd  # noqa: E402
 
 from amdcli.artifact.index import ETH_UCY_SCENES, VEHICLE_DATASETS  # noqa: E402
 
+RECORDS = Path(__file__).resolve().parents[1] / "docs" / "seeds"   # where the seed records are kept in git
 LEAVE_ONE_OUT = tuple(f"eth-ucy-{scene}" for scene in ETH_UCY_SCENES)
 MEAN = "eth-ucy mean of 5 scenes"   # the ETH/UCY headline: per seed, the mean of the five leave-one-out recipes
 
@@ -159,8 +160,7 @@ def mean_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, 
     seeds, _, from_shipped = with_mean(spread, shipped)
     if MEAN not in seeds or len(seeds[MEAN]) < 2:
         return ""
-    rows = list(seeds[MEAN].values())
-    figs = " / ".join(_mean_std([r[i] for r in rows]) for i in range(len(labels(MEAN))))
+    figs = " / ".join(_mean_std(list(col)) for col in zip(*seeds[MEAN].values()))
     zero = "the shipped models are seed 0" if MEAN in from_shipped else "seed 0 is a retrain"
     checked = ", ".join(n.removeprefix("eth-ucy-") for n in reproduction(spread, shipped))
     if MEAN in from_shipped and checked:
@@ -182,12 +182,16 @@ def shipped_figures(names: list[str]) -> dict[str, list[float]]:
     return out
 
 
+def load(root: Path = RECORDS) -> tuple[dict[str, dict[int, list[float]]], dict[str, list[float]]]:
+    """`seed_figures` of the records under `root` ({} where there are none) and the shipped models' figures."""
+    spread = seed_figures(root) if Path(root).is_dir() else {}
+    return spread, shipped_figures(list(spread))
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("root", type=Path, help="the folder of the seed records (docs/seeds)")
-    spread = seed_figures(ap.parse_args(argv).root)
-    shipped = shipped_figures(list(spread))
-    print(report(spread, shipped))
+    print(report(*load(ap.parse_args(argv).root)))
 
 
 if __name__ == "__main__":
