@@ -206,9 +206,10 @@ def readme_block(b: Builder) -> str:
         rows.append(["nuScenes minADE5 / minFDE1 / MR5 at 6 s", ours, paper, cv])
     if rows:
         lines.append(table(["", "AMD (ours)", "AMD (paper)", "constant velocity (ours)"], rows))
-        from seed_spread import load, mean_sentence
+        from seed_spread import load, mean_sentence, vehicle_sentence
 
-        seeds = mean_sentence(*load()) if b.zoo_out else ""
+        spread = load() if b.zoo_out else ({}, {})
+        seeds = " ".join(s for s in (mean_sentence(*spread), vehicle_sentence(*spread)) if s)
         if seeds:
             lines += [seeds, ""]
     else:

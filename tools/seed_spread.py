@@ -170,6 +170,19 @@ def mean_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, 
             "[docs/results.md](docs/results.md#seeds-the-spread-of-each-shipped-recipe-test)).")
 
 
+def vehicle_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]],
+                     recipe: str = "nuscenes") -> str:
+    """README's line on the nuScenes single-run recipe over seeds beside the shipped ensemble ("" under 2 seeds)."""
+    seeds = spread.get(recipe, {})
+    if len(seeds) < 2:
+        return ""
+    figs = " / ".join(_mean_std(list(col)) for col in zip(*(seeds[s] for s in sorted(seeds))))
+    ship = f" (the shipped ensemble: {' / '.join(f'{v:.4f}' for v in shipped[recipe])})" \
+        if recipe in shipped else ""
+    return (f"One run of the nuScenes recipe over seeds {', '.join(map(str, sorted(seeds)))} gives "
+            f"minADE5 / minFDE1 / MR5 {figs}{ship}.")
+
+
 def shipped_figures(names: list[str]) -> dict[str, list[float]]:
     """The shipped models' recorded test figures, for the recipes that are shipped models' names."""
     from amdcli.zoo import list_models
