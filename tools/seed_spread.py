@@ -177,8 +177,10 @@ def vehicle_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[st
     if len(seeds) < 2:
         return ""
     figs = " / ".join(_mean_std(list(col)) for col in zip(*(seeds[s] for s in sorted(seeds))))
-    ship = f" (the shipped ensemble: {' / '.join(f'{v:.4f}' for v in shipped[recipe])})" \
-        if recipe in shipped else ""
+    ship = ""
+    if recipe in shipped:
+        ship = (" (the shipped ensemble, chosen over one run on the scene hold-out of train by a rule written first: "
+                + " / ".join(f"{v:.4f}" for v in shipped[recipe]) + ")")
     return (f"One run of the nuScenes recipe over seeds {', '.join(map(str, sorted(seeds)))} gives "
             f"minADE5 / minFDE1 / MR5 {figs}{ship}.")
 
