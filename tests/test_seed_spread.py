@@ -117,6 +117,6 @@ def test_the_nuscenes_sentence_gives_the_single_run_spread_beside_the_shipped_en
     # mean 1.5 / 7.2 / 0.52; sample std sqrt(2 * 0.1**2) = 0.1414, sqrt(2 * 0.2**2) = 0.2828, 0.0283
     assert tool.vehicle_sentence(spread, {"nuscenes": [1.45, 7.26, 0.52]}) == (
         "One run of the nuScenes recipe over seeds 0, 1 gives minADE5 / minFDE1 / MR5 1.5000 ± 0.1414 / "
-        "7.2000 ± 0.2828 / 0.5200 ± 0.0283 (the shipped ensemble, chosen over one run on the scene hold-out of train by a "
-        "rule written first: 1.4500 / 7.2600 / 0.5200).")
+        "7.2000 ± 0.2828 / 0.5200 ± 0.0283 on val (mean ± std; the shipped ensemble, chosen over one run on the scene "
+        "hold-out of train by a rule written first: 1.4500 / 7.2600 / 0.5200).")
     assert tool.vehicle_sentence({"nuscenes": {0: [1.4, 7.0, 0.5]}}, {}) == ""

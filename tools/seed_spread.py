@@ -116,6 +116,11 @@ def _mean_std(xs: list[float]) -> str:
     return f"{m:.4f} ± {sd:.4f}" if len(xs) > 1 else f"{m:.4f}"
 
 
+def _spread_of(seeds: dict[int, list[float]]) -> str:
+    """Each figure's mean ± std over the seeds, joined by " / "."""
+    return " / ".join(_mean_std(list(col)) for col in zip(*(seeds[s] for s in sorted(seeds))))
+
+
 def table(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]] | None = None,
           from_shipped: set[str] = frozenset()) -> str:
     """One row per recipe and figure; seed 0 marked "(shipped)" for the recipes in `from_shipped`."""
@@ -160,7 +165,7 @@ def mean_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, 
     seeds, _, from_shipped = with_mean(spread, shipped)
     if MEAN not in seeds or len(seeds[MEAN]) < 2:
         return ""
-    figs = " / ".join(_mean_std(list(col)) for col in zip(*seeds[MEAN].values()))
+    figs = _spread_of(seeds[MEAN])
     zero = "the shipped models are seed 0" if MEAN in from_shipped else "seed 0 is a retrain"
     checked = ", ".join(n.removeprefix("eth-ucy-") for n in reproduction(spread, shipped))
     if MEAN in from_shipped and checked:
@@ -176,13 +181,13 @@ def vehicle_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[st
     seeds = spread.get(recipe, {})
     if len(seeds) < 2:
         return ""
-    figs = " / ".join(_mean_std(list(col)) for col in zip(*(seeds[s] for s in sorted(seeds))))
+    figs = _spread_of(seeds)
     ship = ""
     if recipe in shipped:
-        ship = (" (the shipped ensemble, chosen over one run on the scene hold-out of train by a rule written first: "
-                + " / ".join(f"{v:.4f}" for v in shipped[recipe]) + ")")
+        ship = ("; the shipped ensemble, chosen over one run on the scene hold-out of train by a rule written first: "
+                + " / ".join(f"{v:.4f}" for v in shipped[recipe]))
     return (f"One run of the nuScenes recipe over seeds {', '.join(map(str, sorted(seeds)))} gives "
-            f"minADE5 / minFDE1 / MR5 {figs}{ship}.")
+            f"minADE5 / minFDE1 / MR5 {figs} on val (mean ± std{ship}).")
 
 
 def shipped_figures(names: list[str]) -> dict[str, list[float]]:
