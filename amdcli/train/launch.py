@@ -104,17 +104,28 @@ def _worker(train, rank: int, world: int, port: int, threads: int, kwargs: dict,
 
     torch.set_num_threads(threads)
     kwargs["quiet"] = kwargs.get("quiet", False) or rank > 0
+    code = 0
     try:
         if rank == 0:
             exits_on_input_error(train)(**kwargs)
         else:
             train(**kwargs)
     except typer.Exit as exc:
-        sys.exit(exc.exit_code)
+        code = exc.exit_code
     except (AmdInputError, OSError):
-        sys.exit(2)
+        code = 2
     except KeyboardInterrupt:
-        sys.exit(130)
+        code = 130
+    _exit_now(code)
+
+
+def _exit_now(code: int) -> None:
+    """End a worker without interpreter finalization: its files are written and its process group destroyed,
+    and gloo's threads can abort the finalization (SIGABRT, "terminate called without an active exception"),
+    which turned a finished run into "killed by signal 6"."""
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(code)
 
 
 CTRL_C_GRACE_S = 10.0  # after Ctrl-C, how long the workers have to stop on their own (all together) before SIGTERM
