@@ -175,17 +175,16 @@ def mean_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, 
             "[docs/results.md](docs/results.md#seeds-the-spread-of-each-shipped-recipe-test)).")
 
 
-def vehicle_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]],
-                     recipe: str = "nuscenes") -> str:
+def vehicle_sentence(spread: dict[str, dict[int, list[float]]], shipped: dict[str, list[float]]) -> str:
     """README's line on the nuScenes single-run recipe over seeds beside the shipped ensemble ("" under 2 seeds)."""
-    seeds = spread.get(recipe, {})
+    seeds = spread.get("nuscenes", {})
     if len(seeds) < 2:
         return ""
     figs = _spread_of(seeds)
     ship = ""
-    if recipe in shipped:
+    if "nuscenes" in shipped:
         ship = ("; the shipped ensemble, chosen over one run on the scene hold-out of train by a rule written first: "
-                + " / ".join(f"{v:.4f}" for v in shipped[recipe]))
+                + " / ".join(f"{v:.4f}" for v in shipped["nuscenes"]))
     return (f"One run of the nuScenes recipe over seeds {', '.join(map(str, sorted(seeds)))} gives "
             f"minADE5 / minFDE1 / MR5 {figs} on val (mean ± std{ship}).")
 

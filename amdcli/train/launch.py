@@ -120,9 +120,9 @@ def _worker(train, rank: int, world: int, port: int, threads: int, kwargs: dict,
 
 
 def _exit_now(code: int) -> None:
-    """End a worker without interpreter finalization: its files are written and its process group destroyed,
-    and gloo's threads can abort the finalization (SIGABRT, "terminate called without an active exception"),
-    which turned a finished run into "killed by signal 6"."""
+    """End a worker without interpreter finalization: its files are written and its process group destroyed by
+    then, and gloo's threads can abort the finalization (SIGABRT, "terminate called without an active
+    exception"), which the parent reports as "killed by signal 6" (seen once in CI)."""
     sys.stdout.flush()
     sys.stderr.flush()
     os._exit(code)
